@@ -1,0 +1,56 @@
+//! # gmm-core
+//!
+//! Gaussian mixtures of any dimension, and the operations a mixture-based predictor
+//! needs: densities in log space, sampling, marginals, affine maps, the convolution of
+//! independent mixtures, moment-preserving merges, Runnalls' KL-bound reduction,
+//! closed-form integrated squared error, and JSON / postcard files.
+//!
+//! The idea: propagating a mixture through `x' = A x + B u` with a mixture-distributed
+//! input multiplies the component count every step. Runnalls (2007) keeps it bounded by
+//! repeatedly merging the pair of components whose moment-preserving merge has the
+//! smallest upper bound on the Kullback–Leibler divergence it causes. Because merges
+//! preserve the mixture's weight, mean and covariance exactly, those moments stay exact
+//! however often the mixture is reduced; only the shape is approximated.
+//!
+//! ```
+//! use gmm_core::{Gaussian, Mixture};
+//!
+//! # fn main() -> Result<(), gmm_core::GmmError> {
+//! let a = Gaussian::new(vec![0.0, 0.0], vec![1.0, 0.0, 0.0, 1.0])?;
+//! let b = Gaussian::new(vec![0.1, 0.0], vec![1.0, 0.2, 0.2, 1.0])?;
+//! let c = Gaussian::new(vec![5.0, 5.0], vec![0.5, 0.0, 0.0, 0.5])?;
+//! let mix = Mixture::new(vec![0.4, 0.4, 0.2], vec![a, b, c])?;
+//!
+//! let reduced = mix.reduce(2)?; // merges the two nearly identical components
+//! assert_eq!(reduced.len(), 2);
+//! // Moments are preserved exactly (up to rounding).
+//! for (x, y) in mix.mean().iter().zip(reduced.mean()) {
+//!     assert!((x - y).abs() < 1e-12);
+//! }
+//! let density = reduced.pdf(&[0.0, 0.0])?;
+//! assert!(density > 0.0);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! Matrices are row-major `Vec<f64>`; small ones go through an allocation-free kernel
+//! (see `docs/decisions.md`). Weights of a [`Mixture`] sum to 1; merging and reduction
+//! also accept weighted components of any positive total ([`merge_set`], [`reduce()`]).
+
+pub mod error;
+pub mod gaussian;
+#[cfg(feature = "serde")]
+pub mod io;
+pub mod ise;
+pub mod linalg;
+pub mod merge;
+pub mod mixture;
+pub mod reduce;
+
+pub use error::{GmmError, Result};
+pub use gaussian::Gaussian;
+pub use ise::{ise, normalised_ise};
+pub use linalg::log_sum_exp;
+pub use merge::{merge_pair, merge_set};
+pub use mixture::Mixture;
+pub use reduce::{Merge, ReduceOptions, Reducer, Reduction, reduce, reduce_reference, runnalls_cost};

@@ -1,0 +1,265 @@
+//! Small dense kernels for the many tiny matrices of this crate.
+//!
+//! Mixture work is dominated by thousands of d x d operations with d around 2..10
+//! (reduction, propagation, conditioning). A general library pays for allocation and
+//! dispatch on every call; these loops work on caller-owned row-major slices and
+//! allocate nothing. See `docs/decisions.md` ("small-matrix kernel").
+//!
+//! Conventions: matrices are row-major `&[f64]` of length `d * d`; "packed" means
+//! the lower triangle stored row by row, `p[i * (i + 1) / 2 + j]` for `j <= i`.
+
+/// Index of `(i, j)`, `j <= i`, in a packed lower triangle.
+#[inline(always)]
+pub(crate) fn packed_index(i: usize, j: usize) -> usize {
+    i * (i + 1) / 2 + j
+}
+
+/// Length of a packed lower triangle of a d x d matrix.
+#[inline(always)]
+pub(crate) fn packed_len(d: usize) -> usize {
+    d * (d + 1) / 2
+}
+
+/// Relative threshold under which a Cholesky pivot counts as zero: the conditional
+/// variance of a coordinate given the earlier ones is below `1e-13` of its own
+/// variance, i.e. the matrix is singular to within the rounding of its entries.
+pub(crate) const PIVOT_RTOL: f64 = 1e-13;
+
+/// Lower Cholesky factor of the symmetric matrix `a` (row-major, only the lower
+/// triangle is read) written into `l` (upper triangle set to zero).
+///
+/// Returns `false` when a pivot is not clearly positive (relative to the original
+/// diagonal entry, see [`PIVOT_RTOL`]): the matrix is singular or indefinite.
+pub(crate) fn cholesky(a: &[f64], d: usize, l: &mut [f64]) -> bool {
+    debug_assert!(a.len() >= d * d && l.len() >= d * d);
+    for i in 0..d {
+        for j in 0..=i {
+            let mut s = a[i * d + j];
+            for k in 0..j {
+                s -= l[i * d + k] * l[j * d + k];
+            }
+            if i == j {
+                let scale = a[i * d + i];
+                if !(s > PIVOT_RTOL * scale) || !(scale > 0.0) {
+                    return false;
+                }
+                l[i * d + i] = s.sqrt();
+            } else {
+                l[i * d + j] = s / l[j * d + j];
+            }
+        }
+        for j in i + 1..d {
+            l[i * d + j] = 0.0;
+        }
+    }
+    true
+}
+
+/// `ln det` of a matrix from its lower Cholesky factor.
+#[inline]
+pub(crate) fn log_det_from_cholesky(l: &[f64], d: usize) -> f64 {
+    let mut s = 0.0;
+    for i in 0..d {
+        s += l[i * d + i].ln();
+    }
+    2.0 * s
+}
+
+/// Solves `L y = b` in place (forward substitution) for lower-triangular `L`.
+#[inline]
+pub(crate) fn solve_lower_in_place(l: &[f64], d: usize, b: &mut [f64]) {
+    for i in 0..d {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i * d + k] * b[k];
+        }
+        b[i] = s / l[i * d + i];
+    }
+}
+
+/// `ln det` of a packed symmetric matrix by an in-place Cholesky of `p`
+/// (destroyed). `None` when a pivot is not positive.
+///
+/// This is the inner loop of Runnalls' reduction: one call per pair cost.
+#[inline]
+pub(crate) fn log_det_packed_in_place(p: &mut [f64], d: usize) -> Option<f64> {
+    let mut log_det = 0.0;
+    for j in 0..d {
+        let jj = packed_index(j, j);
+        let mut pivot = p[jj];
+        for k in 0..j {
+            let v = p[jj - j + k];
+            pivot -= v * v;
+        }
+        if !(pivot > 0.0) {
+            return None;
+        }
+        let ljj = pivot.sqrt();
+        p[jj] = ljj;
+        log_det += pivot.ln();
+        let inv = 1.0 / ljj;
+        for i in j + 1..d {
+            let row_i = packed_index(i, 0);
+            let row_j = packed_index(j, 0);
+            let mut s = p[row_i + j];
+            for k in 0..j {
+                s -= p[row_i + k] * p[row_j + k];
+            }
+            p[row_i + j] = s * inv;
+        }
+    }
+    Some(log_det)
+}
+
+/// Eigen-decomposition of a symmetric matrix by cyclic Jacobi rotations.
+///
+/// Returns the eigenvalues (unsorted) and writes the eigenvectors as the columns of
+/// `vectors` (row-major d x d). Jacobi is slow for large d but unconditionally
+/// accurate for the small matrices here, including singular and indefinite ones,
+/// which is what validation and the common-range projection need.
+pub(crate) fn symmetric_eigen(a: &[f64], d: usize, vectors: &mut [f64]) -> Vec<f64> {
+    let mut m = a[..d * d].to_vec();
+    for i in 0..d {
+        for j in 0..d {
+            vectors[i * d + j] = if i == j { 1.0 } else { 0.0 };
+        }
+    }
+    for _sweep in 0..100 {
+        let mut off = 0.0;
+        let mut diag = 0.0;
+        for i in 0..d {
+            diag += m[i * d + i] * m[i * d + i];
+            for j in 0..i {
+                off += m[i * d + j] * m[i * d + j];
+            }
+        }
+        if off <= 1e-30 * diag || off == 0.0 {
+            break;
+        }
+        for p in 0..d {
+            for q in p + 1..d {
+                let apq = m[p * d + q];
+                if apq == 0.0 {
+                    continue;
+                }
+                let app = m[p * d + p];
+                let aqq = m[q * d + q];
+                // Rotation angle that zeroes m[p][q] (Golub & Van Loan, alg. 8.4.1).
+                let tau = (aqq - app) / (2.0 * apq);
+                let t = tau.signum() / (tau.abs() + (1.0 + tau * tau).sqrt());
+                let t = if tau == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (1.0 + t * t).sqrt();
+                let s = t * c;
+                for k in 0..d {
+                    let mkp = m[k * d + p];
+                    let mkq = m[k * d + q];
+                    m[k * d + p] = c * mkp - s * mkq;
+                    m[k * d + q] = s * mkp + c * mkq;
+                }
+                for k in 0..d {
+                    let mpk = m[p * d + k];
+                    let mqk = m[q * d + k];
+                    m[p * d + k] = c * mpk - s * mqk;
+                    m[q * d + k] = s * mpk + c * mqk;
+                }
+                for k in 0..d {
+                    let vkp = vectors[k * d + p];
+                    let vkq = vectors[k * d + q];
+                    vectors[k * d + p] = c * vkp - s * vkq;
+                    vectors[k * d + q] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    (0..d).map(|i| m[i * d + i]).collect()
+}
+
+/// `out = A S A^T` for `A` (m x d) and symmetric `S` (d x d); `tmp` holds m x d.
+/// The result is symmetrised exactly.
+pub(crate) fn congruence(a: &[f64], m: usize, d: usize, s: &[f64], tmp: &mut [f64], out: &mut [f64]) {
+    for i in 0..m {
+        for j in 0..d {
+            let mut acc = 0.0;
+            for k in 0..d {
+                acc += a[i * d + k] * s[k * d + j];
+            }
+            tmp[i * d + j] = acc;
+        }
+    }
+    for i in 0..m {
+        for j in 0..=i {
+            let mut acc = 0.0;
+            for k in 0..d {
+                acc += tmp[i * d + k] * a[j * d + k];
+            }
+            out[i * m + j] = acc;
+            out[j * m + i] = acc;
+        }
+    }
+}
+
+/// `out = A x` for `A` (m x d).
+pub(crate) fn mat_vec(a: &[f64], m: usize, d: usize, x: &[f64], out: &mut [f64]) {
+    for i in 0..m {
+        let mut acc = 0.0;
+        for k in 0..d {
+            acc += a[i * d + k] * x[k];
+        }
+        out[i] = acc;
+    }
+}
+
+/// `ln(sum(exp(v)))` without overflow; `-inf` for an empty or all `-inf` input.
+pub fn log_sum_exp(v: &[f64]) -> f64 {
+    let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return f64::NEG_INFINITY;
+    }
+    let s: f64 = v.iter().map(|&x| (x - max).exp()).sum();
+    max + s.ln()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_reconstructs() {
+        let a = [4.0, 2.0, 0.4, 2.0, 3.0, 0.5, 0.4, 0.5, 2.0];
+        let mut l = [0.0; 9];
+        assert!(cholesky(&a, 3, &mut l));
+        for i in 0..3 {
+            for j in 0..3 {
+                let s: f64 = (0..3).map(|k| l[i * 3 + k] * l[j * 3 + k]).sum();
+                assert!((s - a[i * 3 + j]).abs() < 1e-14);
+            }
+        }
+        let mut p = [4.0, 2.0, 3.0, 0.4, 0.5, 2.0];
+        let ld = log_det_packed_in_place(&mut p, 3).unwrap();
+        assert!((ld - log_det_from_cholesky(&l, 3)).abs() < 1e-14);
+    }
+
+    #[test]
+    fn cholesky_rejects_singular_and_indefinite() {
+        let singular = [1.0, 1.0, 1.0, 1.0];
+        let indefinite = [1.0, 2.0, 2.0, 1.0];
+        let mut l = [0.0; 4];
+        assert!(!cholesky(&singular, 2, &mut l));
+        assert!(!cholesky(&indefinite, 2, &mut l));
+    }
+
+    #[test]
+    fn jacobi_eigenvalues() {
+        let a = [2.0, 1.0, 1.0, 2.0];
+        let mut v = [0.0; 4];
+        let mut e = symmetric_eigen(&a, 2, &mut v);
+        e.sort_by(f64::total_cmp);
+        assert!((e[0] - 1.0).abs() < 1e-14 && (e[1] - 3.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn log_sum_exp_is_stable() {
+        assert!((log_sum_exp(&[1000.0, 1000.0]) - (1000.0 + 2f64.ln())).abs() < 1e-12);
+        assert_eq!(log_sum_exp(&[f64::NEG_INFINITY]), f64::NEG_INFINITY);
+    }
+}

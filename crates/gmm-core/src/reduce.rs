@@ -1,0 +1,568 @@
+//! Runnalls' greedy Kullback–Leibler-bound mixture reduction.
+//!
+//! Runnalls (2007) bounds the KL divergence caused by merging components `i` and `j`
+//! (moment-preserving, see [`crate::merge`]) by
+//!
+//! `B(i, j) = 1/2 [ (wi + wj) ln det S_ij - wi ln det S_i - wj ln det S_j ]`
+//!
+//! (eq. 18 of the paper, with the factor 1/2 kept). The greedy reduction repeatedly
+//! merges the pair of least cost until the target count is reached.
+//!
+//! # Cost of the implementation
+//! Pair costs are cached in a packed triangle and each row keeps its best partner;
+//! after a merge only the merged component's costs are recomputed (and the rows whose
+//! best partner was one of the merged pair are rescanned). `ln det` of every component
+//! is cached. A reduction of `n` to `m` components thus costs `O(n^2)` cost evaluations
+//! for the initial table plus `O(n)` per merge, each a `d x d` Cholesky.
+//!
+//! # Tie-break
+//! The pair with the smallest cost is merged; among exactly equal costs, the pair
+//! `(i, j)`, `i < j`, with the smallest `i`, then the smallest `j`. Indices are
+//! *labels*: input positions, the merged component keeping the smaller label. The
+//! survivors are returned in ascending label order.
+//!
+//! # Singular covariances
+//! A state known exactly and pushed through `x' = A x + B u` has singular covariances
+//! for several steps (rank 2, 4, 5 for the paper's multi-rotor), so `ln det S = -inf`
+//! and the textbook cost is `NaN`. The costs are therefore evaluated in the *common
+//! range* of the components: the span of the mixture's total covariance, which
+//! contains every component's covariance range and every difference of means. When
+//! that covariance is numerically singular, the components are projected onto the
+//! eigenvectors whose eigenvalues exceed `1e-12` of the largest, and the cost uses the
+//! log pseudo-determinant there. This is exact for propagated point masses (the
+//! mixture lives on an affine subspace, and KL divergences are those on the subspace).
+//! Components that are still singular inside that range (a point mass among spread
+//! components) would make the cost infinite or `NaN`, so every `ln det` in the cost is
+//! taken of `S + delta I` with `delta = 1e-12 x` the largest diagonal entry of the
+//! projected total covariance: a relative perturbation of the cost of order `1e-12`
+//! for well-conditioned components, and a large finite cost for merging a point mass
+//! into a spread component. The merges themselves are always exact and in the full space.
+
+use crate::error::{GmmError, Result};
+use crate::gaussian::Gaussian;
+use crate::linalg::{self, packed_index, packed_len};
+use crate::merge::merge_pair_raw;
+use crate::mixture::{Mixture, check_components};
+
+/// Eigenvalues below this fraction of the largest are the null space (see module docs).
+pub const RANGE_RTOL: f64 = 1e-12;
+/// `delta = COST_REGULARISATION x` the largest diagonal entry of the projected total covariance.
+pub const COST_REGULARISATION: f64 = 1e-12;
+
+/// Options of a reduction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReduceOptions {
+    /// Reduce to at most this many components (at least 1).
+    pub max_components: usize,
+    /// Optional early stop: merging ends as soon as the cheapest merge would cost more
+    /// than this, even if more than `max_components` components remain.
+    pub threshold: Option<f64>,
+}
+
+impl ReduceOptions {
+    /// Reduce to `max_components`, no threshold.
+    pub fn new(max_components: usize) -> Self {
+        ReduceOptions { max_components, threshold: None }
+    }
+
+    /// Also stop as soon as the cheapest merge would cost more than `threshold`
+    /// (the result may then keep more than `max_components` components).
+    pub fn with_threshold(mut self, threshold: f64) -> Self {
+        self.threshold = Some(threshold);
+        self
+    }
+
+    fn validate(&self) -> Result<()> {
+        if self.max_components == 0 {
+            return Err(GmmError::InvalidArgument("max_components must be at least 1".into()));
+        }
+        if let Some(t) = self.threshold
+            && t.is_nan()
+        {
+            return Err(GmmError::InvalidArgument("threshold is NaN".into()));
+        }
+        Ok(())
+    }
+}
+
+/// One merge of a reduction: labels `i < j` merged into `i` at `cost`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Merge {
+    /// The surviving label.
+    pub i: usize,
+    /// The label merged away.
+    pub j: usize,
+    /// Runnalls' cost `B(i, j)` of this merge (as evaluated, see the module docs).
+    pub cost: f64,
+}
+
+/// The result of a reduction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reduction {
+    /// Weights of the survivors (same total as the input).
+    pub weights: Vec<f64>,
+    /// The survivors, in ascending label order.
+    pub components: Vec<Gaussian>,
+    /// The label (input position) of each survivor.
+    pub labels: Vec<usize>,
+    /// The merges in the order made.
+    pub merges: Vec<Merge>,
+}
+
+impl Reduction {
+    /// The survivors as a mixture (weights are kept as they are: an input mixture's
+    /// weights summed to 1 and merging preserves the total).
+    pub fn into_mixture(self) -> Mixture {
+        Mixture::from_valid(self.weights, self.components)
+    }
+}
+
+/// Runnalls' cost `B(i, j)` of merging two positive-definite components, exactly as
+/// defined (no projection, no regularisation). Weights may be unnormalised.
+pub fn runnalls_cost(wi: f64, gi: &Gaussian, wj: f64, gj: &Gaussian) -> Result<f64> {
+    let (w, merged) = crate::merge::merge_pair(wi, gi, wj, gj)?;
+    let lij = merged.log_det()?;
+    Ok(0.5 * (w * lij - wi * gi.log_det()? - wj * gj.log_det()?))
+}
+
+/// Greedy Runnalls reduction of weighted components (any positive total weight).
+pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Reduction> {
+    check_components(weights, components)?;
+    options.validate()?;
+    let d = components[0].dim();
+    let mut w = weights.to_vec();
+    let mut means: Vec<f64> = components.iter().flat_map(|g| g.mean().iter().copied()).collect();
+    let mut covs: Vec<f64> = components.iter().flat_map(|g| g.covariance().iter().copied()).collect();
+    let mut reducer = Reducer::new(d);
+    reducer.reduce_flat(&mut w, &mut means, &mut covs, options)?;
+    Ok(reducer.finish(w, &means, &covs))
+}
+
+/// Reference reduction that recomputes every pair cost before every merge: `O(n^3)`
+/// cost evaluations. Same costs, same tie-break, no cache; for testing [`reduce`].
+pub fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Reduction> {
+    check_components(weights, components)?;
+    options.validate()?;
+    let d = components[0].dim();
+    let mut w = weights.to_vec();
+    let mut means: Vec<f64> = components.iter().flat_map(|g| g.mean().iter().copied()).collect();
+    let mut covs: Vec<f64> = components.iter().flat_map(|g| g.covariance().iter().copied()).collect();
+    let mut r = Reducer::new(d);
+    let n = w.len();
+    r.prepare(&w, &means, &covs);
+    while r.active_count > options.max_components {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for i in 0..n {
+            for j in i + 1..n {
+                if r.active[i] && r.active[j] {
+                    let c = r.pair_cost(&w, i, j);
+                    if best.is_none_or(|(bc, _, _)| c < bc) {
+                        best = Some((c, i, j));
+                    }
+                }
+            }
+        }
+        let Some((cost, i, j)) = best else { break };
+        if options.threshold.is_some_and(|t| cost > t) {
+            break;
+        }
+        r.apply_merge(&mut w, &mut means, &mut covs, i, j, cost);
+    }
+    Ok(r.finish(w, &means, &covs))
+}
+
+/// A reusable reduction workspace: after the first use at a given size it allocates
+/// nothing, so a prediction loop can reduce every step without touching the heap.
+#[derive(Debug, Clone)]
+pub struct Reducer {
+    d: usize,
+    /// Dimension of the cost space (the common range), `r <= d`.
+    r: usize,
+    /// Projection onto the common range, `r x d` row-major; unused when `projected` is false.
+    basis: Vec<f64>,
+    projected: bool,
+    delta: f64,
+    /// Cost-space means (`n x r`) and packed covariances (`n x packed(r)`).
+    cmeans: Vec<f64>,
+    ccovs: Vec<f64>,
+    log_dets: Vec<f64>,
+    /// Strictly-lower packed pair costs: `(i, j)`, `i < j`, at `j (j - 1) / 2 + i`.
+    costs: Vec<f64>,
+    best_cost: Vec<f64>,
+    best_j: Vec<usize>,
+    active: Vec<bool>,
+    active_count: usize,
+    merges: Vec<Merge>,
+    scratch_p: Vec<f64>,
+    scratch_m: Vec<f64>,
+    scratch_c: Vec<f64>,
+}
+
+const NONE: usize = usize::MAX;
+
+impl Reducer {
+    /// A workspace for components of dimension `d`.
+    pub fn new(d: usize) -> Self {
+        Reducer {
+            d,
+            r: d,
+            basis: Vec::new(),
+            projected: false,
+            delta: 0.0,
+            cmeans: Vec::new(),
+            ccovs: Vec::new(),
+            log_dets: Vec::new(),
+            costs: Vec::new(),
+            best_cost: Vec::new(),
+            best_j: Vec::new(),
+            active: Vec::new(),
+            active_count: 0,
+            merges: Vec::new(),
+            scratch_p: vec![0.0; packed_len(d)],
+            scratch_m: vec![0.0; d],
+            scratch_c: vec![0.0; d * d],
+        }
+    }
+
+    /// The merges made by the last call of [`Reducer::reduce_flat`].
+    pub fn merges(&self) -> &[Merge] {
+        &self.merges
+    }
+
+    /// Reduces components stored flat, in place: `weights` (n), `means` (n x d),
+    /// `covs` (n x d x d, row-major). On return the vectors hold the survivors in
+    /// ascending label order. The caller guarantees valid input (finite, symmetric,
+    /// semi-definite, weights `>= 0` with positive total).
+    pub fn reduce_flat(
+        &mut self,
+        weights: &mut Vec<f64>,
+        means: &mut Vec<f64>,
+        covs: &mut Vec<f64>,
+        options: &ReduceOptions,
+    ) -> Result<()> {
+        options.validate()?;
+        let (d, n) = (self.d, weights.len());
+        if means.len() != n * d || covs.len() != n * d * d {
+            return Err(GmmError::DimensionMismatch {
+                what: "flat components".into(),
+                expected: n * d,
+                found: means.len(),
+            });
+        }
+        self.merges.clear();
+        if n <= options.max_components {
+            return Ok(());
+        }
+        self.prepare(weights, means, covs);
+        self.fill_cost_table(weights);
+        while self.active_count > options.max_components {
+            let Some(i) = self.cheapest_row() else { break };
+            let (cost, j) = (self.best_cost[i], self.best_j[i]);
+            if options.threshold.is_some_and(|t| cost > t) {
+                break;
+            }
+            self.apply_merge(weights, means, covs, i, j, cost);
+            self.update_after_merge(weights, i, j);
+        }
+        self.compact(weights, means, covs);
+        Ok(())
+    }
+
+    /// Sets up the cost space (common range, regularisation) and cached `ln det`s.
+    fn prepare(&mut self, weights: &[f64], means: &[f64], covs: &[f64]) {
+        let (d, n) = (self.d, weights.len());
+        self.choose_cost_space(weights, means, covs);
+        let (r, pr) = (self.r, packed_len(self.r));
+        self.cmeans.resize(n * r, 0.0);
+        self.ccovs.resize(n * pr, 0.0);
+        for k in 0..n {
+            let (m, s) = (&means[k * d..(k + 1) * d], &covs[k * d * d..(k + 1) * d * d]);
+            self.project(m, s, k);
+        }
+        self.log_dets.resize(n, 0.0);
+        for k in 0..n {
+            self.scratch_p[..pr].copy_from_slice(&self.ccovs[k * pr..(k + 1) * pr]);
+            self.log_dets[k] = self.regularised_log_det();
+        }
+        self.active.clear();
+        self.active.resize(n, true);
+        self.active_count = n;
+        self.merges.clear();
+    }
+
+    /// Finds the common range of the components and the cost regularisation.
+    fn choose_cost_space(&mut self, weights: &[f64], means: &[f64], covs: &[f64]) {
+        let (d, n) = (self.d, weights.len());
+        let total: f64 = weights.iter().sum();
+        // Total (law of total covariance) about the first mean, to avoid cancellation.
+        let mut shift = vec![0.0; d];
+        for k in 0..n {
+            for a in 0..d {
+                shift[a] += weights[k] / total * (means[k * d + a] - means[a]);
+            }
+        }
+        let mut tc = vec![0.0; d * d];
+        for k in 0..n {
+            let p = weights[k] / total;
+            for a in 0..d {
+                let da = means[k * d + a] - means[a] - shift[a];
+                for b in 0..d {
+                    let db = means[k * d + b] - means[b] - shift[b];
+                    tc[a * d + b] += p * (covs[k * d * d + a * d + b] + da * db);
+                }
+            }
+        }
+        let mut l = vec![0.0; d * d];
+        if linalg::cholesky(&tc, d, &mut l) {
+            self.projected = false;
+            self.r = d;
+            let max_diag = (0..d).map(|a| tc[a * d + a]).fold(0.0f64, f64::max);
+            self.delta = COST_REGULARISATION * max_diag;
+            return;
+        }
+        let mut v = vec![0.0; d * d];
+        let eig = linalg::symmetric_eigen(&tc, d, &mut v);
+        let max = eig.iter().copied().fold(0.0f64, f64::max);
+        let keep: Vec<usize> = (0..d).filter(|&k| eig[k] > RANGE_RTOL * max).collect();
+        self.projected = true;
+        self.r = keep.len();
+        self.basis.clear();
+        for &k in &keep {
+            for a in 0..d {
+                self.basis.push(v[a * d + k]);
+            }
+        }
+        let max_kept = keep.iter().map(|&k| eig[k]).fold(0.0f64, f64::max);
+        self.delta = COST_REGULARISATION * max_kept;
+    }
+
+    /// Writes component `k`'s cost-space mean and packed covariance.
+    fn project(&mut self, m: &[f64], s: &[f64], k: usize) {
+        let (d, r, pr) = (self.d, self.r, packed_len(self.r));
+        let cm = &mut self.cmeans[k * r..(k + 1) * r];
+        let cs = &mut self.ccovs[k * pr..(k + 1) * pr];
+        if !self.projected {
+            cm.copy_from_slice(m);
+            for a in 0..d {
+                for b in 0..=a {
+                    cs[packed_index(a, b)] = s[a * d + b];
+                }
+            }
+            return;
+        }
+        let u = &self.basis;
+        for a in 0..r {
+            cm[a] = (0..d).map(|x| u[a * d + x] * m[x]).sum();
+        }
+        // U S U^T, with U S accumulated row by row into the scratch.
+        let us = &mut self.scratch_c;
+        for a in 0..r {
+            for y in 0..d {
+                us[a * d + y] = (0..d).map(|x| u[a * d + x] * s[x * d + y]).sum();
+            }
+        }
+        for a in 0..r {
+            for b in 0..=a {
+                cs[packed_index(a, b)] = (0..d).map(|y| us[a * d + y] * u[b * d + y]).sum();
+            }
+        }
+    }
+
+    /// `ln det(P + delta I)` of the packed matrix in `scratch_p` (destroyed); `-inf`
+    /// never occurs since `delta > 0` unless the whole cost space is a point, `+inf`
+    /// marks a failed factorisation (the pair is then merged last).
+    fn regularised_log_det(&mut self) -> f64 {
+        let r = self.r;
+        for a in 0..r {
+            self.scratch_p[packed_index(a, a)] += self.delta;
+        }
+        linalg::log_det_packed_in_place(&mut self.scratch_p[..packed_len(r)], r).unwrap_or(f64::INFINITY)
+    }
+
+    /// The cost of merging active components `i` and `j` in the cost space.
+    fn pair_cost(&mut self, weights: &[f64], i: usize, j: usize) -> f64 {
+        let (r, pr) = (self.r, packed_len(self.r));
+        let (wi, wj) = (weights[i], weights[j]);
+        let w = wi + wj;
+        let (a, b) = (wi / w, wj / w);
+        let ab = a * b;
+        let (mi, mj) = (&self.cmeans[i * r..(i + 1) * r], &self.cmeans[j * r..(j + 1) * r]);
+        let (si, sj) = (&self.ccovs[i * pr..(i + 1) * pr], &self.ccovs[j * pr..(j + 1) * pr]);
+        let p = &mut self.scratch_p;
+        for x in 0..r {
+            let dx = mi[x] - mj[x];
+            let row = packed_index(x, 0);
+            for y in 0..=x {
+                let dy = mi[y] - mj[y];
+                p[row + y] = a * si[row + y] + b * sj[row + y] + ab * dx * dy;
+            }
+        }
+        let lij = self.regularised_log_det();
+        let c = 0.5 * (w * lij - wi * self.log_dets[i] - wj * self.log_dets[j]);
+        if c.is_nan() { f64::INFINITY } else { c }
+    }
+
+    #[inline]
+    fn cost_index(i: usize, j: usize) -> usize {
+        debug_assert!(i < j);
+        j * (j - 1) / 2 + i
+    }
+
+    fn fill_cost_table(&mut self, weights: &[f64]) {
+        let n = weights.len();
+        self.costs.resize(n * (n - 1) / 2, 0.0);
+        for j in 1..n {
+            for i in 0..j {
+                let c = self.pair_cost(weights, i, j);
+                self.costs[Self::cost_index(i, j)] = c;
+            }
+        }
+        self.best_cost.resize(n, f64::INFINITY);
+        self.best_j.resize(n, NONE);
+        for i in 0..n {
+            self.rescan_row(i);
+        }
+    }
+
+    /// Best partner `j > i` of row `i` among the active components.
+    fn rescan_row(&mut self, i: usize) {
+        let n = self.active.len();
+        let (mut bc, mut bj) = (f64::INFINITY, NONE);
+        for j in i + 1..n {
+            if self.active[j] {
+                let c = self.costs[Self::cost_index(i, j)];
+                if bj == NONE || c < bc {
+                    bc = c;
+                    bj = j;
+                }
+            }
+        }
+        self.best_cost[i] = bc;
+        self.best_j[i] = bj;
+    }
+
+    /// The active row holding the globally cheapest pair (smallest row on ties).
+    fn cheapest_row(&self) -> Option<usize> {
+        let mut best: Option<usize> = None;
+        for i in 0..self.active.len() {
+            if self.active[i] && self.best_j[i] != NONE && best.is_none_or(|b| self.best_cost[i] < self.best_cost[b]) {
+                best = Some(i);
+            }
+        }
+        best
+    }
+
+    /// Merges `j` into `i` in the full space and the cost space; records the merge.
+    fn apply_merge(&mut self, weights: &mut [f64], means: &mut [f64], covs: &mut [f64], i: usize, j: usize, cost: f64) {
+        let d = self.d;
+        let (wi, wj) = (weights[i], weights[j]);
+        {
+            let (mi, mj) = (&means[i * d..(i + 1) * d], &means[j * d..(j + 1) * d]);
+            let (si, sj) = (&covs[i * d * d..(i + 1) * d * d], &covs[j * d * d..(j + 1) * d * d]);
+            merge_pair_raw(d, wi, mi, si, wj, mj, sj, &mut self.scratch_m, &mut self.scratch_c);
+        }
+        means[i * d..(i + 1) * d].copy_from_slice(&self.scratch_m);
+        covs[i * d * d..(i + 1) * d * d].copy_from_slice(&self.scratch_c);
+        self.merge_cost_space(wi, wj, i, j);
+        weights[i] = wi + wj;
+        weights[j] = 0.0;
+        self.active[j] = false;
+        self.active_count -= 1;
+        self.merges.push(Merge { i, j, cost });
+    }
+
+    /// The cost-space merge, with the same arithmetic as [`Reducer::pair_cost`] so that
+    /// the cached `ln det` of the merged component is exactly the one the cost used.
+    fn merge_cost_space(&mut self, wi: f64, wj: f64, i: usize, j: usize) {
+        let (r, pr) = (self.r, packed_len(self.r));
+        let w = wi + wj;
+        let (a, b) = (wi / w, wj / w);
+        let ab = a * b;
+        for x in 0..r {
+            let dx = self.cmeans[i * r + x] - self.cmeans[j * r + x];
+            let row = packed_index(x, 0);
+            for y in 0..=x {
+                let dy = self.cmeans[i * r + y] - self.cmeans[j * r + y];
+                let v = a * self.ccovs[i * pr + row + y] + b * self.ccovs[j * pr + row + y] + ab * dx * dy;
+                self.scratch_p[row + y] = v;
+            }
+        }
+        self.ccovs[i * pr..(i + 1) * pr].copy_from_slice(&self.scratch_p[..pr]);
+        for x in 0..r {
+            self.cmeans[i * r + x] = a * self.cmeans[i * r + x] + b * self.cmeans[j * r + x];
+        }
+        self.log_dets[i] = self.regularised_log_det();
+    }
+
+    /// Recomputes the merged component's costs and repairs the best-partner cache.
+    fn update_after_merge(&mut self, weights: &[f64], i: usize, j: usize) {
+        let n = self.active.len();
+        for k in 0..n {
+            if k != i && self.active[k] {
+                let (a, b) = if k < i { (k, i) } else { (i, k) };
+                let c = self.pair_cost(weights, a, b);
+                self.costs[Self::cost_index(a, b)] = c;
+            }
+        }
+        for k in 0..n {
+            if !self.active[k] {
+                continue;
+            }
+            let bj = self.best_j[k];
+            if k == i || bj == i || bj == j {
+                self.rescan_row(k);
+            } else if k < i {
+                let c = self.costs[Self::cost_index(k, i)];
+                if c < self.best_cost[k] || (c == self.best_cost[k] && i < bj) {
+                    self.best_cost[k] = c;
+                    self.best_j[k] = i;
+                }
+            }
+        }
+    }
+
+    /// Moves the survivors to the front, keeping label order.
+    fn compact(&mut self, weights: &mut Vec<f64>, means: &mut Vec<f64>, covs: &mut Vec<f64>) {
+        let d = self.d;
+        let mut out = 0;
+        for k in 0..self.active.len() {
+            if self.active[k] {
+                if out != k {
+                    weights[out] = weights[k];
+                    means.copy_within(k * d..(k + 1) * d, out * d);
+                    covs.copy_within(k * d * d..(k + 1) * d * d, out * d * d);
+                }
+                out += 1;
+            }
+        }
+        weights.truncate(out);
+        means.truncate(out * d);
+        covs.truncate(out * d * d);
+    }
+
+    /// Packages the survivors (used by the `Gaussian`-level entry points).
+    fn finish(&mut self, mut w: Vec<f64>, means: &[f64], covs: &[f64]) -> Reduction {
+        let d = self.d;
+        let labels: Vec<usize> = if self.active.is_empty() {
+            (0..w.len()).collect()
+        } else {
+            (0..self.active.len()).filter(|&k| self.active[k]).collect()
+        };
+        let compacted = w.len() == labels.len();
+        let components = labels
+            .iter()
+            .enumerate()
+            .map(|(pos, &k)| {
+                let src = if compacted { pos } else { k };
+                Gaussian::from_valid(
+                    means[src * d..(src + 1) * d].to_vec(),
+                    covs[src * d * d..(src + 1) * d * d].to_vec(),
+                )
+            })
+            .collect();
+        if !compacted {
+            w = labels.iter().map(|&k| w[k]).collect();
+        }
+        Reduction { weights: w, components, labels, merges: std::mem::take(&mut self.merges) }
+    }
+}

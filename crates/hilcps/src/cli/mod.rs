@@ -1,0 +1,25 @@
+//! Argument parsing and dispatch.
+
+mod reduce;
+
+use clap::{Parser, Subcommand};
+
+/// Gaussian-mixture state prediction for human-in-the-loop systems.
+#[derive(Parser)]
+#[command(name = "hilcps", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Reduce(reduce::Args),
+}
+
+/// Parses the command line and runs the subcommand.
+pub fn run() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Reduce(a) => reduce::run(a),
+    }
+}

@@ -1,0 +1,60 @@
+//! Reading inputs and writing outputs whole or not at all.
+
+use anyhow::{Context, Result};
+use gmm_core::Mixture;
+use std::io::Write;
+use std::path::Path;
+
+/// Reads a mixture from JSON, or postcard when the file name ends in `.postcard`.
+/// Errors name the file.
+pub fn read_mixture(path: &Path) -> Result<Mixture> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let parsed = if path.extension().is_some_and(|e| e == "postcard") {
+        Mixture::from_postcard(&bytes)
+    } else {
+        let text = std::str::from_utf8(&bytes).with_context(|| format!("{} is not UTF-8 text", path.display()))?;
+        Mixture::from_json_str(text)
+    };
+    parsed.with_context(|| format!("invalid mixture in {}", path.display()))
+}
+
+/// Writes `bytes` to `path` atomically: into a temporary file beside it, then renamed
+/// over it, so a reader never sees a half-written file and a failure leaves no file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().with_context(|| format!("{} is not a file path", path.display()))?;
+    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let result = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Writes a mixture as JSON, or postcard when the name ends in `.postcard`.
+pub fn write_mixture(path: &Path, m: &Mixture) -> Result<()> {
+    if path.extension().is_some_and(|e| e == "postcard") {
+        write_atomic(path, &m.to_postcard())
+    } else {
+        let mut text = m.to_json_string();
+        text.push('\n');
+        write_atomic(path, text.as_bytes())
+    }
+}
+
+/// Writes `text` to `path` (atomically), or to standard output when `path` is `None`.
+pub fn emit(path: Option<&Path>, text: &str) -> Result<()> {
+    match path {
+        Some(p) => write_atomic(p, text.as_bytes()),
+        None => {
+            let mut out = std::io::stdout().lock();
+            out.write_all(text.as_bytes()).context("cannot write to standard output")?;
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,13 @@
+//! # hilcps
+//!
+//! The command-line front end of the hilcps workspace, and the pieces of it other
+//! tools reuse: file loading with errors that name the file, whole-or-nothing output
+//! files, and (in later work) plotting.
+//!
+//! The binary `hilcps` offers subcommands such as `reduce`:
+//!
+//! ```text
+//! hilcps reduce --input mixture.json --max-components 16 --output reduced.json
+//! ```
+
+pub mod files;

@@ -1,0 +1,51 @@
+//! `cargo xtask`: the project's automation, in Rust so that it runs wherever cargo does.
+//!
+//! - `cargo xtask test`: everything CI checks about behaviour (layers, then the tests).
+//! - `cargo xtask layers`: fails when a crate depends on one at or above it in the stack.
+//! - `cargo xtask bench [NAME...]`: runs criterion benchmarks, writes `target/bench/results.json`.
+
+mod bench;
+mod layers;
+
+use std::process::{Command, ExitCode};
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let result = match args.first().map(String::as_str) {
+        Some("layers") => layers::run(),
+        Some("test") => test(),
+        Some("bench") => bench::run(&args[1..]),
+        _ => Err(String::from(
+            "usage: cargo xtask <command>\n  test          layer check and the workspace tests\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n",
+        )),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("xtask: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The project's test command: the layer check, then every test of the workspace.
+fn test() -> Result<(), String> {
+    layers::run()?;
+    cargo(&["test", "--workspace", "--all-targets"])?;
+    cargo(&["test", "--workspace", "--doc"])
+}
+
+/// Runs `cargo ARGS` in the workspace root, failing on a non-zero exit.
+pub fn cargo(args: &[&str]) -> Result<(), String> {
+    let status = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        .args(args)
+        .current_dir(workspace_root())
+        .status()
+        .map_err(|e| format!("cannot run cargo: {e}"))?;
+    if status.success() { Ok(()) } else { Err(format!("`cargo {}` failed ({status})", args.join(" "))) }
+}
+
+/// The workspace root (the parent of this crate's directory).
+pub fn workspace_root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace root").to_path_buf()
+}
