@@ -82,6 +82,18 @@ impl Gaussian {
         Gaussian { mean, cov, factor, log_det }
     }
 
+    /// The same covariance about a new mean: cheap (the factorisation is reused).
+    pub fn with_mean(&self, mean: Vec<f64>) -> Result<Gaussian> {
+        check_point(&mean, self.dim())?;
+        Ok(Gaussian { mean, cov: self.cov.clone(), factor: self.factor.clone(), log_det: self.log_det })
+    }
+
+    /// The square-root factor `F` with `F F^T = covariance` (row-major): the lower
+    /// Cholesky factor when the covariance is definite, else `U sqrt(Lambda)`.
+    pub fn factor(&self) -> &[f64] {
+        &self.factor
+    }
+
     /// A point mass at `mean` (zero covariance).
     pub fn point_mass(mean: Vec<f64>) -> Result<Self> {
         let d = mean.len();

@@ -23,14 +23,14 @@ pub(crate) fn packed_len(d: usize) -> usize {
 /// Relative threshold under which a Cholesky pivot counts as zero: the conditional
 /// variance of a coordinate given the earlier ones is below `1e-13` of its own
 /// variance, i.e. the matrix is singular to within the rounding of its entries.
-pub(crate) const PIVOT_RTOL: f64 = 1e-13;
+pub const PIVOT_RTOL: f64 = 1e-13;
 
 /// Lower Cholesky factor of the symmetric matrix `a` (row-major, only the lower
 /// triangle is read) written into `l` (upper triangle set to zero).
 ///
 /// Returns `false` when a pivot is not clearly positive (relative to the original
 /// diagonal entry, see [`PIVOT_RTOL`]): the matrix is singular or indefinite.
-pub(crate) fn cholesky(a: &[f64], d: usize, l: &mut [f64]) -> bool {
+pub fn cholesky(a: &[f64], d: usize, l: &mut [f64]) -> bool {
     debug_assert!(a.len() >= d * d && l.len() >= d * d);
     for i in 0..d {
         for j in 0..=i {
@@ -57,7 +57,7 @@ pub(crate) fn cholesky(a: &[f64], d: usize, l: &mut [f64]) -> bool {
 
 /// `ln det` of a matrix from its lower Cholesky factor.
 #[inline]
-pub(crate) fn log_det_from_cholesky(l: &[f64], d: usize) -> f64 {
+pub fn log_det_from_cholesky(l: &[f64], d: usize) -> f64 {
     let mut s = 0.0;
     for i in 0..d {
         s += l[i * d + i].ln();
@@ -67,7 +67,7 @@ pub(crate) fn log_det_from_cholesky(l: &[f64], d: usize) -> f64 {
 
 /// Solves `L y = b` in place (forward substitution) for lower-triangular `L`.
 #[inline]
-pub(crate) fn solve_lower_in_place(l: &[f64], d: usize, b: &mut [f64]) {
+pub fn solve_lower_in_place(l: &[f64], d: usize, b: &mut [f64]) {
     for i in 0..d {
         let mut s = b[i];
         for k in 0..i {
@@ -117,8 +117,17 @@ pub(crate) fn log_det_packed_in_place(p: &mut [f64], d: usize) -> Option<f64> {
 /// `vectors` (row-major d x d). Jacobi is slow for large d but unconditionally
 /// accurate for the small matrices here, including singular and indefinite ones,
 /// which is what validation and the common-range projection need.
-pub(crate) fn symmetric_eigen(a: &[f64], d: usize, vectors: &mut [f64]) -> Vec<f64> {
-    let mut m = a[..d * d].to_vec();
+pub fn symmetric_eigen(a: &[f64], d: usize, vectors: &mut [f64]) -> Vec<f64> {
+    let mut work = vec![0.0; d * d];
+    let mut values = vec![0.0; d];
+    symmetric_eigen_into(a, d, &mut work, vectors, &mut values);
+    values
+}
+
+/// [`symmetric_eigen`] without allocation: `work` holds `d * d`, `values` `d`.
+pub fn symmetric_eigen_into(a: &[f64], d: usize, work: &mut [f64], vectors: &mut [f64], values: &mut [f64]) {
+    let m = work;
+    m[..d * d].copy_from_slice(&a[..d * d]);
     for i in 0..d {
         for j in 0..d {
             vectors[i * d + j] = if i == j { 1.0 } else { 0.0 };
@@ -171,12 +180,14 @@ pub(crate) fn symmetric_eigen(a: &[f64], d: usize, vectors: &mut [f64]) -> Vec<f
             }
         }
     }
-    (0..d).map(|i| m[i * d + i]).collect()
+    for i in 0..d {
+        values[i] = m[i * d + i];
+    }
 }
 
 /// `out = A S A^T` for `A` (m x d) and symmetric `S` (d x d); `tmp` holds m x d.
 /// The result is symmetrised exactly.
-pub(crate) fn congruence(a: &[f64], m: usize, d: usize, s: &[f64], tmp: &mut [f64], out: &mut [f64]) {
+pub fn congruence(a: &[f64], m: usize, d: usize, s: &[f64], tmp: &mut [f64], out: &mut [f64]) {
     for i in 0..m {
         for j in 0..d {
             let mut acc = 0.0;
@@ -199,7 +210,7 @@ pub(crate) fn congruence(a: &[f64], m: usize, d: usize, s: &[f64], tmp: &mut [f6
 }
 
 /// `out = A x` for `A` (m x d).
-pub(crate) fn mat_vec(a: &[f64], m: usize, d: usize, x: &[f64], out: &mut [f64]) {
+pub fn mat_vec(a: &[f64], m: usize, d: usize, x: &[f64], out: &mut [f64]) {
     for i in 0..m {
         let mut acc = 0.0;
         for k in 0..d {

@@ -196,6 +196,17 @@ pub struct Reducer {
     scratch_p: Vec<f64>,
     scratch_m: Vec<f64>,
     scratch_c: Vec<f64>,
+    scratch: Scratch,
+}
+
+/// Buffers for finding the cost space, kept so that a reduction allocates nothing.
+#[derive(Debug, Clone)]
+struct Scratch {
+    shift: Vec<f64>,
+    total_cov: Vec<f64>,
+    factor: Vec<f64>,
+    vectors: Vec<f64>,
+    values: Vec<f64>,
 }
 
 const NONE: usize = usize::MAX;
@@ -221,6 +232,13 @@ impl Reducer {
             scratch_p: vec![0.0; packed_len(d)],
             scratch_m: vec![0.0; d],
             scratch_c: vec![0.0; d * d],
+            scratch: Scratch {
+                shift: vec![0.0; d],
+                total_cov: vec![0.0; d * d],
+                factor: vec![0.0; d * d],
+                vectors: vec![0.0; d * d],
+                values: vec![0.0; d],
+            },
         }
     }
 
@@ -294,14 +312,15 @@ impl Reducer {
     fn choose_cost_space(&mut self, weights: &[f64], means: &[f64], covs: &[f64]) {
         let (d, n) = (self.d, weights.len());
         let total: f64 = weights.iter().sum();
+        let Scratch { shift, total_cov: tc, factor, vectors, values } = &mut self.scratch;
         // Total (law of total covariance) about the first mean, to avoid cancellation.
-        let mut shift = vec![0.0; d];
+        shift.fill(0.0);
         for k in 0..n {
             for a in 0..d {
                 shift[a] += weights[k] / total * (means[k * d + a] - means[a]);
             }
         }
-        let mut tc = vec![0.0; d * d];
+        tc.fill(0.0);
         for k in 0..n {
             let p = weights[k] / total;
             for a in 0..d {
@@ -312,27 +331,23 @@ impl Reducer {
                 }
             }
         }
-        let mut l = vec![0.0; d * d];
-        if linalg::cholesky(&tc, d, &mut l) {
+        if linalg::cholesky(tc, d, factor) {
             self.projected = false;
             self.r = d;
             let max_diag = (0..d).map(|a| tc[a * d + a]).fold(0.0f64, f64::max);
             self.delta = COST_REGULARISATION * max_diag;
             return;
         }
-        let mut v = vec![0.0; d * d];
-        let eig = linalg::symmetric_eigen(&tc, d, &mut v);
-        let max = eig.iter().copied().fold(0.0f64, f64::max);
-        let keep: Vec<usize> = (0..d).filter(|&k| eig[k] > RANGE_RTOL * max).collect();
+        linalg::symmetric_eigen_into(tc, d, factor, vectors, values);
+        let max = values.iter().copied().fold(0.0f64, f64::max);
         self.projected = true;
-        self.r = keep.len();
         self.basis.clear();
-        for &k in &keep {
-            for a in 0..d {
-                self.basis.push(v[a * d + k]);
-            }
+        let mut max_kept = 0.0f64;
+        for k in (0..d).filter(|&k| values[k] > RANGE_RTOL * max) {
+            self.basis.extend((0..d).map(|a| vectors[a * d + k]));
+            max_kept = max_kept.max(values[k]);
         }
-        let max_kept = keep.iter().map(|&k| eig[k]).fold(0.0f64, f64::max);
+        self.r = self.basis.len() / d;
         self.delta = COST_REGULARISATION * max_kept;
     }
 
@@ -381,25 +396,35 @@ impl Reducer {
 
     /// The cost of merging active components `i` and `j` in the cost space.
     fn pair_cost(&mut self, weights: &[f64], i: usize, j: usize) -> f64 {
-        let (r, pr) = (self.r, packed_len(self.r));
         let (wi, wj) = (weights[i], weights[j]);
+        let lij = self.merged_log_det(wi, wj, i, j);
+        let c = 0.5 * ((wi + wj) * lij - wi * self.log_dets[i] - wj * self.log_dets[j]);
+        if c.is_nan() { f64::INFINITY } else { c }
+    }
+
+    /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`; the merged packed
+    /// covariance (without `delta`) is left in `scratch_p` for [`Reducer::merge_cost_space`].
+    #[inline]
+    fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
+        let (r, pr) = (self.r, packed_len(self.r));
         let w = wi + wj;
         let (a, b) = (wi / w, wj / w);
-        let ab = a * b;
         let (mi, mj) = (&self.cmeans[i * r..(i + 1) * r], &self.cmeans[j * r..(j + 1) * r]);
         let (si, sj) = (&self.ccovs[i * pr..(i + 1) * pr], &self.ccovs[j * pr..(j + 1) * pr]);
-        let p = &mut self.scratch_p;
-        for x in 0..r {
-            let dx = mi[x] - mj[x];
-            let row = packed_index(x, 0);
-            for y in 0..=x {
-                let dy = mi[y] - mj[y];
-                p[row + y] = a * si[row + y] + b * sj[row + y] + ab * dx * dy;
-            }
+        let out = &mut self.scratch_p[..pr];
+        let delta = self.delta;
+        // Fixed sizes let the compiler unroll the d x d loops: this is the inner loop.
+        match r {
+            1 => merged_log_det_fixed::<1>(a, b, mi, mj, si, sj, delta, out),
+            2 => merged_log_det_fixed::<2>(a, b, mi, mj, si, sj, delta, out),
+            3 => merged_log_det_fixed::<3>(a, b, mi, mj, si, sj, delta, out),
+            4 => merged_log_det_fixed::<4>(a, b, mi, mj, si, sj, delta, out),
+            5 => merged_log_det_fixed::<5>(a, b, mi, mj, si, sj, delta, out),
+            6 => merged_log_det_fixed::<6>(a, b, mi, mj, si, sj, delta, out),
+            7 => merged_log_det_fixed::<7>(a, b, mi, mj, si, sj, delta, out),
+            8 => merged_log_det_fixed::<8>(a, b, mi, mj, si, sj, delta, out),
+            _ => merged_log_det_dyn(r, a, b, mi, mj, si, sj, delta, out, &mut self.scratch_c),
         }
-        let lij = self.regularised_log_det();
-        let c = 0.5 * (w * lij - wi * self.log_dets[i] - wj * self.log_dets[j]);
-        if c.is_nan() { f64::INFINITY } else { c }
     }
 
     #[inline]
@@ -471,27 +496,18 @@ impl Reducer {
         self.merges.push(Merge { i, j, cost });
     }
 
-    /// The cost-space merge, with the same arithmetic as [`Reducer::pair_cost`] so that
-    /// the cached `ln det` of the merged component is exactly the one the cost used.
+    /// The cost-space merge, through the same kernel as [`Reducer::pair_cost`], so the
+    /// cached `ln det` of the merged component is exactly the one its cost used.
     fn merge_cost_space(&mut self, wi: f64, wj: f64, i: usize, j: usize) {
         let (r, pr) = (self.r, packed_len(self.r));
+        let log_det = self.merged_log_det(wi, wj, i, j);
+        self.ccovs[i * pr..(i + 1) * pr].copy_from_slice(&self.scratch_p[..pr]);
         let w = wi + wj;
         let (a, b) = (wi / w, wj / w);
-        let ab = a * b;
-        for x in 0..r {
-            let dx = self.cmeans[i * r + x] - self.cmeans[j * r + x];
-            let row = packed_index(x, 0);
-            for y in 0..=x {
-                let dy = self.cmeans[i * r + y] - self.cmeans[j * r + y];
-                let v = a * self.ccovs[i * pr + row + y] + b * self.ccovs[j * pr + row + y] + ab * dx * dy;
-                self.scratch_p[row + y] = v;
-            }
-        }
-        self.ccovs[i * pr..(i + 1) * pr].copy_from_slice(&self.scratch_p[..pr]);
         for x in 0..r {
             self.cmeans[i * r + x] = a * self.cmeans[i * r + x] + b * self.cmeans[j * r + x];
         }
-        self.log_dets[i] = self.regularised_log_det();
+        self.log_dets[i] = log_det;
     }
 
     /// Recomputes the merged component's costs and repairs the best-partner cache.
@@ -565,4 +581,132 @@ impl Reducer {
         }
         Reduction { weights: w, components, labels, merges: std::mem::take(&mut self.merges) }
     }
+}
+
+/// Accumulates `ln` of a product of pivots with one `ln` call in the common case,
+/// flushing before the product could overflow or underflow.
+struct LogProduct {
+    prod: f64,
+    log: f64,
+}
+
+impl LogProduct {
+    #[inline(always)]
+    fn new() -> Self {
+        LogProduct { prod: 1.0, log: 0.0 }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, pivot: f64) {
+        self.prod *= pivot;
+        if !(self.prod > 1e-150 && self.prod < 1e150) {
+            self.log += self.prod.ln();
+            self.prod = 1.0;
+        }
+    }
+
+    #[inline(always)]
+    fn finish(self) -> f64 {
+        self.log + self.prod.ln()
+    }
+}
+
+/// `ln det(S + delta I)` for `S = a S_i + b S_j + a b (m_i - m_j)(m_i - m_j)^T` (packed),
+/// writing `S` into `out`; `+inf` if the factorisation fails.
+#[inline(always)]
+fn merged_log_det_fixed<const R: usize>(
+    a: f64,
+    b: f64,
+    mi: &[f64],
+    mj: &[f64],
+    si: &[f64],
+    sj: &[f64],
+    delta: f64,
+    out: &mut [f64],
+) -> f64 {
+    let ab = a * b;
+    let mut d = [0.0; R];
+    for x in 0..R {
+        d[x] = mi[x] - mj[x];
+    }
+    let mut m = [[0.0; R]; R];
+    let mut idx = 0;
+    for x in 0..R {
+        for y in 0..=x {
+            let v = a * si[idx] + b * sj[idx] + ab * d[x] * d[y];
+            out[idx] = v;
+            m[x][y] = v;
+            idx += 1;
+        }
+        m[x][x] += delta;
+    }
+    let mut log = LogProduct::new();
+    for j in 0..R {
+        let mut pivot = m[j][j];
+        for k in 0..j {
+            pivot -= m[j][k] * m[j][k];
+        }
+        if !(pivot > 0.0) {
+            return f64::INFINITY;
+        }
+        log.push(pivot);
+        let l = pivot.sqrt();
+        m[j][j] = l;
+        let inv = 1.0 / l;
+        for i in j + 1..R {
+            let mut s = m[i][j];
+            for k in 0..j {
+                s -= m[i][k] * m[j][k];
+            }
+            m[i][j] = s * inv;
+        }
+    }
+    log.finish()
+}
+
+/// [`merged_log_det_fixed`] for sizes above 8, with a caller-owned `r x r` scratch.
+fn merged_log_det_dyn(
+    r: usize,
+    a: f64,
+    b: f64,
+    mi: &[f64],
+    mj: &[f64],
+    si: &[f64],
+    sj: &[f64],
+    delta: f64,
+    out: &mut [f64],
+    m: &mut [f64],
+) -> f64 {
+    let ab = a * b;
+    let mut idx = 0;
+    for x in 0..r {
+        for y in 0..=x {
+            let v = a * si[idx] + b * sj[idx] + ab * (mi[x] - mj[x]) * (mi[y] - mj[y]);
+            out[idx] = v;
+            m[x * r + y] = v;
+            idx += 1;
+        }
+        m[x * r + x] += delta;
+    }
+    let mut log = LogProduct::new();
+    for j in 0..r {
+        let mut pivot = m[j * r + j];
+        for k in 0..j {
+            pivot -= m[j * r + k] * m[j * r + k];
+        }
+        if !(pivot > 0.0) {
+            return f64::INFINITY;
+        }
+        log.push(pivot);
+        let l = pivot.sqrt();
+        m[j * r + j] = l;
+        for i in j + 1..r {
+            let mut s = m[i * r + j];
+            for k in 0..j {
+                s -= m[i * r + k] * m[j * r + k];
+            }
+            m[i * r + j] = s / l;
+        }
+    }
+    log.finish()
 }

@@ -4,33 +4,7 @@
 //! Single-thread benchmarks run inside a one-thread rayon pool.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use gmm_core::{Gaussian, Mixture, ReduceOptions, Reducer};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
-
-/// A random `n`-component `d`-dimensional mixture with random SPD covariances
-/// `C = G G^T / d + 0.1 I` (G standard normal), means 3 x standard normal.
-fn random_mixture(n: usize, d: usize, seed: u64) -> Mixture {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut weights = Vec::with_capacity(n);
-    let mut comps = Vec::with_capacity(n);
-    for _ in 0..n {
-        let w: f64 = 0.5 + rand::RngExt::random::<f64>(&mut rng);
-        weights.push(w);
-        let mean: Vec<f64> = (0..d).map(|_| 3.0 * Distribution::<f64>::sample(&StandardNormal, &mut rng)).collect();
-        let g: Vec<f64> = (0..d * d).map(|_| StandardNormal.sample(&mut rng)).collect();
-        let mut c = vec![0.0; d * d];
-        for i in 0..d {
-            for j in 0..d {
-                c[i * d + j] = (0..d).map(|k| g[i * d + k] * g[j * d + k]).sum::<f64>() / d as f64;
-            }
-            c[i * d + i] += 0.1;
-        }
-        comps.push(Gaussian::new(mean, c).expect("SPD by construction"));
-    }
-    Mixture::normalised(weights, comps).expect("positive weights")
-}
+use gmm_core::{Mixture, ReduceOptions, Reducer};
 
 /// A rayon pool of `threads` threads, recorded for `cargo xtask bench` under `name`.
 fn pool(name: &str, threads: usize) -> rayon::ThreadPool {
@@ -40,8 +14,15 @@ fn pool(name: &str, threads: usize) -> rayon::ThreadPool {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a rayon pool")
 }
 
+fn fixture(name: &str) -> String {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(name);
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// The 48-component 6-D mixture of `fixtures/bench/runnalls_peers.py` (seed 7), so the
+/// peers and this benchmark time the same workload.
 fn reduce_48_to_16_6d(c: &mut Criterion) {
-    let mix = random_mixture(48, 6, 7);
+    let mix = Mixture::from_json_str(&fixture("bench/mix48_6d.json")).expect("valid fixture");
     let d = 6;
     let weights: Vec<f64> = mix.weights().to_vec();
     let means: Vec<f64> = mix.components().iter().flat_map(|g| g.mean().to_vec()).collect();
@@ -63,5 +44,26 @@ fn reduce_48_to_16_6d(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, reduce_48_to_16_6d);
+/// The conditionals `P(u | t)` at the 113 times 0..4.48 s of the 3-component
+/// `[t, u1, u2]` model of `fixtures/gmr` (the gmr 2.0.3 peer times the same loop).
+fn gmr_condition_113(c: &mut Criterion) {
+    let model = Mixture::from_json_str(&fixture("gmr/model.json")).expect("valid fixture");
+    let gmr = gmr::Conditioner::new(&model, &[0]).expect("conditionable");
+    let times: Vec<f64> = (0..113).map(|k| k as f64 * 0.04).collect();
+    let mut out = gmr.condition_flat(&[0.0]).expect("finite");
+    let mut scratch = [0.0];
+    let pool = pool("gmr_condition_113", 1);
+    c.bench_function("gmr_condition_113", |b| {
+        b.iter(|| {
+            pool.install(|| {
+                for t in &times {
+                    gmr.condition_into(&[*t], &mut scratch, &mut out).expect("finite");
+                    std::hint::black_box(&out);
+                }
+            })
+        })
+    });
+}
+
+criterion_group!(benches, reduce_48_to_16_6d, gmr_condition_113);
 criterion_main!(benches);

@@ -58,3 +58,34 @@ pub fn emit(path: Option<&Path>, text: &str) -> Result<()> {
         }
     }
 }
+
+/// Reads a CSV of points, `width` numbers a row, with an optional header row. Errors
+/// name the file and line.
+pub fn read_points_csv(path: &Path, width: usize) -> Result<Vec<f64>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let parsed: std::result::Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
+        match parsed {
+            Ok(v) if v.len() == width => {
+                if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
+                    anyhow::bail!("{}:{}: value {bad} is not finite", path.display(), n + 1);
+                }
+                out.extend(v);
+            }
+            Ok(v) => anyhow::bail!("{}:{}: expected {width} values, found {}", path.display(), n + 1, v.len()),
+            // A non-numeric first line is a header.
+            Err(_) if n == 0 && out.is_empty() => {}
+            Err(e) => anyhow::bail!("{}:{}: {e}", path.display(), n + 1),
+        }
+    }
+    if out.is_empty() {
+        anyhow::bail!("{}: no points", path.display());
+    }
+    Ok(out)
+}

@@ -1,5 +1,6 @@
 //! Argument parsing and dispatch.
 
+mod condition;
 mod reduce;
 
 use clap::{Parser, Subcommand};
@@ -15,11 +16,13 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     Reduce(reduce::Args),
+    Condition(condition::Args),
 }
 
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Reduce(a) => reduce::run(a),
+        Command::Condition(a) => condition::run(a),
     }
 }

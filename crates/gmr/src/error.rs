@@ -1,0 +1,53 @@
+//! The one error type of this crate.
+
+use thiserror::Error;
+
+/// What can go wrong when conditioning a mixture.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum GmrError {
+    /// An error from the mixture layer (invalid mixture, dimensions).
+    #[error(transparent)]
+    Mixture(#[from] gmm_core::GmmError),
+    /// A conditioning dimension is not a dimension of the joint model.
+    #[error("conditioning dimension {index} is out of range (the model has {dim} dimensions)")]
+    DimensionOutOfRange {
+        /// The index given.
+        index: usize,
+        /// The model's dimension.
+        dim: usize,
+    },
+    /// The same dimension was given twice.
+    #[error("conditioning dimension {0} given twice")]
+    RepeatedDimension(usize),
+    /// No dimension to condition on.
+    #[error("no conditioning dimension given")]
+    NothingGiven,
+    /// Every dimension is conditioned on: nothing is left to predict.
+    #[error("cannot condition on every dimension ({dim}): no output dimension is left")]
+    NoOutput {
+        /// The model's dimension.
+        dim: usize,
+    },
+    /// A component's covariance over the conditioning dimensions is singular, so its
+    /// marginal density (and the regression) is undefined.
+    #[error("component {component}: covariance over the conditioning dimensions is singular")]
+    SingularGiven {
+        /// The component.
+        component: usize,
+    },
+    /// A conditioning value of the wrong length.
+    #[error("conditioning value has {found} entries, expected {expected}")]
+    WrongLength {
+        /// Number of conditioning dimensions.
+        expected: usize,
+        /// Entries given.
+        found: usize,
+    },
+    /// A NaN or infinite conditioning value.
+    #[error("conditioning value {0} is not finite")]
+    NonFinite(usize),
+    /// A clamping range that is not `min <= max` and finite, or of the wrong length.
+    #[error("invalid clamping range: {0}")]
+    InvalidClamp(String),
+}

@@ -1,0 +1,115 @@
+//! `hilcps reduce` end to end: output form, moments kept, bad input refused cleanly.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn hilcps() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hilcps"))
+}
+
+fn fixture(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(rel)
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hilcps-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn reduces_to_the_asked_count_and_keeps_moments() {
+    let dir = scratch("ok");
+    let out = dir.join("reduced.json");
+    let status = hilcps()
+        .args(["reduce", "--input"])
+        .arg(fixture("runnalls/mix12_6d.json"))
+        .args(["--max-components", "4", "--output"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let reduced = gmm_core::Mixture::from_json_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let original =
+        gmm_core::Mixture::from_json_str(&std::fs::read_to_string(fixture("runnalls/mix12_6d.json")).unwrap()).unwrap();
+    assert_eq!(reduced.len(), 4);
+    for (a, b) in reduced.covariance().iter().zip(original.covariance()) {
+        assert!((a - b).abs() < 1e-12 * b.abs().max(1.0));
+    }
+    // Postcard output, and a threshold given in the `--flag=-x` form.
+    let pc = dir.join("reduced.postcard");
+    let status = hilcps()
+        .args(["reduce", "--input"])
+        .arg(&out)
+        .args(["--max-components", "2", "--threshold=-1.5", "--output"])
+        .arg(&pc)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    // A negative threshold refuses every merge: the 4 components stay.
+    assert_eq!(gmm_core::Mixture::from_postcard(&std::fs::read(&pc).unwrap()).unwrap().len(), 4);
+}
+
+#[test]
+fn bad_input_fails_with_a_message_and_no_output_file() {
+    let dir = scratch("bad");
+    let cases = [
+        ("nan.json", "{\"weights\": [1.0], \"means\": [[0, NaN]], \"covariances\": [[[1, 0], [0, 1]]]}", "line 1"),
+        ("weights.json", "{\"weights\": [0.4, 0.4], \"means\": [[0], [1]], \"covariances\": [[[1]], [[1]]]}", "sum"),
+        (
+            "indefinite.json",
+            "{\"weights\": [1.0], \"means\": [[0, 0]], \"covariances\": [[[1, 2], [2, 1]]]}",
+            "semi-definite",
+        ),
+        ("shape.json", "{\"weights\": [1.0], \"means\": [[0, 0]], \"covariances\": [[[1, 0]]]}", "component 0"),
+        ("empty.json", "", "JSON"),
+    ];
+    for (name, text, needle) in cases {
+        let input = dir.join(name);
+        std::fs::write(&input, text).unwrap();
+        let out = dir.join(format!("{name}.out.json"));
+        let o = hilcps()
+            .args(["reduce", "--input"])
+            .arg(&input)
+            .args(["--max-components", "1", "--output"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{name} accepted");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(name), "{name}: error does not name the file: {err}");
+        assert!(err.contains(needle), "{name}: error does not say `{needle}`: {err}");
+        assert!(!out.exists(), "{name}: an output file was written");
+    }
+    let o = hilcps().args(["reduce", "--input", "/nonexistent.json", "--max-components", "0"]).output().unwrap();
+    assert!(!o.status.success());
+}
+
+#[test]
+fn condition_prints_one_object_per_value() {
+    let o = hilcps()
+        .args(["condition", "--model"])
+        .arg(fixture("gmr/model.json"))
+        .args(["--given", "0", "--at=-5,0.04,100"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let arr = v.as_array().unwrap();
+    assert_eq!(arr.len(), 3);
+    assert_eq!(arr[1]["at"][0].as_f64(), Some(0.04));
+    let w: f64 = arr[2]["weights"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).sum();
+    assert!((w - 1.0).abs() < 1e-15);
+    assert_eq!(arr[0]["means"][0].as_array().unwrap().len(), 2);
+    assert_eq!(arr[0]["covariance"].as_array().unwrap().len(), 2);
+    // Conditioning on every dimension, or on one out of range, is refused.
+    for given in ["0,1,2", "3"] {
+        let o = hilcps()
+            .args(["condition", "--model"])
+            .arg(fixture("gmr/model.json"))
+            .args(["--given", given, "--at", "1"])
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "--given {given} accepted");
+    }
+}
