@@ -3,7 +3,8 @@
 //! Gaussian mixtures of any dimension, and the operations a mixture-based predictor
 //! needs: densities in log space, sampling, marginals, affine maps, the convolution of
 //! independent mixtures, moment-preserving merges, Runnalls' KL-bound reduction,
-//! closed-form integrated squared error, and JSON / postcard files.
+//! box probabilities accurate deep in the tails, closed-form integrated squared error,
+//! and JSON / postcard files.
 //!
 //! The idea: propagating a mixture through `x' = A x + B u` with a mixture-distributed
 //! input multiplies the component count every step. Runnalls (2007) keeps it bounded by
@@ -46,6 +47,7 @@ pub mod linalg;
 pub mod merge;
 pub mod mixture;
 pub mod reduce;
+pub mod region;
 
 pub use error::{GmmError, Result};
 pub use gaussian::Gaussian;
@@ -54,3 +56,4 @@ pub use linalg::log_sum_exp;
 pub use merge::{merge_pair, merge_set};
 pub use mixture::Mixture;
 pub use reduce::{Merge, ReduceOptions, Reducer, Reduction, reduce, reduce_reference, runnalls_cost};
+pub use region::{BoxProbability, BoxRegion};

@@ -193,6 +193,9 @@ pub struct Reducer {
     active: Vec<bool>,
     active_count: usize,
     merges: Vec<Merge>,
+    /// Pairs whose costs are due, and their costs (batched evaluation).
+    pairs: Vec<(usize, usize)>,
+    pair_costs: Vec<f64>,
     scratch_p: Vec<f64>,
     scratch_m: Vec<f64>,
     scratch_c: Vec<f64>,
@@ -229,6 +232,8 @@ impl Reducer {
             active: Vec::new(),
             active_count: 0,
             merges: Vec::new(),
+            pairs: Vec::new(),
+            pair_costs: Vec::new(),
             scratch_p: vec![0.0; packed_len(d)],
             scratch_m: vec![0.0; d],
             scratch_c: vec![0.0; d * d],
@@ -290,16 +295,16 @@ impl Reducer {
     fn prepare(&mut self, weights: &[f64], means: &[f64], covs: &[f64]) {
         let (d, n) = (self.d, weights.len());
         self.choose_cost_space(weights, means, covs);
-        let (r, pr) = (self.r, packed_len(self.r));
-        self.cmeans.resize(n * r, 0.0);
-        self.ccovs.resize(n * pr, 0.0);
+        let (pr, (ms, cs)) = (packed_len(self.r), self.strides());
+        self.cmeans.resize(n * ms, 0.0);
+        self.ccovs.resize(n * cs, 0.0);
         for k in 0..n {
             let (m, s) = (&means[k * d..(k + 1) * d], &covs[k * d * d..(k + 1) * d * d]);
             self.project(m, s, k);
         }
         self.log_dets.resize(n, 0.0);
         for k in 0..n {
-            self.scratch_p[..pr].copy_from_slice(&self.ccovs[k * pr..(k + 1) * pr]);
+            self.scratch_p[..pr].copy_from_slice(&self.ccovs[k * cs..k * cs + pr]);
             self.log_dets[k] = self.regularised_log_det();
         }
         self.active.clear();
@@ -351,11 +356,18 @@ impl Reducer {
         self.delta = COST_REGULARISATION * max_kept;
     }
 
+    /// Storage strides of the cost-space means and packed covariances: padded to the
+    /// largest fixed kernel size, so the kernel sees fixed-length arrays (no bounds
+    /// checks, full unrolling).
+    fn strides(&self) -> (usize, usize) {
+        if self.r <= MAX_FIXED { (MAX_FIXED, packed_len(MAX_FIXED)) } else { (self.r, packed_len(self.r)) }
+    }
+
     /// Writes component `k`'s cost-space mean and packed covariance.
     fn project(&mut self, m: &[f64], s: &[f64], k: usize) {
-        let (d, r, pr) = (self.d, self.r, packed_len(self.r));
-        let cm = &mut self.cmeans[k * r..(k + 1) * r];
-        let cs = &mut self.ccovs[k * pr..(k + 1) * pr];
+        let (d, r, pr, (ms, cstride)) = (self.d, self.r, packed_len(self.r), self.strides());
+        let cm = &mut self.cmeans[k * ms..k * ms + r];
+        let cs = &mut self.ccovs[k * cstride..k * cstride + pr];
         if !self.projected {
             cm.copy_from_slice(m);
             for a in 0..d {
@@ -398,33 +410,85 @@ impl Reducer {
     fn pair_cost(&mut self, weights: &[f64], i: usize, j: usize) -> f64 {
         let (wi, wj) = (weights[i], weights[j]);
         let lij = self.merged_log_det(wi, wj, i, j);
-        let c = 0.5 * ((wi + wj) * lij - wi * self.log_dets[i] - wj * self.log_dets[j]);
-        if c.is_nan() { f64::INFINITY } else { c }
+        self.cost_from(wi, wj, lij, i, j)
     }
 
     /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`; the merged packed
     /// covariance (without `delta`) is left in `scratch_p` for [`Reducer::merge_cost_space`].
-    #[inline]
     fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
-        let (r, pr) = (self.r, packed_len(self.r));
+        let (r, pr, (ms, cs)) = (self.r, packed_len(self.r), self.strides());
         let w = wi + wj;
         let (a, b) = (wi / w, wj / w);
-        let (mi, mj) = (&self.cmeans[i * r..(i + 1) * r], &self.cmeans[j * r..(j + 1) * r]);
-        let (si, sj) = (&self.ccovs[i * pr..(i + 1) * pr], &self.ccovs[j * pr..(j + 1) * pr]);
-        let out = &mut self.scratch_p[..pr];
+        let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
+        let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
+        merged_packed(r, a, b, mi, mj, si, sj, &mut self.scratch_p[..pr]);
         let delta = self.delta;
-        // Fixed sizes let the compiler unroll the d x d loops: this is the inner loop.
-        match r {
-            1 => merged_log_det_fixed::<1>(a, b, mi, mj, si, sj, delta, out),
-            2 => merged_log_det_fixed::<2>(a, b, mi, mj, si, sj, delta, out),
-            3 => merged_log_det_fixed::<3>(a, b, mi, mj, si, sj, delta, out),
-            4 => merged_log_det_fixed::<4>(a, b, mi, mj, si, sj, delta, out),
-            5 => merged_log_det_fixed::<5>(a, b, mi, mj, si, sj, delta, out),
-            6 => merged_log_det_fixed::<6>(a, b, mi, mj, si, sj, delta, out),
-            7 => merged_log_det_fixed::<7>(a, b, mi, mj, si, sj, delta, out),
-            8 => merged_log_det_fixed::<8>(a, b, mi, mj, si, sj, delta, out),
-            _ => merged_log_det_dyn(r, a, b, mi, mj, si, sj, delta, out, &mut self.scratch_c),
+        macro_rules! one {
+            ($r:literal) => {
+                merged_log_det_lanes::<$r, 1>([a], [b], [fixed(mi)], [fixed(mj)], [fixed(si)], [fixed(sj)], delta)[0]
+            };
         }
+        match r {
+            1 => one!(1),
+            2 => one!(2),
+            3 => one!(3),
+            4 => one!(4),
+            5 => one!(5),
+            6 => one!(6),
+            7 => one!(7),
+            8 => one!(8),
+            _ => merged_log_det_dyn(r, a, b, mi, mj, si, sj, delta, &mut self.scratch_c),
+        }
+    }
+
+    /// Costs of the pairs in `self.pairs`, into `self.pair_costs`, four at a time.
+    fn batch_costs(&mut self, weights: &[f64]) {
+        let (r, (ms, cs)) = (self.r, self.strides());
+        let n_pairs = self.pairs.len();
+        self.pair_costs.resize(n_pairs, 0.0);
+        let full = if (1..=8).contains(&r) { n_pairs / LANES * LANES } else { 0 };
+        for start in (0..full).step_by(LANES) {
+            let pairs: [(usize, usize); LANES] = std::array::from_fn(|l| self.pairs[start + l]);
+            let w: [(f64, f64); LANES] = pairs.map(|(i, j)| (weights[i], weights[j]));
+            let a = w.map(|(wi, wj)| wi / (wi + wj));
+            let b = w.map(|(wi, wj)| wj / (wi + wj));
+            let mi = pairs.map(|(i, _)| fixed(&self.cmeans[i * ms..(i + 1) * ms]));
+            let mj = pairs.map(|(_, j)| fixed(&self.cmeans[j * ms..(j + 1) * ms]));
+            let si = pairs.map(|(i, _)| fixed(&self.ccovs[i * cs..(i + 1) * cs]));
+            let sj = pairs.map(|(_, j)| fixed(&self.ccovs[j * cs..(j + 1) * cs]));
+            let delta = self.delta;
+            macro_rules! lanes {
+                ($r:literal) => {
+                    merged_log_det_lanes::<$r, LANES>(a, b, mi, mj, si, sj, delta)
+                };
+            }
+            let lij = match r {
+                1 => lanes!(1),
+                2 => lanes!(2),
+                3 => lanes!(3),
+                4 => lanes!(4),
+                5 => lanes!(5),
+                6 => lanes!(6),
+                7 => lanes!(7),
+                _ => lanes!(8),
+            };
+            for l in 0..LANES {
+                let (i, j) = pairs[l];
+                let (wi, wj) = w[l];
+                self.pair_costs[start + l] = self.cost_from(wi, wj, lij[l], i, j);
+            }
+        }
+        for k in full..n_pairs {
+            let (i, j) = self.pairs[k];
+            self.pair_costs[k] = self.pair_cost(weights, i, j);
+        }
+    }
+
+    /// `B(i, j)` from the merged `ln det`.
+    #[inline]
+    fn cost_from(&self, wi: f64, wj: f64, lij: f64, i: usize, j: usize) -> f64 {
+        let c = 0.5 * ((wi + wj) * lij - wi * self.log_dets[i] - wj * self.log_dets[j]);
+        if c.is_nan() { f64::INFINITY } else { c }
     }
 
     #[inline]
@@ -436,12 +500,15 @@ impl Reducer {
     fn fill_cost_table(&mut self, weights: &[f64]) {
         let n = weights.len();
         self.costs.resize(n * (n - 1) / 2, 0.0);
+        // Pairs in cost-table order, so the batch output is the table itself.
+        self.pairs.clear();
         for j in 1..n {
             for i in 0..j {
-                let c = self.pair_cost(weights, i, j);
-                self.costs[Self::cost_index(i, j)] = c;
+                self.pairs.push((i, j));
             }
         }
+        self.batch_costs(weights);
+        self.costs.copy_from_slice(&self.pair_costs);
         self.best_cost.resize(n, f64::INFINITY);
         self.best_j.resize(n, NONE);
         for i in 0..n {
@@ -499,13 +566,13 @@ impl Reducer {
     /// The cost-space merge, through the same kernel as [`Reducer::pair_cost`], so the
     /// cached `ln det` of the merged component is exactly the one its cost used.
     fn merge_cost_space(&mut self, wi: f64, wj: f64, i: usize, j: usize) {
-        let (r, pr) = (self.r, packed_len(self.r));
+        let (r, pr, (ms, cs)) = (self.r, packed_len(self.r), self.strides());
         let log_det = self.merged_log_det(wi, wj, i, j);
-        self.ccovs[i * pr..(i + 1) * pr].copy_from_slice(&self.scratch_p[..pr]);
+        self.ccovs[i * cs..i * cs + pr].copy_from_slice(&self.scratch_p[..pr]);
         let w = wi + wj;
         let (a, b) = (wi / w, wj / w);
         for x in 0..r {
-            self.cmeans[i * r + x] = a * self.cmeans[i * r + x] + b * self.cmeans[j * r + x];
+            self.cmeans[i * ms + x] = a * self.cmeans[i * ms + x] + b * self.cmeans[j * ms + x];
         }
         self.log_dets[i] = log_det;
     }
@@ -513,12 +580,15 @@ impl Reducer {
     /// Recomputes the merged component's costs and repairs the best-partner cache.
     fn update_after_merge(&mut self, weights: &[f64], i: usize, j: usize) {
         let n = self.active.len();
+        self.pairs.clear();
         for k in 0..n {
             if k != i && self.active[k] {
-                let (a, b) = if k < i { (k, i) } else { (i, k) };
-                let c = self.pair_cost(weights, a, b);
-                self.costs[Self::cost_index(a, b)] = c;
+                self.pairs.push(if k < i { (k, i) } else { (i, k) });
             }
+        }
+        self.batch_costs(weights);
+        for (&(a, b), &c) in self.pairs.iter().zip(&self.pair_costs) {
+            self.costs[Self::cost_index(a, b)] = c;
         }
         for k in 0..n {
             if !self.active[k] {
@@ -583,88 +653,147 @@ impl Reducer {
     }
 }
 
-/// Accumulates `ln` of a product of pivots with one `ln` call in the common case,
-/// flushing before the product could overflow or underflow.
-struct LogProduct {
-    prod: f64,
-    log: f64,
+/// Lanes of the batched cost kernel: four pair costs computed side by side, so the
+/// dependent chain of each Cholesky (a square root and a division a column) overlaps
+/// with the others'. Lanes are independent and each follows exactly the operations of
+/// a one-lane call, so batching never changes a result bit.
+const LANES: usize = 4;
+
+/// A running product of pivots stays inside this range, else the `ln` of each pivot is
+/// summed instead (no overflow, underflow or loss of precision in subnormals).
+const PRODUCT_RANGE: (f64, f64) = (1e-290, 1e290);
+
+/// The largest cost-space dimension served by the fixed-size kernel.
+const MAX_FIXED: usize = 8;
+const MAX_PACKED: usize = MAX_FIXED * (MAX_FIXED + 1) / 2;
+
+/// A padded storage block as a fixed-length array.
+#[inline(always)]
+fn fixed<const N: usize>(s: &[f64]) -> &[f64; N] {
+    s[..N].try_into().expect("blocks are padded to the fixed size")
 }
 
-impl LogProduct {
+/// `L` values processed side by side, element by element (written out, not looped,
+/// so the compiler keeps them in registers and vectorises them).
+#[derive(Clone, Copy)]
+struct Lanes<const L: usize>([f64; L]);
+
+macro_rules! lanewise {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl<const L: usize> std::ops::$trait for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, o: Self) -> Self {
+                Lanes(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+            }
+        }
+    };
+}
+lanewise!(Add, add, +);
+lanewise!(Sub, sub, -);
+lanewise!(Mul, mul, *);
+
+impl<const L: usize> Lanes<L> {
     #[inline(always)]
-    fn new() -> Self {
-        LogProduct { prod: 1.0, log: 0.0 }
+    fn splat(v: f64) -> Self {
+        Lanes([v; L])
     }
 
     #[inline(always)]
-    fn push(&mut self, pivot: f64) {
-        self.prod *= pivot;
-        if !(self.prod > 1e-150 && self.prod < 1e150) {
-            self.log += self.prod.ln();
-            self.prod = 1.0;
+    fn gather(src: [&[f64]; L], idx: usize) -> Self {
+        Lanes(std::array::from_fn(|l| src[l][idx]))
+    }
+}
+
+/// `ln det(S + delta I)` for each lane's `S = a S_i + b S_j + a b (m_i - m_j)(m_i - m_j)^T`
+/// (packed inputs); `+inf` for a lane whose factorisation fails.
+#[inline(always)]
+fn merged_log_det_lanes<const R: usize, const L: usize>(
+    a: [f64; L],
+    b: [f64; L],
+    mi: [&[f64; MAX_FIXED]; L],
+    mj: [&[f64; MAX_FIXED]; L],
+    si: [&[f64; MAX_PACKED]; L],
+    sj: [&[f64; MAX_PACKED]; L],
+    delta: f64,
+) -> [f64; L] {
+    let (av, bv) = (Lanes(a), Lanes(b));
+    let ab = av * bv;
+    let (mi, mj) = (mi.map(|m| &m[..]), mj.map(|m| &m[..]));
+    let (si, sj) = (si.map(|s| &s[..]), sj.map(|s| &s[..]));
+    let d: [Lanes<L>; R] = std::array::from_fn(|x| Lanes::gather(mi, x) - Lanes::gather(mj, x));
+    // The lower triangle of S + delta I, packed.
+    let mut m = [Lanes::splat(0.0); MAX_PACKED];
+    for x in 0..R {
+        for y in 0..x + 1 {
+            let idx = x * (x + 1) / 2 + y;
+            m[idx] = av * Lanes::gather(si, idx) + bv * Lanes::gather(sj, idx) + ab * d[x] * d[y];
+        }
+        m[x * (x + 1) / 2 + x] = m[x * (x + 1) / 2 + x] + Lanes::splat(delta);
+    }
+    let mut pivots = [[0.0; L]; R];
+    let mut failed = [false; L];
+    for j in 0..R {
+        let jj = j * (j + 1) / 2;
+        let mut pivot = m[jj + j];
+        for k in 0..j {
+            pivot = pivot - m[jj + k] * m[jj + k];
+        }
+        // A failed lane goes on with a harmless pivot; its result is discarded.
+        let mut ljj = [0.0; L];
+        let mut inv = [0.0; L];
+        for l in 0..L {
+            let p = pivot.0[l];
+            failed[l] |= !(p > 0.0);
+            let p = if p > 0.0 { p } else { 1.0 };
+            pivots[j][l] = p;
+            ljj[l] = p.sqrt();
+            inv[l] = 1.0 / ljj[l];
+        }
+        m[jj + j] = Lanes(ljj);
+        for i in j + 1..R {
+            let ii = i * (i + 1) / 2;
+            let mut s = m[ii + j];
+            for k in 0..j {
+                s = s - m[ii + k] * m[jj + k];
+            }
+            m[ii + j] = s * Lanes(inv);
         }
     }
-
-    #[inline(always)]
-    fn finish(self) -> f64 {
-        self.log + self.prod.ln()
+    let mut out = [0.0; L];
+    for l in 0..L {
+        out[l] = if failed[l] { f64::INFINITY } else { log_of_product(&pivots, l) };
     }
+    out
 }
 
-/// `ln det(S + delta I)` for `S = a S_i + b S_j + a b (m_i - m_j)(m_i - m_j)^T` (packed),
-/// writing `S` into `out`; `+inf` if the factorisation fails.
+/// `ln` of the product of lane `l`'s pivots: one `ln` call when the running product
+/// stays in [`PRODUCT_RANGE`], a sum of `ln`s otherwise.
 #[inline(always)]
-fn merged_log_det_fixed<const R: usize>(
-    a: f64,
-    b: f64,
-    mi: &[f64],
-    mj: &[f64],
-    si: &[f64],
-    sj: &[f64],
-    delta: f64,
-    out: &mut [f64],
-) -> f64 {
-    let ab = a * b;
-    let mut d = [0.0; R];
-    for x in 0..R {
-        d[x] = mi[x] - mj[x];
+fn log_of_product<const R: usize, const L: usize>(pivots: &[[f64; L]; R], l: usize) -> f64 {
+    let mut prod = 1.0;
+    let mut in_range = true;
+    for p in pivots {
+        prod *= p[l];
+        in_range &= prod > PRODUCT_RANGE.0 && prod < PRODUCT_RANGE.1;
     }
-    let mut m = [[0.0; R]; R];
+    if in_range { prod.ln() } else { pivots.iter().map(|p| p[l].ln()).sum() }
+}
+
+/// The packed merged covariance `a S_i + b S_j + a b (m_i - m_j)(m_i - m_j)^T`, with
+/// the arithmetic of [`merged_log_det_lanes`].
+fn merged_packed(r: usize, a: f64, b: f64, mi: &[f64], mj: &[f64], si: &[f64], sj: &[f64], out: &mut [f64]) {
     let mut idx = 0;
-    for x in 0..R {
+    for x in 0..r {
         for y in 0..=x {
-            let v = a * si[idx] + b * sj[idx] + ab * d[x] * d[y];
-            out[idx] = v;
-            m[x][y] = v;
+            out[idx] = a * si[idx] + b * sj[idx] + a * b * (mi[x] - mj[x]) * (mi[y] - mj[y]);
             idx += 1;
         }
-        m[x][x] += delta;
     }
-    let mut log = LogProduct::new();
-    for j in 0..R {
-        let mut pivot = m[j][j];
-        for k in 0..j {
-            pivot -= m[j][k] * m[j][k];
-        }
-        if !(pivot > 0.0) {
-            return f64::INFINITY;
-        }
-        log.push(pivot);
-        let l = pivot.sqrt();
-        m[j][j] = l;
-        let inv = 1.0 / l;
-        for i in j + 1..R {
-            let mut s = m[i][j];
-            for k in 0..j {
-                s -= m[i][k] * m[j][k];
-            }
-            m[i][j] = s * inv;
-        }
-    }
-    log.finish()
 }
 
-/// [`merged_log_det_fixed`] for sizes above 8, with a caller-owned `r x r` scratch.
+/// [`merged_log_det_lanes`] for one pair of size above 8, with a caller-owned `r x r`
+/// scratch `m` (same arithmetic, same product rule).
 fn merged_log_det_dyn(
     r: usize,
     a: f64,
@@ -674,21 +803,19 @@ fn merged_log_det_dyn(
     si: &[f64],
     sj: &[f64],
     delta: f64,
-    out: &mut [f64],
     m: &mut [f64],
 ) -> f64 {
-    let ab = a * b;
     let mut idx = 0;
     for x in 0..r {
         for y in 0..=x {
-            let v = a * si[idx] + b * sj[idx] + ab * (mi[x] - mj[x]) * (mi[y] - mj[y]);
-            out[idx] = v;
-            m[x * r + y] = v;
+            m[x * r + y] = a * si[idx] + b * sj[idx] + a * b * (mi[x] - mj[x]) * (mi[y] - mj[y]);
             idx += 1;
         }
         m[x * r + x] += delta;
     }
-    let mut log = LogProduct::new();
+    let mut prod = 1.0;
+    let mut in_range = true;
+    let mut log_sum = 0.0;
     for j in 0..r {
         let mut pivot = m[j * r + j];
         for k in 0..j {
@@ -697,16 +824,19 @@ fn merged_log_det_dyn(
         if !(pivot > 0.0) {
             return f64::INFINITY;
         }
-        log.push(pivot);
+        prod *= pivot;
+        in_range &= prod > PRODUCT_RANGE.0 && prod < PRODUCT_RANGE.1;
+        log_sum += pivot.ln();
         let l = pivot.sqrt();
         m[j * r + j] = l;
+        let inv = 1.0 / l;
         for i in j + 1..r {
             let mut s = m[i * r + j];
             for k in 0..j {
                 s -= m[i * r + k] * m[j * r + k];
             }
-            m[i * r + j] = s / l;
+            m[i * r + j] = s * inv;
         }
     }
-    log.finish()
+    if in_range { prod.ln() } else { log_sum }
 }

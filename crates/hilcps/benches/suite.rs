@@ -3,15 +3,17 @@
 //! Each benchmark's criterion id is its name in `target/bench/results.json`.
 //! Single-thread benchmarks run inside a one-thread rayon pool.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use gmm_core::{Mixture, ReduceOptions, Reducer};
 
-/// A rayon pool of `threads` threads, recorded for `cargo xtask bench` under `name`.
-fn pool(name: &str, threads: usize) -> rayon::ThreadPool {
+/// Records that benchmark `name` runs on `threads` threads (for `cargo xtask bench`).
+/// Single-thread benchmarks run on the calling thread, which `main` makes the only
+/// thread of rayon's global pool; others get a pool of their own.
+fn pool(name: &str, threads: usize) -> Option<rayon::ThreadPool> {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench/threads");
     // The record is informational: a failure to write it must not stop the benchmark.
     let _ = std::fs::create_dir_all(&dir).and_then(|()| std::fs::write(dir.join(name), threads.to_string()));
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a rayon pool")
+    (threads > 1).then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a rayon pool"))
 }
 
 fn fixture(name: &str) -> String {
@@ -30,16 +32,14 @@ fn reduce_48_to_16_6d(c: &mut Criterion) {
     let mut reducer = Reducer::new(d);
     let options = ReduceOptions::new(16);
     let (mut w, mut m, mut s) = (weights.clone(), means.clone(), covs.clone());
-    let pool = pool("reduce_48_to_16_6d", 1);
+    pool("reduce_48_to_16_6d", 1);
     c.bench_function("reduce_48_to_16_6d", |b| {
         b.iter(|| {
-            pool.install(|| {
-                w.clone_from(&weights);
-                m.clone_from(&means);
-                s.clone_from(&covs);
-                reducer.reduce_flat(&mut w, &mut m, &mut s, &options).expect("valid input");
-                std::hint::black_box(&w);
-            })
+            w.clone_from(&weights);
+            m.clone_from(&means);
+            s.clone_from(&covs);
+            reducer.reduce_flat(&mut w, &mut m, &mut s, &options).expect("valid input");
+            std::hint::black_box(&w);
         })
     });
 }
@@ -52,18 +52,38 @@ fn gmr_condition_113(c: &mut Criterion) {
     let times: Vec<f64> = (0..113).map(|k| k as f64 * 0.04).collect();
     let mut out = gmr.condition_flat(&[0.0]).expect("finite");
     let mut scratch = [0.0];
-    let pool = pool("gmr_condition_113", 1);
+    pool("gmr_condition_113", 1);
     c.bench_function("gmr_condition_113", |b| {
         b.iter(|| {
-            pool.install(|| {
-                for t in &times {
-                    gmr.condition_into(&[*t], &mut scratch, &mut out).expect("finite");
-                    std::hint::black_box(&out);
-                }
-            })
+            for t in &times {
+                gmr.condition_into(&[*t], &mut scratch, &mut out).expect("finite");
+                std::hint::black_box(&out);
+            }
         })
     });
 }
 
-criterion_group!(benches, reduce_48_to_16_6d, gmr_condition_113);
-criterion_main!(benches);
+/// The box [-0.5, 1.0] x [-1.0, 1.5] under mean [0.3, -0.2], covariance
+/// [[1.0, 0.6], [0.6, 2.0]] (scipy: 45 us through a frozen distribution, 3 us bare Genz).
+fn rect_prob_2d(c: &mut Criterion) {
+    let g = gmm_core::Gaussian::new(vec![0.3, -0.2], vec![1.0, 0.6, 0.6, 2.0]).expect("SPD");
+    let region = gmm_core::BoxRegion::new(vec![0, 1], vec![-0.5, -1.0], vec![1.0, 1.5]).expect("a box");
+    pool("rect_prob_2d", 1);
+    c.bench_function("rect_prob_2d", |b| {
+        b.iter(|| std::hint::black_box(g.box_probability(std::hint::black_box(&region))))
+    });
+}
+
+criterion_group!(benches, reduce_48_to_16_6d, gmr_condition_113, rect_prob_2d);
+
+fn main() {
+    // One rayon thread, the bench thread itself: single-thread benchmarks pay no
+    // hand-off to a worker.
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .use_current_thread()
+        .build_global()
+        .expect("the global pool is configured once");
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch.
 
 mod condition;
+mod prob;
 mod reduce;
 
 use clap::{Parser, Subcommand};
@@ -17,6 +18,7 @@ struct Cli {
 enum Command {
     Reduce(reduce::Args),
     Condition(condition::Args),
+    Prob(prob::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -24,5 +26,6 @@ pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Reduce(a) => reduce::run(a),
         Command::Condition(a) => condition::run(a),
+        Command::Prob(a) => prob::run(a),
     }
 }

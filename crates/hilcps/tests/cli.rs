@@ -1,4 +1,4 @@
-//! `hilcps reduce` end to end: output form, moments kept, bad input refused cleanly.
+//! The CLI end to end: output forms, moments kept, bad input refused cleanly.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -111,5 +111,26 @@ fn condition_prints_one_object_per_value() {
             .output()
             .unwrap();
         assert!(!o.status.success(), "--given {given} accepted");
+    }
+}
+
+#[test]
+fn prob_prints_the_box_mass_and_refuses_bad_boxes() {
+    let dir = scratch("prob");
+    let mix = dir.join("g.json");
+    std::fs::write(&mix, r#"{"weights": [1.0], "means": [[0.3, -0.2]], "covariances": [[[1.0, 0.6], [0.6, 2.0]]]}"#)
+        .unwrap();
+    let run = |args: &[&str]| hilcps().args(["prob", "--input"]).arg(&mix).args(args).output().unwrap();
+    let o = run(&["--dims", "0,1", "--lower=-inf,-inf", "--upper=inf,inf"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["probability"].as_f64(), Some(1.0));
+    assert!(v.get("error_estimate").is_none());
+    let o = run(&["--dims", "0", "--lower=-7", "--upper=-6"]);
+    let p = serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["probability"].as_f64().unwrap();
+    // P(-7.3 < Z < -6.3) for the standardised first coordinate.
+    assert!(p > 1e-11 && p < 2e-10, "{p}");
+    for bad in [&["--dims", "0", "--lower=1", "--upper=0"][..], &["--dims", "2", "--lower=0", "--upper=1"][..]] {
+        assert!(!run(bad).status.success(), "{bad:?} accepted");
     }
 }

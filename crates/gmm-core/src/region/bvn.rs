@@ -1,0 +1,684 @@
+//! Standard bivariate normal probabilities (unit variances, correlation
+//! `rho`), accurate in relative terms far into the tails.
+//!
+//! Two algorithms:
+//!
+//! * **Fast path**: A. Genz's `BVND` (Genz 2004, "Numerical computation of
+//!   rectangular bivariate and trivariate normal and t probabilities",
+//!   Statistics and Computing 14:251-260), i.e. the Drezner & Wesolowsky
+//!   (1989) integral over the correlation with 6/12/20-point Gauss-Legendre
+//!   rules, plus Genz's asymptotic expansion for `|rho| >= 0.925`. Its
+//!   absolute error is about 1e-16, so a rectangle obtained by four-term
+//!   inclusion-exclusion is accurate in *relative* terms only when it is not
+//!   small. It is used when the result is at least [`FAST_PATH_MIN`].
+//! * **Robust path**: the rectangle as a one-dimensional integral of the
+//!   conditional probability,
+//!   `P = int_{l1}^{u1} phi(x) [Phi((u2 - rho x)/s) - Phi((l2 - rho x)/s)] dx`
+//!   with `s = sqrt(1 - rho^2)`, where the bracket is computed by
+//!   [`log_norm_interval`] (no cancellation in either tail, nor for narrow
+//!   intervals). The integrand is log-concave (it is a marginal of a
+//!   log-concave density restricted to a convex set), so it is integrated in
+//!   log space relative to its maximum: find the mode by golden-section
+//!   search, truncate where the log integrand has dropped by about 50 (a
+//!   relative truncation, valid at any scale of the mass), and apply adaptive
+//!   Gauss-Kronrod (7/15) subdivision to a relative tolerance of 1e-13.
+//!
+//! Exact special cases: `rho = 0` is a product of 1-D intervals and
+//! `rho = ±1` puts all mass on the line `y = ±x`.
+//!
+//! # Inputs
+//! Bounds may be infinite; `rho` is clamped to `[-1, 1]`. An empty box
+//! (`upper <= lower` in any coordinate) has probability 0. Callers validate
+//! that no argument is NaN (checked only by `debug_assert!`).
+
+// The quadrature tables are published values, kept digit for digit.
+#![allow(clippy::excessive_precision)]
+
+use super::normal::{TWO_PI, log_norm_interval, log_norm_interval_width, log_norm_pdf, norm_interval, norm_sf};
+
+/// Smallest fast-path result accepted without the robust integration. The
+/// four-term inclusion-exclusion carries an absolute error of a few 1e-16,
+/// i.e. at most ~1e-11 relative at this size, well inside the 1e-10 target.
+pub const FAST_PATH_MIN: f64 = 1e-4;
+
+/// Gauss-Legendre half-rules (weights, positive nodes) on `[-1, 1]` with
+/// 6, 12 and 20 points, as used by Genz's `BVND`.
+const GL6: [(f64, f64); 3] = [
+    (0.171_324_492_379_170_5, 0.932_469_514_203_152_2),
+    (0.360_761_573_048_138_4, 0.661_209_386_466_264_7),
+    (0.467_913_934_572_690_4, 0.238_619_186_083_197),
+];
+const GL12: [(f64, f64); 6] = [
+    (0.047_175_336_386_511_77, 0.981_560_634_246_719_1),
+    (0.106_939_325_995_318_3, 0.904_117_256_370_475),
+    (0.160_078_328_543_346_4, 0.769_902_674_194_305),
+    (0.203_167_426_723_065_9, 0.587_317_954_286_617_1),
+    (0.233_492_536_538_354_7, 0.367_831_498_998_180_2),
+    (0.249_147_045_813_402_9, 0.125_233_408_511_469_2),
+];
+const GL20: [(f64, f64); 10] = [
+    (0.017_614_007_139_152_12, 0.993_128_599_185_094_9),
+    (0.040_601_429_800_386_94, 0.963_971_927_277_913_8),
+    (0.062_672_048_334_109_06, 0.912_234_428_251_325_9),
+    (0.083_276_741_576_704_75, 0.839_116_971_822_218_8),
+    (0.101_930_119_817_240_4, 0.746_331_906_460_150_8),
+    (0.118_194_531_961_518_4, 0.636_053_680_726_515),
+    (0.131_688_638_449_176_6, 0.510_867_001_950_827_1),
+    (0.142_096_109_318_382_1, 0.373_706_088_715_419_6),
+    (0.149_172_986_472_603_7, 0.227_785_851_141_645_1),
+    (0.152_753_387_130_725_9, 0.076_526_521_133_497_33),
+];
+
+/// Genz's choice of rule by `|rho|`.
+fn gl_rule(rho: f64) -> &'static [(f64, f64)] {
+    let r = rho.abs();
+    if r < 0.3 {
+        &GL6
+    } else if r < 0.75 {
+        &GL12
+    } else {
+        &GL20
+    }
+}
+
+/// Maximum number of nodes in a rule (both halves of the 20-point rule).
+const MAX_NODES: usize = 20;
+
+/// The Drezner-Wesolowsky integrand's `rho`-dependent parts for
+/// `|rho| < 0.925`, precomputed once per `rho` so that each orthant costs only
+/// one `exp` per node (this is what keeps a rectangle under a microsecond).
+///
+/// `P(X > h, Y > k) = Q(h) Q(k) + asin(rho)/(4 pi) sum_i w_i
+///  exp((sn_i h k - (h^2 + k^2)/2) / (1 - sn_i^2))`, `sn_i = sin(asin(rho) (1 ± x_i)/2)`.
+struct ModerateRho {
+    n: usize,
+    w: [f64; MAX_NODES],
+    sn: [f64; MAX_NODES],
+    inv_c2: [f64; MAX_NODES],
+    scale: f64,
+}
+
+impl ModerateRho {
+    fn new(rho: f64) -> Self {
+        let asr = rho.asin();
+        let mut out = ModerateRho {
+            n: 0,
+            w: [0.0; MAX_NODES],
+            sn: [0.0; MAX_NODES],
+            inv_c2: [0.0; MAX_NODES],
+            scale: asr / (2.0 * TWO_PI),
+        };
+        for &(w, x) in gl_rule(rho) {
+            for t in [1.0 - x, 1.0 + x] {
+                let sn = (asr * t * 0.5).sin();
+                out.w[out.n] = w;
+                out.sn[out.n] = sn;
+                out.inv_c2[out.n] = 1.0 / ((1.0 - sn) * (1.0 + sn));
+                out.n += 1;
+            }
+        }
+        out
+    }
+
+    /// `P(X > h, Y > k)` given finite `h, k` and their tails `qh = Q(h)`, `qk = Q(k)`.
+    fn upper(&self, h: f64, k: f64, qh: f64, qk: f64) -> f64 {
+        let hk = h * k;
+        let hs = 0.5 * (h * h + k * k);
+        let mut sum = 0.0;
+        for i in 0..self.n {
+            sum += self.w[i] * ((self.sn[i] * hk - hs) * self.inv_c2[i]).exp();
+        }
+        sum * self.scale + qh * qk
+    }
+}
+
+/// Genz's `BVND` branch for `0.925 <= |rho| < 1` and finite `h, k`: an
+/// expansion of the integrand in `1 - rho^2` whose singular part is
+/// integrated exactly, the remainder by Gauss-Legendre.
+fn upper_strong(h: f64, k: f64, rho: f64) -> f64 {
+    let k = if rho < 0.0 { -k } else { k };
+    let hk = h * k;
+    let a2 = (1.0 - rho) * (1.0 + rho);
+    let mut a = a2.sqrt();
+    let bs = (h - k) * (h - k);
+    let c = (4.0 - hk) / 8.0;
+    let d = (12.0 - hk) / 16.0;
+    let asr = -0.5 * (bs / a2 + hk);
+    let mut bvn = 0.0;
+    if asr > -100.0 {
+        bvn = a * asr.exp() * (1.0 - c * (bs - a2) * (1.0 - d * bs / 5.0) / 3.0 + c * d * a2 * a2 / 5.0);
+    }
+    if -hk < 100.0 {
+        let b = bs.sqrt();
+        bvn -= (-hk / 2.0).exp() * TWO_PI.sqrt() * norm_sf(b / a) * b * (1.0 - c * bs * (1.0 - d * bs / 5.0) / 3.0);
+    }
+    a *= 0.5;
+    for &(w, x) in &GL20 {
+        for t in [1.0 - x, 1.0 + x] {
+            let xs = (a * t) * (a * t);
+            let rs = (1.0 - xs).sqrt();
+            let asr = -0.5 * (bs / xs + hk);
+            if asr > -100.0 {
+                bvn += a
+                    * w
+                    * asr.exp()
+                    * ((-hk * (1.0 - rs) / (2.0 * (1.0 + rs))).exp() / rs - (1.0 + c * xs * (1.0 + d * xs)));
+            }
+        }
+    }
+    let bvn = -bvn / TWO_PI;
+    if rho > 0.0 {
+        bvn + norm_sf(h.max(k))
+    } else if k > h {
+        // k here is -k of the caller: P(h < X < -k) minus the correction.
+        norm_interval(h, k) - bvn
+    } else {
+        -bvn
+    }
+}
+
+/// `P(X > h, Y > k)` with infinite ends and `|rho| = 1` resolved exactly, or
+/// `None` if the general formula is needed.
+fn upper_special(h: f64, k: f64, rho: f64) -> Option<f64> {
+    if h == f64::INFINITY || k == f64::INFINITY {
+        return Some(0.0);
+    }
+    if h == f64::NEG_INFINITY {
+        return Some(norm_sf(k));
+    }
+    if k == f64::NEG_INFINITY {
+        return Some(norm_sf(h));
+    }
+    if rho >= 1.0 {
+        return Some(norm_sf(h.max(k)));
+    }
+    if rho <= -1.0 {
+        // Y = -X: P(h < X < -k).
+        return Some(norm_interval(h, -k));
+    }
+    None
+}
+
+/// Upper orthant probability `P(X > h, Y > k)` of the standard bivariate
+/// normal with correlation `rho` (clamped to `[-1, 1]`), by Genz's method
+/// (Genz 2004, `BVND`). Infinite `h`, `k` allowed.
+///
+/// Absolute error about 1e-16; relative accuracy is *not* guaranteed for
+/// small results with `rho < 0` (the method subtracts), use [`bvn_rect`] for
+/// tail-accurate rectangles.
+pub fn bvn_upper(h: f64, k: f64, rho: f64) -> f64 {
+    debug_assert!(!h.is_nan() && !k.is_nan() && !rho.is_nan());
+    let rho = rho.clamp(-1.0, 1.0);
+    if let Some(p) = upper_special(h, k, rho) {
+        return p;
+    }
+    let p = if rho == 0.0 {
+        norm_sf(h) * norm_sf(k)
+    } else if rho.abs() < 0.925 {
+        ModerateRho::new(rho).upper(h, k, norm_sf(h), norm_sf(k))
+    } else {
+        upper_strong(h, k, rho)
+    };
+    p.clamp(0.0, 1.0)
+}
+
+/// Box probability `P(l1 < X < u1, l2 < Y < u2)` for the standard bivariate
+/// normal with correlation `rho` (clamped to `[-1, 1]`); infinite bounds allowed.
+///
+/// Absolute error below 1e-15 and relative error below 1e-10 wherever the
+/// result is at least 1e-300: in the body through Genz's inclusion-exclusion
+/// (about 0.3 us), elsewhere (tails, boxes much narrower than 1, boxes
+/// against a strong correlation) through the robust log-space integral
+/// described in the module docs. Returns 0 for an empty box.
+pub fn bvn_rect(lower: [f64; 2], upper: [f64; 2], rho: f64) -> f64 {
+    match classify(lower, upper, rho) {
+        Rect::Empty => 0.0,
+        Rect::Exact(p) => p,
+        Rect::Fast(p) => p,
+        Rect::LogExact(lp) => lp.exp(),
+        Rect::Robust(r) => r.log_mass().exp(),
+    }
+}
+
+/// `ln P(l1 < X < u1, l2 < Y < u2)`: as [`bvn_rect`] but without underflow,
+/// finite for every non-empty box with finite-magnitude bounds; `-inf` for an
+/// empty box.
+pub fn log_bvn_rect(lower: [f64; 2], upper: [f64; 2], rho: f64) -> f64 {
+    match classify(lower, upper, rho) {
+        Rect::Empty => f64::NEG_INFINITY,
+        Rect::Exact(p) | Rect::Fast(p) => p.ln(),
+        Rect::Robust(r) => r.log_mass(),
+        Rect::LogExact(lp) => lp,
+    }
+}
+
+/// How a rectangle is evaluated.
+enum Rect {
+    Empty,
+    /// Closed form (`rho = 0` or `|rho| = 1`) representable in linear space.
+    Exact(f64),
+    /// Closed form whose value may underflow: its logarithm.
+    LogExact(f64),
+    /// Accepted fast-path value.
+    Fast(f64),
+    /// Needs the conditional integral.
+    Robust(Conditional),
+}
+
+/// `a > b`, false for NaN (so a NaN box is treated as empty, never NaN out).
+fn strictly_greater(a: f64, b: f64) -> bool {
+    a.partial_cmp(&b) == Some(std::cmp::Ordering::Greater)
+}
+
+fn classify(lower: [f64; 2], upper: [f64; 2], rho: f64) -> Rect {
+    debug_assert!(lower.iter().chain(&upper).all(|v| !v.is_nan()) && !rho.is_nan());
+    let rho = rho.clamp(-1.0, 1.0);
+    let [l1, l2] = lower;
+    let [u1, u2] = upper;
+    if !(strictly_greater(u1, l1) && strictly_greater(u2, l2)) {
+        return Rect::Empty;
+    }
+    if let Some(r) = degenerate(l1, u1, l2, u2, rho) {
+        return r;
+    }
+    let fast = genz_rect(l1, u1, l2, u2, rho);
+    if fast >= FAST_PATH_MIN {
+        return Rect::Fast(fast.min(1.0));
+    }
+    Rect::Robust(Conditional::new(l1, u1, l2, u2, rho))
+}
+
+/// Exact forms for `rho = 0` (independence) and `|rho| = 1` (all mass on a
+/// line), falling back to log form where the linear value would underflow.
+fn degenerate(l1: f64, u1: f64, l2: f64, u2: f64, rho: f64) -> Option<Rect> {
+    if rho == 0.0 {
+        let p = norm_interval(l1, u1) * norm_interval(l2, u2);
+        if p > LINEAR_MIN {
+            return Some(Rect::Exact(p));
+        }
+        let lp = log_norm_interval(l1, u1) + log_norm_interval(l2, u2);
+        return Some(Rect::LogExact(lp));
+    }
+    let (a, b) = if rho >= 1.0 {
+        (l1.max(l2), u1.min(u2))
+    } else if rho <= -1.0 {
+        (l1.max(-u2), u1.min(-l2))
+    } else {
+        return None;
+    };
+    if b.partial_cmp(&a) != Some(std::cmp::Ordering::Greater) {
+        return Some(Rect::Empty);
+    }
+    let p = norm_interval(a, b);
+    if p > LINEAR_MIN { Some(Rect::Exact(p)) } else { Some(Rect::LogExact(log_norm_interval(a, b))) }
+}
+
+/// Below this a product of linear probabilities may have lost precision to
+/// gradual underflow; the log form is used instead.
+const LINEAR_MIN: f64 = 1e-290;
+
+/// Four-term inclusion-exclusion of Genz orthant probabilities, sharing the
+/// tail probabilities and (for `|rho| < 0.925`) the quadrature's sines.
+fn genz_rect(l1: f64, u1: f64, l2: f64, u2: f64, rho: f64) -> f64 {
+    let terms = [(l1, l2, 1.0), (u1, l2, -1.0), (l1, u2, -1.0), (u1, u2, 1.0)];
+    let mut sum = 0.0;
+    if rho.abs() < 0.925 {
+        let rule = ModerateRho::new(rho);
+        let (q1l, q1u, q2l, q2u) = (norm_sf(l1), norm_sf(u1), norm_sf(l2), norm_sf(u2));
+        let qs = [(q1l, q2l), (q1u, q2l), (q1l, q2u), (q1u, q2u)];
+        for (&(h, k, sign), &(qh, qk)) in terms.iter().zip(&qs) {
+            let p = match upper_special(h, k, rho) {
+                Some(p) => p,
+                None => rule.upper(h, k, qh, qk),
+            };
+            sum += sign * p;
+        }
+    } else {
+        for &(h, k, sign) in &terms {
+            sum += sign * bvn_upper(h, k, rho);
+        }
+    }
+    sum
+}
+
+// ---------------------------------------------------------------------------
+// Robust path: integral of the conditional probability, in log space.
+// ---------------------------------------------------------------------------
+
+/// `ln` of the integrand `phi(x) P(l2 < Y < u2 | X = x)`, with the box
+/// oriented so that `x` is the integration variable.
+struct Conditional {
+    /// Integration range of `x`.
+    lo: f64,
+    hi: f64,
+    /// Bounds of the other variable.
+    l2: f64,
+    u2: f64,
+    rho: f64,
+    /// Conditional standard deviation `sqrt(1 - rho^2)`.
+    sd: f64,
+    /// Width of the conditional interval, `(u2 - l2) / sd`, computed once
+    /// from the exact bound difference (infinite for a half-line).
+    cond_width: f64,
+}
+
+/// Half-width beyond which a coordinate is considered unbounded when
+/// comparing the two possible integration variables.
+const CLIP: f64 = 40.0;
+
+/// Drop of the log integrand at which the range is truncated: by
+/// log-concavity the neglected mass is below `exp(-39)` of the total.
+const TRUNC_LO: f64 = 40.0;
+const TRUNC_HI: f64 = 60.0;
+
+impl Conditional {
+    /// Integrate over whichever variable has the shorter range: the other
+    /// one is then handled exactly by the 1-D interval function, and a short
+    /// range needs fewer quadrature nodes (a strip `R x [2, 2 + 1e-6]` is a
+    /// trivial integral over `y`, but a sharply peaked one over `x`).
+    fn new(l1: f64, u1: f64, l2: f64, u2: f64, rho: f64) -> Self {
+        let width = |l: f64, u: f64| u.min(CLIP) - l.max(-CLIP);
+        let sd = ((1.0 - rho) * (1.0 + rho)).sqrt();
+        let (lo, hi, l2, u2) = if width(l2, u2) < width(l1, u1) { (l2, u2, l1, u1) } else { (l1, u1, l2, u2) };
+        Conditional { lo, hi, l2, u2, rho, sd, cond_width: (u2 - l2) / sd }
+    }
+
+    /// Log integrand at a finite `x`.
+    fn log_f(&self, x: f64) -> f64 {
+        let m = self.rho * x;
+        let a = (self.l2 - m) / self.sd;
+        if a.is_finite() && self.cond_width.is_finite() {
+            return log_norm_pdf(x) + log_norm_interval_width(a, self.cond_width);
+        }
+        let b = (self.u2 - m) / self.sd;
+        log_norm_pdf(x) + log_norm_interval(a, b)
+    }
+
+    /// Finite range `[a, b]` of `x` guaranteed to hold everything within
+    /// `TRUNC_HI` of the maximum of the log integrand: since the conditional
+    /// probability is at most 1, `ln f(x) <= ln phi(x)`, so the maximum is at
+    /// least `ln f(x0)` for any admissible `x0`.
+    fn bracket(&self) -> (f64, f64) {
+        let x0 = 0.0_f64.clamp(self.lo, self.hi);
+        let lf0 = self.log_f(x0);
+        let r = if lf0.is_finite() { (-2.0 * (lf0 - TRUNC_HI - 1.0 + 0.918_938_533_204_672_8)).sqrt() } else { CLIP };
+        (self.lo.max(-r).min(x0), self.hi.min(r).max(x0))
+    }
+
+    /// Maximiser and maximum of the concave log integrand on `[a, b]`, by
+    /// golden-section search.
+    fn mode(&self, mut a: f64, mut b: f64) -> (f64, f64) {
+        const G: f64 = 0.618_033_988_749_894_8;
+        let tol = 1e-10 * (b - a);
+        let mut c = b - G * (b - a);
+        let mut d = a + G * (b - a);
+        let (mut fc, mut fd) = (self.log_f(c), self.log_f(d));
+        // The cap guarantees termination once the bracket reaches the
+        // floating-point resolution (0.618^100 ~ 1e-21 of the start).
+        for _ in 0..100 {
+            if b - a <= tol {
+                break;
+            }
+            if fc >= fd {
+                b = d;
+                d = c;
+                fd = fc;
+                c = b - G * (b - a);
+                fc = self.log_f(c);
+            } else {
+                a = c;
+                c = d;
+                fc = fd;
+                d = a + G * (b - a);
+                fd = self.log_f(d);
+            }
+        }
+        // The ends themselves may beat the interior (mode on the boundary).
+        [(a, self.log_f(a)), (b, self.log_f(b)), (c, fc), (d, fd)]
+            .into_iter()
+            .fold((a, f64::NEG_INFINITY), |best, p| if p.1 > best.1 { p } else { best })
+    }
+
+    /// Point between `x_in` (at the mode) and `x_out` where the log integrand
+    /// is between `top - TRUNC_HI` and `top - TRUNC_LO` (or `x_out` itself if
+    /// the integrand never drops that far), by bisection.
+    fn truncate(&self, x_in: f64, x_out: f64, top: f64) -> f64 {
+        if self.log_f(x_out) >= top - TRUNC_HI {
+            return x_out;
+        }
+        let (mut inside, mut outside) = (x_in, x_out);
+        for _ in 0..200 {
+            let mid = 0.5 * (inside + outside);
+            let v = self.log_f(mid);
+            if v > top - TRUNC_LO {
+                inside = mid;
+            } else if v < top - TRUNC_HI {
+                outside = mid;
+            } else {
+                return mid;
+            }
+        }
+        outside
+    }
+
+    /// `ln P` for the box.
+    fn log_mass(&self) -> f64 {
+        let (a, b) = self.bracket();
+        let (xm, top) = self.mode(a, b);
+        if !top.is_finite() {
+            return f64::NEG_INFINITY;
+        }
+        let xa = self.truncate(xm, a, top);
+        let xb = self.truncate(xm, b, top);
+        let f = |x: f64| (self.log_f(x) - top).exp();
+        let total = adaptive_gk(&f, &[xa, xm, xb]);
+        top + total.ln()
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Adaptive Gauss-Kronrod quadrature.
+// ---------------------------------------------------------------------------
+
+/// Kronrod 15-point nodes (positive half, descending, centre last) and
+/// weights; the 7-point Gauss rule uses the odd-indexed nodes (QUADPACK `qk15`).
+const XGK: [f64; 8] = [
+    0.991_455_371_120_812_6,
+    0.949_107_912_342_758_5,
+    0.864_864_423_359_769_1,
+    0.741_531_185_599_394_4,
+    0.586_087_235_467_691_1,
+    0.405_845_151_377_397_2,
+    0.207_784_955_007_898_5,
+    0.0,
+];
+const WGK: [f64; 8] = [
+    0.022_935_322_010_529_22,
+    0.063_092_092_629_978_55,
+    0.104_790_010_322_250_2,
+    0.140_653_259_715_525_9,
+    0.169_004_726_639_267_9,
+    0.190_350_578_064_785_4,
+    0.204_432_940_075_298_9,
+    0.209_482_141_084_727_8,
+];
+const WG: [f64; 4] =
+    [0.129_484_966_168_869_7, 0.279_705_391_489_276_7, 0.381_830_050_505_118_9, 0.417_959_183_673_469_4];
+
+/// One Gauss-Kronrod 7/15 panel on `[a, b]`: (Kronrod estimate, |K - G|).
+fn gk15(f: &impl Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
+    let c = 0.5 * (a + b);
+    let h = 0.5 * (b - a);
+    let fc = f(c);
+    let mut k = WGK[7] * fc;
+    let mut g = WG[3] * fc;
+    for i in 0..7 {
+        let s = f(c - h * XGK[i]) + f(c + h * XGK[i]);
+        k += WGK[i] * s;
+        if i % 2 == 1 {
+            g += WG[i / 2] * s;
+        }
+    }
+    (k * h, ((k - g) * h).abs())
+}
+
+/// Relative tolerance of the adaptive quadrature. `|K15 - G7|` overstates
+/// the error of the Kronrod value by orders of magnitude for smooth
+/// integrands, so the delivered accuracy is far better than this.
+const QUAD_RTOL: f64 = 1e-13;
+const QUAD_MAX_PANELS: usize = 400;
+
+/// Globally adaptive quadrature of a non-negative `f` over consecutive
+/// intervals `pts[0]..pts[1]..`: bisect the panel with the largest error
+/// until the summed error is below `QUAD_RTOL` of the summed estimate.
+fn adaptive_gk(f: &impl Fn(f64) -> f64, pts: &[f64]) -> f64 {
+    let mut panels: Vec<(f64, f64, f64, f64)> = Vec::with_capacity(64);
+    for w in pts.windows(2) {
+        if w[1] > w[0] {
+            let (v, e) = gk15(f, w[0], w[1]);
+            panels.push((w[0], w[1], v, e));
+        }
+    }
+    loop {
+        let total: f64 = panels.iter().map(|p| p.2).sum();
+        let err: f64 = panels.iter().map(|p| p.3).sum();
+        if err <= QUAD_RTOL * total.abs() || panels.len() >= QUAD_MAX_PANELS {
+            return total;
+        }
+        let Some((worst, _)) = panels.iter().enumerate().max_by(|x, y| x.1.3.total_cmp(&y.1.3)) else {
+            return total;
+        };
+        let (a, b, _, _) = panels.swap_remove(worst);
+        let m = 0.5 * (a + b);
+        if !(m > a && m < b) {
+            // Cannot split further in floating point: accept as is.
+            return total;
+        }
+        let (v1, e1) = gk15(f, a, m);
+        let (v2, e2) = gk15(f, m, b);
+        panels.push((a, m, v1, e1));
+        panels.push((m, b, v2, e2));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn rel(a: f64, b: f64) -> f64 {
+        if a == b { 0.0 } else { (a - b).abs() / b.abs() }
+    }
+
+    #[test]
+    fn kronrod_rule_is_exact_for_degree_22() {
+        // K15 integrates x^n exactly for n <= 22 and G7 for n <= 13; a typo
+        // in any node or weight breaks one of these.
+        for n in 0..=22 {
+            let f = |x: f64| x.powi(n);
+            let (k, _) = gk15(&f, 0.0, 1.0);
+            assert!(rel(k, 1.0 / (n as f64 + 1.0)) < 1e-14, "n={n} k={k}");
+        }
+        let f = |x: f64| x.powi(12);
+        let (_, e) = gk15(&f, 0.0, 1.0);
+        assert!(e < 1e-15, "G7 not exact at degree 12: {e}");
+        let g = |x: f64| x.powi(14);
+        let (_, e) = gk15(&g, 0.0, 1.0);
+        assert!(e > 1e-10, "G7 unexpectedly exact at degree 14: {e}");
+    }
+
+    #[test]
+    fn gauss_legendre_rules_integrate_polynomials() {
+        for rule in [&GL6[..], &GL12[..], &GL20[..]] {
+            let n = 2 * rule.len();
+            for deg in (0..2 * n).step_by(2) {
+                let s: f64 = rule.iter().map(|&(w, x)| 2.0 * w * x.powi(deg as i32)).sum();
+                let exact = 2.0 / (deg as f64 + 1.0);
+                assert!(rel(s, exact) < 1e-14, "n={n} deg={deg}");
+            }
+        }
+    }
+
+    #[test]
+    fn orthant_closed_form() {
+        for &r in &[-0.999, -0.99, -0.9, -0.5, -0.2, 0.0, 0.1, 0.5, 0.93, 0.99, 1.0, -1.0] {
+            let exact = 0.25 + f64::asin(r) / (2.0 * PI);
+            let g = bvn_upper(0.0, 0.0, r);
+            assert!((g - exact).abs() < 1e-15, "r={r} genz={g} exact={exact}");
+            let p = bvn_rect([0.0, 0.0], [f64::INFINITY; 2], r);
+            assert!((p - exact).abs() < 1e-15 && rel(p, exact) < 1e-12, "r={r} p={p}");
+        }
+    }
+
+    #[test]
+    fn rho_zero_is_product() {
+        let boxes = [([-1.0, 0.5], [2.0, 3.0]), ([7.0, -9.0], [8.0, -8.0])];
+        for (l, u) in boxes {
+            let p = bvn_rect(l, u, 0.0);
+            let q = norm_interval(l[0], u[0]) * norm_interval(l[1], u[1]);
+            assert!(rel(p, q) < 1e-15);
+            // Tiny correlation goes through Genz/robust: must be continuous.
+            let p1 = bvn_rect(l, u, 1e-9);
+            assert!(rel(p1, q) < 1e-6, "{p1} vs {q}");
+        }
+    }
+
+    #[test]
+    fn symmetries() {
+        let cases = [
+            ([-0.5, -1.0], [1.0, 1.5], 0.4),
+            ([6.0, 6.5], [7.0, 8.0], -0.9),
+            ([2.0, -3.0], [3.0, -2.0], -0.99),
+            ([-8.0, 6.0], [-7.0, 7.0], 0.5),
+        ];
+        for (l, u, r) in cases {
+            let p = bvn_rect(l, u, r);
+            // Swap the coordinates.
+            let ps = bvn_rect([l[1], l[0]], [u[1], u[0]], r);
+            // Negate both coordinates.
+            let pn = bvn_rect([-u[0], -u[1]], [-l[0], -l[1]], r);
+            // Negate one coordinate and the correlation.
+            let p1 = bvn_rect([-u[0], l[1]], [-l[0], u[1]], -r);
+            for q in [ps, pn, p1] {
+                assert!(rel(q, p) < 1e-11, "{l:?} {u:?} {r}: {p} vs {q}");
+            }
+        }
+    }
+
+    #[test]
+    fn additivity_across_split() {
+        // Splitting a box in two must add up, on either path.
+        let (l, u, r) = ([-1.0, -2.0], [3.0, 1.0], -0.7);
+        let whole = bvn_rect(l, u, r);
+        let left = bvn_rect(l, [0.2, u[1]], r);
+        let right = bvn_rect([0.2, l[1]], u, r);
+        assert!(rel(left + right, whole) < 1e-14);
+        let (l, u, r) = ([6.0, 6.0], [9.0, 9.0], 0.9);
+        let whole = bvn_rect(l, u, r);
+        let a = bvn_rect(l, [6.3, u[1]], r);
+        let b = bvn_rect([6.3, l[1]], u, r);
+        assert!(rel(a + b, whole) < 1e-11, "{} vs {whole}", a + b);
+    }
+
+    #[test]
+    fn log_rect_matches_where_representable_and_survives_underflow() {
+        let (l, u, r) = ([7.0, 7.0], [8.0, 8.0], -0.5);
+        let p = bvn_rect(l, u, r);
+        assert!(rel(log_bvn_rect(l, u, r), p.ln()) < 1e-13);
+        let lp = log_bvn_rect([30.0, 30.0], [31.0, 31.0], -0.9);
+        assert!(lp.is_finite() && lp < -700.0 * 10.0, "{lp}");
+        assert_eq!(bvn_rect([30.0, 30.0], [31.0, 31.0], -0.9), 0.0);
+    }
+
+    #[test]
+    fn degenerate_correlations() {
+        // rho = 1: X = Y.
+        let p = bvn_rect([0.0, 0.5], [2.0, 3.0], 1.0);
+        assert!(rel(p, norm_interval(0.5, 2.0)) < 1e-15);
+        // rho = -1: Y = -X, so X in (max(l1, -u2), min(u1, -l2)).
+        let p = bvn_rect([0.0, -1.5], [2.0, 3.0], -1.0);
+        assert!(rel(p, norm_interval(0.0, 1.5)) < 1e-15);
+        assert_eq!(bvn_rect([0.0, 0.0], [1.0, 1.0], -1.0), 0.0);
+        assert_eq!(bvn_rect([1.0, 0.0], [1.0, 1.0], 0.3), 0.0);
+    }
+}

@@ -1,0 +1,293 @@
+//! Probability mass of axis-aligned boxes, accurate in relative terms deep in the tails.
+//!
+//! A collision probability is the predicted mass in a danger-zone rectangle, and users
+//! compare it with thresholds of `1e-6` and below, so it must be right in *relative*
+//! terms. The kernels:
+//!
+//! * [`normal`]: the standard normal in 1-D (`Phi`, `ln Phi`, interval probabilities),
+//!   from W. J. Cody's rational approximations of `erfc`, accurate in both tails and
+//!   for intervals much narrower than one standard deviation.
+//! * [`bvn`]: standard bivariate normal rectangles by Genz's method (Drezner–Wesolowsky
+//!   with Gauss–Legendre; Genz 2004), switching to a log-space integral of
+//!   `phi(x) [Phi(b(x)) - Phi(a(x))]` where the four-term inclusion–exclusion cancels
+//!   (tails, strong correlation across the ridge, tiny boxes). Exact to `1e-15`
+//!   absolute and `1e-10` relative wherever `P >= 1e-300` (checked against 60-digit
+//!   mpmath references in `fixtures/region`).
+//! * [`mvn`]: three and more dimensions by Genz's randomised lattice quasi-Monte-Carlo,
+//!   with an error estimate: **approximate**.
+//!
+//! [`BoxRegion`] names the dimensions and bounds; [`Gaussian::box_probability`] and
+//! [`Mixture::box_probability`] standardise and dispatch. Singular covariances are
+//! handled exactly in 1-D and 2-D (a coordinate with zero variance is a point: its
+//! constraint is an indicator, with the bounds inclusive), and through zero pivots in
+//! the quasi-Monte-Carlo factor above.
+
+pub mod bvn;
+pub mod mvn;
+pub mod normal;
+
+pub use bvn::{bvn_rect, bvn_upper, log_bvn_rect};
+pub use mvn::mvn_rect_qmc;
+pub use normal::{
+    log_norm_cdf, log_norm_interval, log_norm_pdf, norm_cdf, norm_interval, norm_pdf, norm_quantile, norm_sf,
+};
+
+use crate::error::{GmmError, Result};
+use crate::gaussian::Gaussian;
+use crate::mixture::Mixture;
+
+/// Lattice points a shift of the quasi-Monte-Carlo estimate (d >= 3).
+pub const QMC_POINTS: usize = 4096;
+/// Random shifts of the quasi-Monte-Carlo estimate (its error estimate is 3 standard
+/// errors over the shifts).
+pub const QMC_SHIFTS: usize = 16;
+/// Seed of the quasi-Monte-Carlo shifts: results are deterministic.
+pub const QMC_SEED: u64 = 0x5eed_b0c5;
+
+/// An axis-aligned box over chosen dimensions; the other dimensions are free.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxRegion {
+    dims: Vec<usize>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+impl BoxRegion {
+    /// The box `lower[i] <= x[dims[i]] <= upper[i]`; bounds may be infinite, not NaN,
+    /// and `lower <= upper`. Dimensions must be distinct.
+    pub fn new(dims: Vec<usize>, lower: Vec<f64>, upper: Vec<f64>) -> Result<Self> {
+        if dims.is_empty() {
+            return Err(GmmError::InvalidArgument("a box needs at least one dimension".into()));
+        }
+        for (what, v) in [("lower", &lower), ("upper", &upper)] {
+            if v.len() != dims.len() {
+                return Err(GmmError::DimensionMismatch {
+                    what: format!("{what} bounds"),
+                    expected: dims.len(),
+                    found: v.len(),
+                });
+            }
+            if v.iter().any(|x| x.is_nan()) {
+                return Err(GmmError::NonFinite { what: format!("{what} bounds (NaN)") });
+            }
+        }
+        for (k, &d) in dims.iter().enumerate() {
+            if dims[..k].contains(&d) {
+                return Err(GmmError::InvalidArgument(format!("dimension {d} given twice")));
+            }
+            if lower[k] > upper[k] {
+                return Err(GmmError::InvalidArgument(format!(
+                    "lower bound {} exceeds upper bound {} in dimension {d}",
+                    lower[k], upper[k]
+                )));
+            }
+        }
+        Ok(BoxRegion { dims, lower, upper })
+    }
+
+    /// The constrained dimensions.
+    pub fn dims(&self) -> &[usize] {
+        &self.dims
+    }
+
+    /// The lower bounds.
+    pub fn lower(&self) -> &[f64] {
+        &self.lower
+    }
+
+    /// The upper bounds.
+    pub fn upper(&self) -> &[f64] {
+        &self.upper
+    }
+
+    fn check_dim(&self, d: usize) -> Result<()> {
+        match self.dims.iter().find(|&&i| i >= d) {
+            Some(&index) => Err(GmmError::IndexOutOfRange { what: "box dimension", index, len: d }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// A box probability, with an error estimate when it is approximate (d >= 3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxProbability {
+    /// The probability.
+    pub probability: f64,
+    /// Three standard errors of the quasi-Monte-Carlo estimate; `None` when exact.
+    pub error_estimate: Option<f64>,
+}
+
+impl Gaussian {
+    /// The probability that `x` lies in `region`.
+    pub fn box_probability(&self, region: &BoxRegion) -> Result<BoxProbability> {
+        region.check_dim(self.dim())?;
+        let m = self.marginal(region.dims())?;
+        let lo: Vec<f64> = region.lower.iter().zip(m.mean()).map(|(l, mu)| l - mu).collect();
+        let hi: Vec<f64> = region.upper.iter().zip(m.mean()).map(|(u, mu)| u - mu).collect();
+        let exact = |p: f64| Ok(BoxProbability { probability: p.clamp(0.0, 1.0), error_estimate: None });
+        match region.dims.len() {
+            1 => exact(interval(lo[0], hi[0], m.covariance()[0])),
+            2 => exact(rectangle(&lo, &hi, m.covariance())),
+            p => {
+                let l = semidefinite_cholesky(m.covariance(), p);
+                let (est, err) = mvn_rect_qmc(&lo, &hi, &l, QMC_POINTS, QMC_SHIFTS, QMC_SEED);
+                Ok(BoxProbability { probability: est.clamp(0.0, 1.0), error_estimate: Some(err) })
+            }
+        }
+    }
+}
+
+impl Mixture {
+    /// The probability that `x` lies in `region`: the weighted sum of the components'
+    /// (error estimates, when approximate, add up the same way).
+    pub fn box_probability(&self, region: &BoxRegion) -> Result<BoxProbability> {
+        let mut total = 0.0;
+        let mut error: Option<f64> = None;
+        for (w, g) in self.weights().iter().zip(self.components()) {
+            let b = g.box_probability(region)?;
+            total += w * b.probability;
+            if let Some(e) = b.error_estimate {
+                *error.get_or_insert(0.0) += w * e;
+            }
+        }
+        Ok(BoxProbability { probability: total.clamp(0.0, 1.0), error_estimate: error })
+    }
+}
+
+/// Is the point `0` inside `[lo, hi]` (a zero-variance coordinate)?
+fn contains_zero(lo: f64, hi: f64) -> bool {
+    lo <= 0.0 && 0.0 <= hi
+}
+
+/// `P(lo <= X <= hi)` for `X ~ N(0, var)`, `var >= 0`.
+fn interval(lo: f64, hi: f64, var: f64) -> f64 {
+    if var > 0.0 {
+        let sd = var.sqrt();
+        norm_interval(lo / sd, hi / sd)
+    } else if contains_zero(lo, hi) {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// `P(lo <= X <= hi)` for `X ~ N(0, S)` in 2-D.
+fn rectangle(lo: &[f64], hi: &[f64], s: &[f64]) -> f64 {
+    let (v1, v2) = (s[0], s[3]);
+    if !(v1 > 0.0) {
+        return if contains_zero(lo[0], hi[0]) { interval(lo[1], hi[1], v2) } else { 0.0 };
+    }
+    if !(v2 > 0.0) {
+        return if contains_zero(lo[1], hi[1]) { interval(lo[0], hi[0], v1) } else { 0.0 };
+    }
+    let (s1, s2) = (v1.sqrt(), v2.sqrt());
+    let rho = (s[1] / (s1 * s2)).clamp(-1.0, 1.0);
+    bvn_rect([lo[0] / s1, lo[1] / s2], [hi[0] / s1, hi[1] / s2], rho)
+}
+
+/// Lower Cholesky factor of a semi-definite matrix, with pivots below `1e-14` of the
+/// diagonal entry set to zero (the coordinate is then a function of the earlier ones).
+fn semidefinite_cholesky(a: &[f64], d: usize) -> Vec<f64> {
+    let mut l = vec![0.0; d * d];
+    for j in 0..d {
+        let mut pivot = a[j * d + j];
+        for k in 0..j {
+            pivot -= l[j * d + k] * l[j * d + k];
+        }
+        if !(pivot > 1e-14 * a[j * d + j]) {
+            continue; // column j stays zero
+        }
+        let ljj = pivot.sqrt();
+        l[j * d + j] = ljj;
+        for i in j + 1..d {
+            let mut s = a[i * d + j];
+            for k in 0..j {
+                s -= l[i * d + k] * l[j * d + k];
+            }
+            l[i * d + j] = s / ljj;
+        }
+    }
+    l
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn g2(mean: [f64; 2], cov: [f64; 4]) -> Gaussian {
+        Gaussian::new(mean.to_vec(), cov.to_vec()).unwrap()
+    }
+
+    #[test]
+    fn independent_box_is_a_product_of_intervals() {
+        let g = g2([0.3, -0.2], [1.0, 0.0, 0.0, 2.0]);
+        let b = BoxRegion::new(vec![0, 1], vec![-0.5, -1.0], vec![1.0, 1.5]).unwrap();
+        let want = norm_interval(-0.8, 0.7) * norm_interval(-0.8 / 2f64.sqrt(), 1.7 / 2f64.sqrt());
+        let got = g.box_probability(&b).unwrap();
+        assert!((got.probability - want).abs() < 1e-15 && got.error_estimate.is_none());
+    }
+
+    #[test]
+    fn orthant_closed_form() {
+        // P(X > 0, Y > 0) = 1/4 + asin(rho) / (2 pi).
+        for rho in [-0.9, -0.3, 0.0, 0.5, 0.99] {
+            let g = g2([0.0, 0.0], [1.0, rho, rho, 1.0]);
+            let b = BoxRegion::new(vec![0, 1], vec![0.0, 0.0], vec![f64::INFINITY; 2]).unwrap();
+            let want = 0.25 + rho.asin() / (2.0 * std::f64::consts::PI);
+            assert!((g.box_probability(&b).unwrap().probability - want).abs() < 1e-15, "rho {rho}");
+        }
+    }
+
+    #[test]
+    fn mixture_is_the_weighted_sum() {
+        let a = g2([0.0, 0.0], [1.0, 0.5, 0.5, 1.0]);
+        let c = g2([3.0, -1.0], [0.5, -0.2, -0.2, 2.0]);
+        let b = BoxRegion::new(vec![1, 0], vec![-1.0, -1.0], vec![1.0, 2.5]).unwrap();
+        let m = Mixture::new(vec![0.3, 0.7], vec![a.clone(), c.clone()]).unwrap();
+        let want = 0.3 * a.box_probability(&b).unwrap().probability + 0.7 * c.box_probability(&b).unwrap().probability;
+        assert!((m.box_probability(&b).unwrap().probability - want).abs() < 1e-16);
+    }
+
+    #[test]
+    fn singular_covariances_are_exact() {
+        // x fixed at 1, y ~ N(0, 4): the box [0, 2] x [-2, 2] holds P(|Y| <= 2).
+        let g = g2([1.0, 0.0], [0.0, 0.0, 0.0, 4.0]);
+        let b = BoxRegion::new(vec![0, 1], vec![0.0, -2.0], vec![2.0, 2.0]).unwrap();
+        assert!((g.box_probability(&b).unwrap().probability - norm_interval(-1.0, 1.0)).abs() < 1e-15);
+        let outside = BoxRegion::new(vec![0, 1], vec![1.5, -2.0], vec![2.0, 2.0]).unwrap();
+        assert_eq!(g.box_probability(&outside).unwrap().probability, 0.0);
+        // Perfectly correlated: all mass on y = x.
+        let line = g2([0.0, 0.0], [1.0, 1.0, 1.0, 1.0]);
+        let b = BoxRegion::new(vec![0, 1], vec![0.0, -10.0], vec![10.0, 0.5]).unwrap();
+        assert!((line.box_probability(&b).unwrap().probability - norm_interval(0.0, 0.5)).abs() < 1e-15);
+        let point = Gaussian::point_mass(vec![0.5]).unwrap();
+        assert_eq!(
+            point.box_probability(&BoxRegion::new(vec![0], vec![0.0], vec![1.0]).unwrap()).unwrap().probability,
+            1.0
+        );
+    }
+
+    #[test]
+    fn three_dimensional_orthant_within_its_error_estimate() {
+        // Equicorrelated trivariate orthant: 1/8 + 3 asin(r) / (4 pi).
+        let r: f64 = 0.4;
+        let cov = vec![1.0, r, r, r, 1.0, r, r, r, 1.0];
+        let g = Gaussian::new(vec![0.0; 3], cov).unwrap();
+        let b = BoxRegion::new(vec![0, 1, 2], vec![0.0; 3], vec![f64::INFINITY; 3]).unwrap();
+        let got = g.box_probability(&b).unwrap();
+        let want = 0.125 + 3.0 * r.asin() / (4.0 * std::f64::consts::PI);
+        let err = got.error_estimate.unwrap();
+        assert!(err > 0.0 && err < 1e-3);
+        assert!((got.probability - want).abs() <= err, "{} vs {want} (+- {err})", got.probability);
+    }
+
+    #[test]
+    fn bad_boxes_are_errors() {
+        assert!(BoxRegion::new(vec![0], vec![1.0], vec![0.0]).is_err());
+        assert!(BoxRegion::new(vec![0, 0], vec![0.0; 2], vec![1.0; 2]).is_err());
+        assert!(BoxRegion::new(vec![0], vec![f64::NAN], vec![1.0]).is_err());
+        let g = g2([0.0, 0.0], [1.0, 0.0, 0.0, 1.0]);
+        let b = BoxRegion::new(vec![2], vec![0.0], vec![1.0]).unwrap();
+        assert!(matches!(g.box_probability(&b), Err(GmmError::IndexOutOfRange { .. })));
+    }
+}
