@@ -42,6 +42,35 @@ impl Mixture {
         Ok(Mixture { weights, components })
     }
 
+    /// A mixture from flat storage: `weights` (K), `means` (K x d), `covariances`
+    /// (K x d x d, row-major), each component validated. The weights must sum to 1.
+    pub fn from_flat(d: usize, weights: &[f64], means: &[f64], covariances: &[f64]) -> Result<Self> {
+        let k = weights.len();
+        if d == 0 {
+            return Err(GmmError::ZeroDimension);
+        }
+        if means.len() != k * d || covariances.len() != k * d * d {
+            return Err(GmmError::DimensionMismatch { what: "flat means".into(), expected: k * d, found: means.len() });
+        }
+        let comps = (0..k)
+            .map(|c| {
+                let (m, s) = (&means[c * d..(c + 1) * d], &covariances[c * d * d..(c + 1) * d * d]);
+                Gaussian::with_name(m.to_vec(), s.to_vec(), &format!("of component {c}"))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Mixture::new(weights.to_vec(), comps)
+    }
+
+    /// The means, flat `K x d`.
+    pub fn flat_means(&self) -> Vec<f64> {
+        self.components.iter().flat_map(|g| g.mean().iter().copied()).collect()
+    }
+
+    /// The covariances, flat `K x d x d`.
+    pub fn flat_covariances(&self) -> Vec<f64> {
+        self.components.iter().flat_map(|g| g.covariance().iter().copied()).collect()
+    }
+
     /// A one-component mixture.
     pub fn single(g: Gaussian) -> Self {
         Mixture { weights: vec![1.0], components: vec![g] }

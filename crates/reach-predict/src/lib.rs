@@ -1,6 +1,37 @@
 //! # reach-predict
 //!
-//! The paper's algorithm end to end: propagate a Gaussian-mixture state through the
-//! dynamics with the GMR input distribution, reduce each step, and compute collision
-//! probabilities; Monte-Carlo baselines and the conservativeness comparison.
-//! Work in progress: the prediction issue fills this crate.
+//! The paper's algorithm end to end (Choi, Byeon & Hwang, eqs. 11-18): the state
+//! distribution of a human-piloted linear system `x' = A x + B u` as a Gaussian
+//! mixture, propagated exactly with the human model's input distribution `P(u | t_k)`
+//! (itself a mixture, from Gaussian mixture regression) and reduced each step with
+//! Runnalls' method, plus the collision probability (the mass in a danger zone).
+//!
+//! With `L` state components and `M` input components, step `k` gives `M L`
+//! components with weights `pi_i(t_k) pi_j`, means `A mu_j + B mu_i(t_k)` and
+//! covariances `A S_j A^T + B S_i B^T`. Because merges preserve moments, the
+//! mixture's mean and covariance follow the exact moment recursion however often it
+//! is reduced; only its shape is approximated.
+//!
+//! ```
+//! use gmm_core::{Gaussian, Mixture};
+//! use reach_predict::{Dynamics, HumanModel, PredictConfig, Predictor};
+//!
+//! # fn main() -> Result<(), reach_predict::PredictError> {
+//! // A 1-D integrator x' = x + 0.1 u whose input mean grows with time.
+//! let sys = Dynamics::new(1, 1, vec![1.0], vec![0.1])?;
+//! let joint = Mixture::single(Gaussian::new(vec![1.0, 0.0], vec![1.0, 0.5, 0.5, 1.0])?);
+//! let human = HumanModel::new(&joint, 0, 1)?;
+//! let config = PredictConfig { dt: 0.1, start_time: 0.0, steps: 10, max_components: 4, danger_zone: None };
+//! let x0 = Mixture::single(Gaussian::point_mass(vec![0.0])?);
+//! let steps = Predictor::new(sys, human, config, &x0)?.predict()?;
+//! assert_eq!(steps.len(), 11);
+//! assert!(steps[10].mixture.covariance()[0] > 0.0);
+//! # Ok(())
+//! # }
+//! ```
+
+mod error;
+mod predict;
+
+pub use error::PredictError;
+pub use predict::{Dynamics, HumanModel, PredictConfig, PredictedStep, Predictor};

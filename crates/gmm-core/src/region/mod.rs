@@ -100,7 +100,8 @@ impl BoxRegion {
         &self.upper
     }
 
-    fn check_dim(&self, d: usize) -> Result<()> {
+    /// Checks that every constrained dimension is below `d`.
+    pub fn check_dim(&self, d: usize) -> Result<()> {
         match self.dims.iter().find(|&&i| i >= d) {
             Some(&index) => Err(GmmError::IndexOutOfRange { what: "box dimension", index, len: d }),
             None => Ok(()),
@@ -121,18 +122,32 @@ impl Gaussian {
     /// The probability that `x` lies in `region`.
     pub fn box_probability(&self, region: &BoxRegion) -> Result<BoxProbability> {
         region.check_dim(self.dim())?;
-        let m = self.marginal(region.dims())?;
-        let lo: Vec<f64> = region.lower.iter().zip(m.mean()).map(|(l, mu)| l - mu).collect();
-        let hi: Vec<f64> = region.upper.iter().zip(m.mean()).map(|(u, mu)| u - mu).collect();
-        let exact = |p: f64| Ok(BoxProbability { probability: p.clamp(0.0, 1.0), error_estimate: None });
-        match region.dims.len() {
-            1 => exact(interval(lo[0], hi[0], m.covariance()[0])),
-            2 => exact(rectangle(&lo, &hi, m.covariance())),
-            p => {
-                let l = semidefinite_cholesky(m.covariance(), p);
-                let (est, err) = mvn_rect_qmc(&lo, &hi, &l, QMC_POINTS, QMC_SHIFTS, QMC_SEED);
-                Ok(BoxProbability { probability: est.clamp(0.0, 1.0), error_estimate: Some(err) })
-            }
+        Ok(box_probability_raw(self.mean(), self.covariance(), self.dim(), region))
+    }
+}
+
+/// [`Gaussian::box_probability`] on a raw mean and row-major covariance of dimension
+/// `d` that the caller has validated, with `region`'s dimensions below `d`. Allocates
+/// nothing for boxes over one or two dimensions, so a prediction loop can call it
+/// every step.
+pub fn box_probability_raw(mean: &[f64], cov: &[f64], d: usize, region: &BoxRegion) -> BoxProbability {
+    let dims = region.dims();
+    let exact = |p: f64| BoxProbability { probability: p.clamp(0.0, 1.0), error_estimate: None };
+    match *dims {
+        [i] => exact(interval(region.lower[0] - mean[i], region.upper[0] - mean[i], cov[i * d + i])),
+        [i, j] => {
+            let lo = [region.lower[0] - mean[i], region.lower[1] - mean[j]];
+            let hi = [region.upper[0] - mean[i], region.upper[1] - mean[j]];
+            exact(rectangle(&lo, &hi, &[cov[i * d + i], cov[i * d + j], cov[j * d + i], cov[j * d + j]]))
+        }
+        _ => {
+            let p = dims.len();
+            let lo: Vec<f64> = region.lower.iter().zip(dims).map(|(l, &i)| l - mean[i]).collect();
+            let hi: Vec<f64> = region.upper.iter().zip(dims).map(|(u, &i)| u - mean[i]).collect();
+            let sub: Vec<f64> = dims.iter().flat_map(|&i| dims.iter().map(move |&j| cov[i * d + j])).collect();
+            let l = semidefinite_cholesky(&sub, p);
+            let (est, err) = mvn_rect_qmc(&lo, &hi, &l, QMC_POINTS, QMC_SHIFTS, QMC_SEED);
+            BoxProbability { probability: est.clamp(0.0, 1.0), error_estimate: Some(err) }
         }
     }
 }
