@@ -3,8 +3,10 @@
 //! - `cargo xtask test`: everything CI checks about behaviour (layers, then the tests).
 //! - `cargo xtask layers`: fails when a crate depends on one at or above it in the stack.
 //! - `cargo xtask bench [NAME...]`: runs criterion benchmarks, writes `target/bench/results.json`.
+//! - `cargo xtask fixtures [--check]`: writes (or checks) the synthetic pilot logs under `fixtures/`.
 
 mod bench;
+mod fixtures;
 mod layers;
 
 use std::process::{Command, ExitCode};
@@ -15,8 +17,9 @@ fn main() -> ExitCode {
         Some("layers") => layers::run(),
         Some("test") => test(),
         Some("bench") => bench::run(&args[1..]),
+        Some("fixtures") => fixtures::run(&args[1..]),
         _ => Err(String::from(
-            "usage: cargo xtask <command>\n  test          layer check and the workspace tests\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n",
+            "usage: cargo xtask <command>\n  test          layer check and the workspace tests\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n  fixtures [--check]  write (or check) the pilot fixtures\n",
         )),
     };
     match result {
@@ -28,9 +31,10 @@ fn main() -> ExitCode {
     }
 }
 
-/// The project's test command: the layer check, then every test of the workspace.
+/// The project's test command: the layer check, the fixture check, then every test of the workspace.
 fn test() -> Result<(), String> {
     layers::run()?;
+    fixtures::run(&[String::from("--check")])?;
     cargo(&["test", "--workspace", "--all-targets"])?;
     cargo(&["test", "--workspace", "--doc"])
 }
