@@ -168,7 +168,7 @@ impl LinearSystem {
     /// `(K + 1) x n` states, `x0` first.
     pub fn simulate(&self, x0: &[f64], inputs: &[f64]) -> Result<Vec<f64>> {
         self.check_state(x0, "x0")?;
-        if inputs.len() % self.m != 0 {
+        if !inputs.len().is_multiple_of(self.m) {
             return Err(DynamicsError::Shape {
                 field: "inputs".into(),
                 expected: format!("a multiple of {} entries (K x m)", self.m),
@@ -230,7 +230,7 @@ impl LinearSystem {
     }
 
     fn batch_count(&self, states: &[f64]) -> Result<usize> {
-        if states.len() % self.n != 0 {
+        if !states.len().is_multiple_of(self.n) {
             return Err(DynamicsError::Shape {
                 field: "states".into(),
                 expected: format!("a multiple of {} entries (N x n)", self.n),

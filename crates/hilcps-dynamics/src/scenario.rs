@@ -28,7 +28,7 @@
 //! | `horizon` | yes | prediction horizon, s (>= 0) | |
 //! | `max_components` | yes | component cap (>= 1) | |
 //! | `start_time` | no | time of step 0, s (the obstacle's appearance) | `0` |
-//! | `position_dims` | no | the two state dimensions plotted as position | `[0, 1]` |
+//! | `position_dims` | no | the two state dimensions plotted as position (ignored for a one-state system) | `[0, 1]` |
 //! | `danger_zone` | no | box whose probability is the collision probability | none: no collision probability |
 //! | `input_bounds` | no | input box (`m` entries each) | none: unbounded |
 //! | `start_state` | no | nominal start state (`n` entries; plots, the pilot) | none: the initial mixture's mean |
@@ -166,7 +166,7 @@ pub struct Scenario {
     pub max_components: usize,
     /// The time of step 0, s.
     pub start_time: f64,
-    /// The two state dimensions that are the position.
+    /// The two state dimensions that are the position (not checked for a one-state system).
     pub position_dims: [usize; 2],
     /// The danger zone; none means no collision probability.
     pub danger_zone: Option<BoxRegion>,
@@ -302,7 +302,7 @@ impl Scenario {
             return Err(DynamicsError::NonFinite { field: "start_time".into(), index: "the value".into() });
         }
         let [p0, p1] = self.position_dims;
-        if p0 >= n || p1 >= n || p0 == p1 {
+        if n >= 2 && (p0 >= n || p1 >= n || p0 == p1) {
             return Err(DynamicsError::InvalidValue {
                 field: "position_dims".into(),
                 reason: format!("need two distinct dimensions below {n}, found [{p0}, {p1}]"),
@@ -411,9 +411,49 @@ impl Scenario {
         Value::Object(o)
     }
 
-    /// The JSON form, pretty-printed; numbers round-trip exactly.
+    /// The JSON form for a person to read and edit: fields in the documented order, one
+    /// a line (the initial mixture's means and covariances one component a line);
+    /// numbers round-trip exactly.
     pub fn to_json_string(&self) -> String {
-        serde_json::to_string_pretty(&self.to_json_value()).expect("a JSON value always serialises")
+        let c = |v: &Value| serde_json::to_string(v).expect("a JSON value always serialises");
+        let v = self.to_json_value();
+        let mut lines = Vec::new();
+        for key in FIELD_LIST {
+            let Some(val) = v.get(key) else { continue };
+            let text = match key {
+                "system" => match &self.system {
+                    SystemSpec::Multirotor(m) => {
+                        format!("{{\"multirotor\": {}}}", serde_json::to_string(m).expect("finite parameters"))
+                    }
+                    SystemSpec::Matrices(_) => c(val),
+                },
+                "initial" => {
+                    let rows = |k: &str| {
+                        val[k]
+                            .as_array()
+                            .expect("mixture JSON has arrays")
+                            .iter()
+                            .map(c)
+                            .collect::<Vec<_>>()
+                            .join(",\n      ")
+                    };
+                    format!(
+                        "{{\n    \"weights\": {},\n    \"means\": [\n      {}\n    ],\n    \"covariances\": [\n      {}\n    ]\n  }}",
+                        c(&val["weights"]),
+                        rows("means"),
+                        rows("covariances")
+                    )
+                }
+                "danger_zone" | "obstacle" | "touch_pad" => {
+                    let b = |k: &str| c(&val[k]);
+                    format!("{{\"dims\": {}, \"lower\": {}, \"upper\": {}}}", b("dims"), b("lower"), b("upper"))
+                }
+                "input_bounds" => format!("{{\"lower\": {}, \"upper\": {}}}", c(&val["lower"]), c(&val["upper"])),
+                _ => c(val),
+            };
+            lines.push(format!("  \"{key}\": {text}"));
+        }
+        format!("{{\n{}\n}}\n", lines.join(",\n"))
     }
 }
 

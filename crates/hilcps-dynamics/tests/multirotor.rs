@@ -10,15 +10,16 @@ fn paper() -> LinearSystem {
 #[test]
 fn every_entry_of_a_and_b_for_table_1() {
     let s = paper();
-    let dt = 0.04;
+    // Table 1.
+    let (dt, g, m, ix, k1, k2, k3) = (0.04, 9.8, 0.25, 0.01, -0.1, -1.0, -30.0);
     #[rustfmt::skip]
     let a = [
         1.0, 0.0, 0.0,             dt,  0.0,              0.0,
         0.0, 1.0, 0.0,             0.0, dt,               0.0,
         0.0, 0.0, 1.0,             0.0, 0.0,              dt,
-        0.0, 0.0, 9.8 * dt,        1.0, 0.0,              0.0,
-        0.0, 0.0, 0.0,             0.0, 1.0 + -0.1 * dt,  0.0,
-        0.0, 0.0, -1.0 * dt,       0.0, 0.0,              1.0 + -30.0 * dt,
+        0.0, 0.0, g * dt,          1.0, 0.0,              0.0,
+        0.0, 0.0, 0.0,             0.0, 1.0 + k1 * dt,    0.0,
+        0.0, 0.0, k2 * dt,         0.0, 0.0,              1.0 + k3 * dt,
     ];
     #[rustfmt::skip]
     let b = [
@@ -26,8 +27,8 @@ fn every_entry_of_a_and_b_for_table_1() {
         0.0,       0.0,
         0.0,       0.0,
         0.0,       0.0,
-        0.0,       dt / 0.25,
-        dt / 0.01, 0.0,
+        0.0,       dt / m,
+        dt / ix,   0.0,
     ];
     assert_eq!(s.a(), &a);
     assert_eq!(s.b(), &b);
