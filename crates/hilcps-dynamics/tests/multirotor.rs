@@ -145,3 +145,37 @@ fn linear_system_validates_shapes_and_values() {
     assert_eq!(s.simulate(&[0.0, 0.0], &[1.0, 1.0]).unwrap(), vec![0.0, 0.0, 0.0, 1.0, 1.0, 2.0]);
     assert!(s.simulate(&[0.0], &[1.0]).is_err());
 }
+
+#[test]
+fn attitude_block_eigenvalues_are_as_documented() {
+    // [[1, dt], [k2 dt, 1 + k3 dt]]: trace 0.8, det -0.1984.
+    let a = paper();
+    let (p, q, r, s) = (a.a()[2 * 6 + 2], a.a()[2 * 6 + 5], a.a()[5 * 6 + 2], a.a()[5 * 6 + 5]);
+    let (tr, det) = (p + s, p * s - q * r);
+    let disc = (tr * tr / 4.0 - det).sqrt();
+    let (fast, slow) = (tr / 2.0 - disc, tr / 2.0 + disc);
+    assert!((fast + 0.19867).abs() < 1e-5, "{fast}");
+    assert!((slow - 0.99867).abs() < 1e-5, "{slow}");
+    // The slow mode's time constant is about 30 s.
+    assert!((0.04 / (1.0 - slow) - 30.0).abs() < 0.1);
+}
+
+#[test]
+fn input_bounds_and_boxes() {
+    use hilcps_dynamics::{BoxRegion, InputBounds};
+    let b = InputBounds::paper();
+    assert!(b.contains(&[0.5, -1.7]) && !b.contains(&[0.51, 0.0]) && !b.contains(&[0.0]));
+    let mut u = [2.0, f64::NAN];
+    b.clamp(&mut u);
+    assert_eq!(u, [0.5, -1.7]);
+    assert!(InputBounds::new(vec![1.0], vec![0.0]).unwrap_err().to_string().contains("above"));
+    let r = BoxRegion::xy([-1.0, 1.0], [3.0, 4.5]).unwrap();
+    assert!(r.contains(&[0.0, 3.0, 9.0, 9.0, 9.0, 9.0]) && !r.contains(&[1.1, 3.5, 0.0, 0.0, 0.0, 0.0]));
+    assert!(BoxRegion::new(vec![0, 0], vec![0.0, 0.0], vec![1.0, 1.0]).is_err());
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+    let mut v = [0.0; 2];
+    for _ in 0..100 {
+        b.sample_uniform_into(&mut rng, &mut v);
+        assert!(b.contains(&v));
+    }
+}
