@@ -36,9 +36,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
     if stale.is_empty() {
         Ok(())
     } else {
+        let verb = if stale.len() == 1 { "differs" } else { "differ" };
         Err(format!(
-            "{} differ from the generator's output; run `cargo xtask fixtures` and commit the result",
-            stale.join(", ")
+            "fixtures/{} {verb} from the generator's output; run `cargo xtask fixtures` and commit the result",
+            stale.join(", fixtures/")
         ))
     }
 }
