@@ -355,78 +355,32 @@ impl InputBounds {
     }
 }
 
-/// An axis-aligned box over some dimensions of the state: `lower[i] <= x[dims[i]] <= upper[i]`.
-///
-/// Used for the obstacle, the touch pad and the danger zone (usually `dims = [0, 1]`,
-/// the position).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct BoxRegion {
-    dims: Vec<usize>,
-    lower: Vec<f64>,
-    upper: Vec<f64>,
+/// The obstacle, touch pad and danger zone are [`BoxRegion`]s of gmm-core (the type
+/// its box probabilities take), with finite corners in a scenario file.
+pub use gmm_core::BoxRegion;
+
+/// A box from a scenario field: finite corners, `lower <= upper`, distinct dimensions;
+/// errors name `field`.
+pub(crate) fn named_box(dims: Vec<usize>, lower: Vec<f64>, upper: Vec<f64>, field: &str) -> Result<BoxRegion> {
+    if dims.is_empty() {
+        return Err(DynamicsError::Shape {
+            field: format!("{field}.dims"),
+            expected: "at least 1 dimension".into(),
+            found: "0".into(),
+        });
+    }
+    check_lower_upper(&lower, &upper, dims.len(), field)?;
+    BoxRegion::new(dims, lower, upper)
+        .map_err(|e| DynamicsError::InvalidValue { field: format!("{field}.dims"), reason: e.to_string() })
 }
 
-impl BoxRegion {
-    /// A box on the state dimensions `dims` (distinct), corners finite with `lower <= upper`.
-    pub fn new(dims: Vec<usize>, lower: Vec<f64>, upper: Vec<f64>) -> Result<Self> {
-        Self::named(dims, lower, upper, "box")
+/// Checks that a box's dimensions exist in an `n`-state system.
+pub(crate) fn check_box_dims(b: &BoxRegion, n: usize, field: &str) -> Result<()> {
+    if let Some(d) = b.dims().iter().find(|&&d| d >= n) {
+        return Err(DynamicsError::InvalidValue {
+            field: format!("{field}.dims"),
+            reason: format!("dimension {d} is out of range for a {n}-state system"),
+        });
     }
-
-    pub(crate) fn named(dims: Vec<usize>, lower: Vec<f64>, upper: Vec<f64>, field: &str) -> Result<Self> {
-        if dims.is_empty() {
-            return Err(DynamicsError::Shape {
-                field: format!("{field}.dims"),
-                expected: "at least 1 dimension".into(),
-                found: "0".into(),
-            });
-        }
-        for (i, d) in dims.iter().enumerate() {
-            if dims[..i].contains(d) {
-                return Err(DynamicsError::InvalidValue {
-                    field: format!("{field}.dims"),
-                    reason: format!("dimension {d} appears twice"),
-                });
-            }
-        }
-        check_lower_upper(&lower, &upper, dims.len(), field)?;
-        Ok(BoxRegion { dims, lower, upper })
-    }
-
-    /// A box on position dimensions `[0, 1]` from `x` and `y` ranges.
-    pub fn xy(x: [f64; 2], y: [f64; 2]) -> Result<Self> {
-        Self::new(vec![0, 1], vec![x[0], y[0]], vec![x[1], y[1]])
-    }
-
-    /// The state dimensions the box constrains.
-    pub fn dims(&self) -> &[usize] {
-        &self.dims
-    }
-
-    /// The lower corner (one entry per dimension in [`BoxRegion::dims`]).
-    pub fn lower(&self) -> &[f64] {
-        &self.lower
-    }
-
-    /// The upper corner.
-    pub fn upper(&self) -> &[f64] {
-        &self.upper
-    }
-
-    /// Whether the full state `x` lies in the box (bounds included).
-    ///
-    /// # Panics
-    /// When a dimension is out of range for `x`.
-    pub fn contains(&self, x: &[f64]) -> bool {
-        self.dims.iter().zip(&self.lower).zip(&self.upper).all(|((&d, l), h)| *l <= x[d] && x[d] <= *h)
-    }
-
-    pub(crate) fn check_dims(&self, n: usize, field: &str) -> Result<()> {
-        if let Some(d) = self.dims.iter().find(|&&d| d >= n) {
-            return Err(DynamicsError::InvalidValue {
-                field: format!("{field}.dims"),
-                reason: format!("dimension {d} is out of range for a {n}-state system"),
-            });
-        }
-        Ok(())
-    }
+    Ok(())
 }

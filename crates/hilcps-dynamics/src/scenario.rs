@@ -48,7 +48,7 @@
 //! Outputs should print the actual time [`Scenario::time_of`].
 
 use crate::error::{DynamicsError, Result};
-use crate::linear::{BoxRegion, InputBounds, LinearSystem, check_finite_vec};
+use crate::linear::{BoxRegion, InputBounds, LinearSystem, check_box_dims, check_finite_vec, named_box};
 use crate::multirotor::{INPUT_NAMES, Multirotor, PAPER_DT, STATE_NAMES};
 use gmm_core::{Gaussian, Mixture};
 use serde::de::DeserializeOwned;
@@ -312,7 +312,7 @@ impl Scenario {
             [("danger_zone", &self.danger_zone), ("obstacle", &self.obstacle), ("touch_pad", &self.touch_pad)]
         {
             if let Some(r) = region {
-                r.check_dims(n, field)?;
+                check_box_dims(r, n, field)?;
             }
         }
         if let Some(b) = &self.input_bounds
@@ -362,7 +362,7 @@ impl Scenario {
         let start_time: f64 = opt(obj, "start_time")?.unwrap_or(0.0);
         let position_dims: [usize; 2] = opt(obj, "position_dims")?.unwrap_or([0, 1]);
         let region = |f: &str| -> Result<Option<BoxRegion>> {
-            opt::<BoxJson>(obj, f)?.map(|b| BoxRegion::named(b.dims, b.lower, b.upper, f)).transpose()
+            opt::<BoxJson>(obj, f)?.map(|b| named_box(b.dims, b.lower, b.upper, f)).transpose()
         };
         let input_bounds = opt::<BoundsJson>(obj, "input_bounds")?
             .map(|b| InputBounds::named(b.lower, b.upper, "input_bounds"))

@@ -46,6 +46,7 @@ pub const QMC_SEED: u64 = 0x5eed_b0c5;
 
 /// An axis-aligned box over chosen dimensions; the other dimensions are free.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct BoxRegion {
     dims: Vec<usize>,
     lower: Vec<f64>,
@@ -83,6 +84,21 @@ impl BoxRegion {
             }
         }
         Ok(BoxRegion { dims, lower, upper })
+    }
+
+    /// A box on dimensions `[0, 1]` (a position) from `x` and `y` ranges.
+    pub fn xy(x: [f64; 2], y: [f64; 2]) -> Result<Self> {
+        Self::new(vec![0, 1], vec![x[0], y[0]], vec![x[1], y[1]])
+    }
+
+    /// Whether the point `x` lies in the box (bounds included); `false` when `x` is too
+    /// short to have one of the box's dimensions.
+    pub fn contains(&self, x: &[f64]) -> bool {
+        self.dims
+            .iter()
+            .zip(&self.lower)
+            .zip(&self.upper)
+            .all(|((&d, l), h)| x.get(d).is_some_and(|v| l <= v && v <= h))
     }
 
     /// The constrained dimensions.
