@@ -30,8 +30,12 @@
 //! # }
 //! ```
 
+pub mod analysis;
 mod error;
+pub mod montecarlo;
 mod predict;
+pub mod scenario;
 
 pub use error::PredictError;
+pub use montecarlo::{InputLaw, MonteCarlo, Samples, simulate};
 pub use predict::{Dynamics, HumanModel, PredictConfig, PredictedStep, Predictor};
