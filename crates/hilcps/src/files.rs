@@ -89,3 +89,40 @@ pub fn read_points_csv(path: &Path, width: usize) -> Result<Vec<f64>> {
     }
     Ok(out)
 }
+
+/// A fitted model file: the mixture plus, when present, its `"columns"` names (written
+/// by `hilcps fit`). Postcard files carry no column names.
+pub fn read_model(path: &Path) -> Result<(Mixture, Option<Vec<String>>)> {
+    let mixture = read_mixture(path)?;
+    if path.extension().is_some_and(|e| e == "postcard") {
+        return Ok((mixture, None));
+    }
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
+    let columns = match v.get("columns") {
+        None => None,
+        Some(c) => Some(
+            serde_json::from_value::<Vec<String>>(c.clone())
+                .with_context(|| format!("{}: \"columns\" must be a list of names", path.display()))?,
+        ),
+    };
+    if let Some(c) = &columns
+        && c.len() != mixture.dim()
+    {
+        anyhow::bail!("{}: {} column names for a {}-dimensional model", path.display(), c.len(), mixture.dim());
+    }
+    Ok((mixture, columns))
+}
+
+/// Reads a scenario file, or the default scenario when `path` is `None`.
+pub fn read_scenario(path: Option<&Path>) -> Result<hilcps_dynamics::Scenario> {
+    match path {
+        None => Ok(hilcps_dynamics::Scenario::paper_default()),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+            hilcps_dynamics::Scenario::from_json_str(&text)
+                .with_context(|| format!("invalid scenario in {}", p.display()))
+        }
+    }
+}

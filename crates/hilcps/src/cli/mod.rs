@@ -1,8 +1,11 @@
 //! Argument parsing and dispatch.
 
 mod condition;
+mod predict;
 mod prob;
+mod progress;
 mod reduce;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 
@@ -19,6 +22,9 @@ enum Command {
     Reduce(reduce::Args),
     Condition(condition::Args),
     Prob(prob::Args),
+    Predict(predict::PredictArgs),
+    Simulate(simulate::Args),
+    Scenario(predict::ScenarioArgs),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -27,5 +33,8 @@ pub fn run() -> anyhow::Result<()> {
         Command::Reduce(a) => reduce::run(a),
         Command::Condition(a) => condition::run(a),
         Command::Prob(a) => prob::run(a),
+        Command::Predict(a) => predict::run_predict(a),
+        Command::Simulate(a) => simulate::run(a),
+        Command::Scenario(a) => predict::run_scenario(a),
     }
 }
