@@ -134,3 +134,68 @@ fn prob_prints_the_box_mass_and_refuses_bad_boxes() {
         assert!(!run(bad).status.success(), "{bad:?} accepted");
     }
 }
+
+#[test]
+fn scenario_predict_and_simulate_work_together() {
+    let dir = scratch("predict");
+    let scn = dir.join("scenario.json");
+    assert!(hilcps().args(["scenario", "--output"]).arg(&scn).status().unwrap().success());
+    let pred = dir.join("pred.json");
+    let o = hilcps()
+        .args(["predict", "--model"])
+        .arg(fixture("gmr/model.json"))
+        .arg("--scenario")
+        .arg(&scn)
+        .args(["--horizon", "0.4", "--max-components", "5", "--output"])
+        .arg(&pred)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&pred).unwrap()).unwrap();
+    let steps = v["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 11);
+    assert_eq!(v["dt"].as_f64(), Some(0.04));
+    assert!(steps[10]["mixture"]["weights"].as_array().unwrap().len() <= 5);
+    assert!(steps[10]["collision_probability"].as_f64().unwrap() >= 0.0);
+    gmm_core::Mixture::from_json_value(steps[10]["mixture"].clone()).unwrap();
+    // Monte-Carlo CSV, model-consistent and uniform; the same seed gives the same file.
+    let csv = dir.join("mc.csv");
+    let sim = |out: &Path, extra: &[&str]| {
+        hilcps()
+            .args(["simulate", "--model"])
+            .arg(fixture("gmr/model.json"))
+            .args(["--samples", "50", "--horizon", "0.4", "--times", "0.2,0.4", "--seed", "9", "--output"])
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    assert!(sim(&csv, &[]).status.success());
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("sample,k,t,px,py,theta,vx,vy,omega\n"));
+    assert_eq!(text.lines().count(), 1 + 50 * 2);
+    let again = dir.join("mc2.csv");
+    assert!(sim(&again, &[]).status.success());
+    assert_eq!(std::fs::read(&again).unwrap(), text.as_bytes());
+    assert!(sim(&dir.join("u.csv"), &["--uniform-inputs"]).status.success());
+    // Errors: a report time beyond the horizon, no model without --uniform-inputs.
+    let beyond = hilcps()
+        .args(["simulate", "--samples", "5", "--uniform-inputs", "--horizon", "0.4", "--times", "1", "--output"])
+        .arg(dir.join("x.csv"))
+        .output()
+        .unwrap();
+    assert!(!beyond.status.success() && !dir.join("x.csv").exists());
+    let no_model = hilcps().args(["simulate", "--samples", "5", "--output"]).arg(dir.join("y.csv")).output().unwrap();
+    assert!(String::from_utf8_lossy(&no_model.stderr).contains("--model"));
+    // A bad scenario file is named in the error.
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, "{\"dt\": 0.04}").unwrap();
+    let o = hilcps()
+        .args(["predict", "--model"])
+        .arg(fixture("gmr/model.json"))
+        .arg("--scenario")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("bad.json"));
+}
