@@ -1,0 +1,192 @@
+//! The parameters being fitted (in the working coordinates) and the M-step that
+//! re-estimates them from the sufficient statistics of an E-step.
+
+use crate::error::{EmError, Result};
+
+/// `ln(2 pi)`.
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
+/// scikit-learn adds `10 * eps` to every component's responsibility sum, so a component
+/// that lost all its samples keeps a finite mean and a covariance of `reg_covar`.
+pub(crate) const NK_FLOOR: f64 = 10.0 * f64::EPSILON;
+
+/// A full set of mixture parameters plus what the E-step needs from them.
+#[derive(Debug, Clone)]
+pub(crate) struct Model {
+    pub k: usize,
+    pub d: usize,
+    /// Diagonal covariances: off-diagonal entries are zero and never read.
+    pub diag: bool,
+    pub weights: Vec<f64>,
+    /// `K x d`.
+    pub means: Vec<f64>,
+    /// `K x d x d`, row-major.
+    pub covs: Vec<f64>,
+    /// `K x d x d`: `L^-1` for the lower Cholesky factor `L` of each covariance, so the
+    /// Mahalanobis distance is `|L^-1 (x - mu)|^2`.
+    pub prec: Vec<f64>,
+    /// `ln w_k - ln det(S_k) / 2 - d ln(2 pi) / 2`.
+    pub log_norm: Vec<f64>,
+}
+
+/// Number of statistics per component: `n_k`, `d` first moments, and the second
+/// moments (lower triangle packed by rows, or only the diagonal).
+pub(crate) fn stats_per_component(d: usize, diag: bool) -> usize {
+    1 + d + if diag { d } else { d * (d + 1) / 2 }
+}
+
+impl Model {
+    /// A model from weights, means and covariances; fails when a covariance is not
+    /// positive definite.
+    pub fn new(
+        weights: Vec<f64>,
+        means: Vec<f64>,
+        covs: Vec<f64>,
+        d: usize,
+        diag: bool,
+        iteration: usize,
+    ) -> Result<Self> {
+        let k = weights.len();
+        let mut m = Model { k, d, diag, weights, means, covs, prec: vec![0.0; k * d * d], log_norm: vec![0.0; k] };
+        m.refresh(iteration)?;
+        Ok(m)
+    }
+
+    /// Recomputes `prec` and `log_norm` from the covariances and weights.
+    fn refresh(&mut self, iteration: usize) -> Result<()> {
+        let d = self.d;
+        let mut l = vec![0.0; d * d];
+        for c in 0..self.k {
+            let cov = &self.covs[c * d * d..(c + 1) * d * d];
+            let prec = &mut self.prec[c * d * d..(c + 1) * d * d];
+            let err = || EmError::IllDefinedCovariance { component: c, iteration };
+            let log_det = if self.diag {
+                let mut s = 0.0;
+                prec.iter_mut().for_each(|p| *p = 0.0);
+                for i in 0..d {
+                    let v = cov[i * d + i];
+                    if !(v > 0.0) || !v.is_finite() {
+                        return Err(err());
+                    }
+                    prec[i * d + i] = 1.0 / v.sqrt();
+                    s += v.ln();
+                }
+                s
+            } else {
+                if !cholesky(cov, d, &mut l) {
+                    return Err(err());
+                }
+                invert_lower(&l, d, prec);
+                2.0 * (0..d).map(|i| l[i * d + i].ln()).sum::<f64>()
+            };
+            self.log_norm[c] = self.weights[c].ln() - 0.5 * log_det - 0.5 * d as f64 * LN_2PI;
+        }
+        Ok(())
+    }
+
+    /// The M-step: new weights, means and covariances from the statistics of an E-step
+    /// that was run with `self` (first and second moments are about `self`'s means).
+    ///
+    /// `reg` (length `d`) is added to every covariance diagonal.
+    pub fn m_step(&self, stats: &[f64], reg: &[f64], iteration: usize) -> Result<Model> {
+        let (k, d, diag) = (self.k, self.d, self.diag);
+        let per = stats_per_component(d, diag);
+        let mut weights = vec![0.0; k];
+        let mut means = vec![0.0; k * d];
+        let mut covs = vec![0.0; k * d * d];
+        let mut delta = vec![0.0; d];
+        for c in 0..k {
+            let s = &stats[c * per..(c + 1) * per];
+            let nk = s[0] + NK_FLOOR;
+            weights[c] = nk;
+            // Moments about the previous mean: the shift is close to the new mean, so
+            // `E[(x-a)(x-a)^T] - delta delta^T` does not cancel catastrophically.
+            for i in 0..d {
+                delta[i] = s[1 + i] / nk;
+                means[c * d + i] = self.means[c * d + i] + delta[i];
+            }
+            let cov = &mut covs[c * d * d..(c + 1) * d * d];
+            let second = &s[1 + d..];
+            if diag {
+                for i in 0..d {
+                    cov[i * d + i] = second[i] / nk - delta[i] * delta[i] + reg[i];
+                }
+            } else {
+                let mut p = 0;
+                for i in 0..d {
+                    for j in 0..=i {
+                        let mut v = second[p] / nk - delta[i] * delta[j];
+                        if i == j {
+                            v += reg[i];
+                        }
+                        cov[i * d + j] = v;
+                        cov[j * d + i] = v;
+                        p += 1;
+                    }
+                }
+            }
+        }
+        let total: f64 = weights.iter().sum();
+        weights.iter_mut().for_each(|w| *w /= total);
+        Model::new(weights, means, covs, d, diag, iteration)
+    }
+}
+
+/// Lower Cholesky factor; `false` unless every pivot is positive.
+pub(crate) fn cholesky(a: &[f64], d: usize, l: &mut [f64]) -> bool {
+    for i in 0..d {
+        for j in 0..=i {
+            let mut s = a[i * d + j];
+            for p in 0..j {
+                s -= l[i * d + p] * l[j * d + p];
+            }
+            if i == j {
+                if !(s > 0.0) || !s.is_finite() {
+                    return false;
+                }
+                l[i * d + i] = s.sqrt();
+            } else {
+                l[i * d + j] = s / l[j * d + j];
+            }
+        }
+        for j in i + 1..d {
+            l[i * d + j] = 0.0;
+        }
+    }
+    true
+}
+
+/// `out = L^-1` for lower-triangular `L` (column by column forward substitution).
+fn invert_lower(l: &[f64], d: usize, out: &mut [f64]) {
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for col in 0..d {
+        for i in col..d {
+            let mut s = if i == col { 1.0 } else { 0.0 };
+            for p in col..i {
+                s -= l[i * d + p] * out[p * d + col];
+            }
+            out[i * d + col] = s / l[i * d + i];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_of_cholesky_factor() {
+        let a = [4.0, 2.0, 0.4, 2.0, 3.0, 0.5, 0.4, 0.5, 2.0];
+        let mut l = [0.0; 9];
+        assert!(cholesky(&a, 3, &mut l));
+        let mut inv = [0.0; 9];
+        invert_lower(&l, 3, &mut inv);
+        for i in 0..3 {
+            for j in 0..3 {
+                let s: f64 = (0..3).map(|p| inv[i * 3 + p] * l[p * 3 + j]).sum();
+                assert!((s - if i == j { 1.0 } else { 0.0 }).abs() < 1e-14);
+            }
+        }
+        assert!(!cholesky(&[1.0, 1.0, 1.0, 1.0], 2, &mut l));
+    }
+}

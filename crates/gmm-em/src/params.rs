@@ -1,0 +1,230 @@
+//! Hyper-parameters: [`GmmParams`] (as given) and [`ValidGmmParams`] (checked).
+
+use crate::data::Dataset;
+use crate::error::{EmError, Result};
+use crate::fit::{FittedGmm, fit};
+use gmm_core::Mixture;
+
+/// Initialisations by default (see [`GmmParams`]).
+pub const DEFAULT_N_INIT: usize = 8;
+
+/// The shape of the component covariances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum CovarianceType {
+    /// A full symmetric positive-definite matrix per component.
+    Full,
+    /// A diagonal matrix per component (the fitted mixture stores it as a full matrix
+    /// with zero off-diagonal entries).
+    Diagonal,
+}
+
+/// How the initial parameters are found.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Init {
+    /// Greedy k-means++ seeds, each sample assigned to its nearest seed, then the
+    /// clusters' weights, means and covariances. The default.
+    KMeansPlusPlus,
+    /// k-means++ seeds refined by Lloyd's algorithm (until no label changes, at most 100
+    /// iterations), then the clusters' parameters. With [`Scaling::None`] this is
+    /// scikit-learn's default (`init_params="kmeans"`).
+    KMeans,
+    /// `K` distinct samples drawn uniformly as seeds, then as for k-means++.
+    RandomFromData,
+    /// Start from these parameters (a warm start); `n_init` is then ignored since every
+    /// restart would be identical.
+    Params(Mixture),
+}
+
+/// The coordinates EM works in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Scaling {
+    /// Each column centred and divided by its standard deviation (a constant column is
+    /// only centred). The default: it keeps a column with a large spread (time, say)
+    /// from deciding the initial clusters alone, the "scale trap". The returned
+    /// parameters and log-likelihoods are always in the original coordinates.
+    Standardise,
+    /// The data as given (scikit-learn's behaviour; use it for parity).
+    None,
+}
+
+/// The regularisation added to every covariance diagonal at every M-step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum RegCovar {
+    /// `r x var_j` on diagonal entry `j`, `var_j` the variance of column `j` of the whole
+    /// data set: the same relative regularisation whatever the units. For a constant
+    /// column (variance 0) `r` itself is used, in the column's units. The default is
+    /// `Relative(1e-6)`, which on standardised data is scikit-learn's `1e-6`.
+    Relative(f64),
+    /// `x` on every diagonal entry, in the data's units (scikit-learn's `reg_covar`).
+    Absolute(f64),
+}
+
+/// EM settings as given, before checking. Defaults: full covariances, `tol = 1e-3`,
+/// `max_iter = 100`, `n_init = 8`, k-means++, `RegCovar::Relative(1e-6)`,
+/// [`Scaling::Standardise`], seed 0.
+///
+/// Why eight initialisations: standardising removes the scale trap, but data made of
+/// regimes that recur over time (hover, evade, hover, ...) still has several local
+/// optima. On the scale-trap test data one k-means++ start reaches the best optimum
+/// about half the time and eight starts always did (eight seeds tried). A fit costs
+/// `n_init` times one run; `n_init(1)` is the fast choice for large, simple data.
+///
+/// ```
+/// use gmm_em::{GmmParams, Init};
+/// let params = GmmParams::new(3).n_init(4).init(Init::KMeans).seed(7);
+/// assert!(params.check().is_ok());
+/// assert!(GmmParams::new(0).check().is_err());
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct GmmParams {
+    pub(crate) n_components: usize,
+    pub(crate) covariance_type: CovarianceType,
+    pub(crate) tol: f64,
+    pub(crate) max_iter: usize,
+    pub(crate) n_init: usize,
+    pub(crate) init: Init,
+    pub(crate) reg_covar: RegCovar,
+    pub(crate) scaling: Scaling,
+    pub(crate) seed: u64,
+}
+
+impl GmmParams {
+    /// The defaults for `n_components` components.
+    pub fn new(n_components: usize) -> Self {
+        GmmParams {
+            n_components,
+            covariance_type: CovarianceType::Full,
+            tol: 1e-3,
+            max_iter: 100,
+            n_init: DEFAULT_N_INIT,
+            init: Init::KMeansPlusPlus,
+            reg_covar: RegCovar::Relative(1e-6),
+            scaling: Scaling::Standardise,
+            seed: 0,
+        }
+    }
+
+    /// scikit-learn's `GaussianMixture` conventions: no standardisation, absolute
+    /// `reg_covar = 1e-6`, one k-means initialisation. From the same initial parameters
+    /// ([`Init::Params`]) this gives scikit-learn's iterates to rounding.
+    pub fn sklearn_like(n_components: usize) -> Self {
+        GmmParams::new(n_components)
+            .scaling(Scaling::None)
+            .reg_covar(RegCovar::Absolute(1e-6))
+            .init(Init::KMeans)
+            .n_init(1)
+    }
+
+    /// Number of components `K`.
+    pub fn n_components(mut self, k: usize) -> Self {
+        self.n_components = k;
+        self
+    }
+
+    /// Full or diagonal covariances.
+    pub fn covariance_type(mut self, t: CovarianceType) -> Self {
+        self.covariance_type = t;
+        self
+    }
+
+    /// Stop when the mean log-likelihood per sample changes by less than `tol`
+    /// between iterations.
+    pub fn tol(mut self, tol: f64) -> Self {
+        self.tol = tol;
+        self
+    }
+
+    /// At most this many EM iterations per initialisation.
+    pub fn max_iter(mut self, n: usize) -> Self {
+        self.max_iter = n;
+        self
+    }
+
+    /// Number of initialisations; the fit with the best final log-likelihood is kept.
+    pub fn n_init(mut self, n: usize) -> Self {
+        self.n_init = n;
+        self
+    }
+
+    /// The initialisation method.
+    pub fn init(mut self, init: Init) -> Self {
+        self.init = init;
+        self
+    }
+
+    /// The covariance regularisation.
+    pub fn reg_covar(mut self, reg: RegCovar) -> Self {
+        self.reg_covar = reg;
+        self
+    }
+
+    /// Standardise internally, or not.
+    pub fn scaling(mut self, scaling: Scaling) -> Self {
+        self.scaling = scaling;
+        self
+    }
+
+    /// Seed of the random generator (ChaCha8) used by the initialisations.
+    pub fn seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// Checks the settings that do not depend on the data.
+    pub fn check(&self) -> Result<ValidGmmParams> {
+        if self.n_components == 0 {
+            return Err(EmError::ZeroComponents);
+        }
+        if !(self.tol >= 0.0) || !self.tol.is_finite() {
+            return Err(EmError::InvalidParam(format!("tol must be finite and >= 0, got {}", self.tol)));
+        }
+        if self.max_iter == 0 {
+            return Err(EmError::InvalidParam("max_iter must be at least 1".into()));
+        }
+        if self.n_init == 0 {
+            return Err(EmError::InvalidParam("n_init must be at least 1".into()));
+        }
+        let (RegCovar::Relative(r) | RegCovar::Absolute(r)) = self.reg_covar;
+        if !(r >= 0.0) || !r.is_finite() {
+            return Err(EmError::InvalidParam(format!("reg_covar must be finite and >= 0, got {r}")));
+        }
+        if let Init::Params(m) = &self.init
+            && m.len() != self.n_components
+        {
+            return Err(EmError::InvalidInit(format!(
+                "{} initial components given, {} asked for",
+                m.len(),
+                self.n_components
+            )));
+        }
+        Ok(ValidGmmParams(self.clone()))
+    }
+
+    /// Checks the settings and fits `data`.
+    pub fn fit(&self, data: &Dataset) -> Result<FittedGmm> {
+        self.check()?.fit(data)
+    }
+}
+
+/// Checked settings, ready to fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidGmmParams(GmmParams);
+
+impl ValidGmmParams {
+    /// The settings.
+    pub fn params(&self) -> &GmmParams {
+        &self.0
+    }
+
+    /// Fits `data` by EM (see the crate documentation).
+    ///
+    /// Errors: fewer samples than components, initial parameters that do not match the
+    /// data, a covariance that regularisation cannot make positive definite.
+    pub fn fit(&self, data: &Dataset) -> Result<FittedGmm> {
+        fit(&self.0, data)
+    }
+}
