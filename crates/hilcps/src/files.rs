@@ -58,3 +58,76 @@ pub fn emit(path: Option<&Path>, text: &str) -> Result<()> {
         }
     }
 }
+
+/// Columns of a CSV file, chosen by name.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CsvColumns {
+    /// The names asked for, in that order.
+    pub names: Vec<String>,
+    /// One vector per name, all of the same length (one entry per data row).
+    pub columns: Vec<Vec<f64>>,
+}
+
+/// Reads the named columns of a CSV file with a header row.
+///
+/// Fields are separated by commas (surrounding spaces ignored); blank lines are skipped.
+/// Errors name the file and, for a bad row, its line number (1-based, the header is
+/// line 1): a wrong number of fields, or a value that is not a finite number in one of
+/// the requested columns. Columns not asked for are not parsed.
+pub fn read_csv_columns(path: &Path, names: &[&str]) -> Result<CsvColumns> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    parse_csv_columns(&text, names).with_context(|| format!("in {}", path.display()))
+}
+
+/// [`read_csv_columns`] on text already read.
+pub fn parse_csv_columns(text: &str, names: &[&str]) -> Result<CsvColumns> {
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines.next().context("the file is empty (no header row)")?;
+    let header: Vec<&str> = header.split(',').map(str::trim).collect();
+    let mut idx = Vec::with_capacity(names.len());
+    for name in names {
+        let i = header
+            .iter()
+            .position(|h| h == name)
+            .with_context(|| format!("no column named {name:?} (the header has {})", header.join(", ")))?;
+        idx.push(i);
+    }
+    let mut columns = vec![Vec::new(); names.len()];
+    for (n, line) in lines {
+        let line_no = n + 1;
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        if fields.len() != header.len() {
+            anyhow::bail!("line {line_no}: {} fields, the header has {}", fields.len(), header.len());
+        }
+        for (c, &i) in idx.iter().enumerate() {
+            let v: f64 = fields[i].parse().ok().filter(|v: &f64| v.is_finite()).with_context(|| {
+                format!("line {line_no}, column {}: {:?} is not a finite number", names[c], fields[i])
+            })?;
+            columns[c].push(v);
+        }
+    }
+    if columns.first().is_none_or(Vec::is_empty) {
+        anyhow::bail!("no data rows after the header");
+    }
+    Ok(CsvColumns { names: names.iter().map(|s| s.to_string()).collect(), columns })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_columns_by_name_and_bad_rows() {
+        let text = "trial,t,alpha\n0,0.0,0.5\n\n0, 0.1 ,-0.5\n";
+        let c = parse_csv_columns(text, &["alpha", "t"]).unwrap();
+        assert_eq!(c.columns, vec![vec![0.5, -0.5], vec![0.0, 0.1]]);
+        let e = parse_csv_columns("a,b\n1,2\n3,x\n", &["b"]).unwrap_err();
+        assert_eq!(e.to_string(), "line 3, column b: \"x\" is not a finite number");
+        let e = parse_csv_columns("a,b\n1,2\n3\n", &["a"]).unwrap_err();
+        assert_eq!(e.to_string(), "line 3: 1 fields, the header has 2");
+        let e = parse_csv_columns("a,b\n1,NaN\n", &["b"]).unwrap_err();
+        assert!(e.to_string().starts_with("line 2"), "{e}");
+        assert!(parse_csv_columns("a,b\n1,2\n", &["c"]).is_err());
+        assert!(parse_csv_columns("a,b\n", &["a"]).is_err());
+    }
+}

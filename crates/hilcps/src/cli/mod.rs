@@ -1,5 +1,6 @@
 //! Argument parsing and dispatch.
 
+mod fit;
 mod reduce;
 
 use clap::{Parser, Subcommand};
@@ -14,12 +15,14 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    Fit(fit::Args),
     Reduce(reduce::Args),
 }
 
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
+        Command::Fit(a) => fit::run(a),
         Command::Reduce(a) => reduce::run(a),
     }
 }

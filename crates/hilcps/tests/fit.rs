@@ -1,0 +1,71 @@
+//! `hilcps fit` end to end, and the default fit on the project's training fixture.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+#[test]
+fn fit_writes_the_model_and_its_report() {
+    let out = std::env::temp_dir().join(format!("hilcps_fit_{}.json", std::process::id()));
+    let status = Command::new(env!("CARGO_BIN_EXE_hilcps"))
+        .args(["fit", "--data"])
+        .arg(root().join("fixtures/em/trap_data.csv"))
+        .args(["--columns", "t,alpha,thrust", "--components", "3", "--output"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let _ = std::fs::remove_file(&out);
+    let mix = gmm_core::Mixture::from_json_value(v.clone()).unwrap();
+    assert_eq!(mix.len(), 3);
+    assert!(v["log_likelihood"].as_f64().unwrap() > 2.8);
+    assert!(v["converged"].as_bool().unwrap());
+    assert!(v["n_iter"].as_u64().unwrap() >= 1);
+    assert!(v["bic"].is_f64() && v["aic"].is_f64());
+    assert_eq!(v["columns"], serde_json::json!(["t", "alpha", "thrust"]));
+    assert_eq!(v["data_range"]["min"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn fit_reports_the_bad_line() {
+    let csv = std::env::temp_dir().join(format!("hilcps_bad_{}.csv", std::process::id()));
+    std::fs::write(&csv, "t,alpha\n0,1\n1,2\n2,nan\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_hilcps"))
+        .args(["fit", "--data"])
+        .arg(&csv)
+        .args(["--columns", "t,alpha", "--components", "1", "--output", "/nonexistent/x.json"])
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_file(&csv);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("line 4, column alpha"), "{err}");
+}
+
+/// The default fit on the training fixture reproduces `fixtures/model_m3.json` and is at
+/// least as good as scikit-learn-style k-means on the raw data.
+///
+/// Switch on (remove `ignore`) once `fixtures/pilot_train.csv` and
+/// `fixtures/model_m3.json` (= `hilcps fit --data fixtures/pilot_train.csv --columns
+/// t,alpha,thrust --components 3 --output fixtures/model_m3.json`) are committed; it
+/// fails, rather than skips, when they are missing.
+#[test]
+#[ignore = "needs fixtures/pilot_train.csv and fixtures/model_m3.json (issue 4)"]
+fn default_fit_on_the_training_fixture() {
+    let csv = root().join("fixtures/pilot_train.csv");
+    let cols = hilcps::files::read_csv_columns(&csv, &["t", "alpha", "thrust"]).expect("fixtures/pilot_train.csv");
+    let data = gmm_em::Dataset::from_columns(&cols.columns).unwrap();
+    let model: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root().join("fixtures/model_m3.json")).expect("model_m3.json"))
+            .unwrap();
+    let fit = gmm_em::GmmParams::new(3).fit(&data).unwrap();
+    let ll = fit.report().log_likelihood;
+    assert!((ll - model["log_likelihood"].as_f64().unwrap()).abs() < 1e-9, "{ll} vs model_m3.json");
+    let raw = gmm_em::GmmParams::sklearn_like(3).fit(&data).unwrap().report().log_likelihood;
+    println!("default {ll}, k-means on raw data {raw}");
+    assert!(ll >= raw - 1e-9, "default {ll} below raw k-means {raw}");
+}
