@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch.
 
 mod condition;
+mod fit;
 mod predict;
 mod prob;
 mod progress;
@@ -19,6 +20,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    Fit(fit::Args),
     Reduce(reduce::Args),
     Condition(condition::Args),
     Prob(prob::Args),
@@ -30,6 +32,7 @@ enum Command {
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
+        Command::Fit(a) => fit::run(a),
         Command::Reduce(a) => reduce::run(a),
         Command::Condition(a) => condition::run(a),
         Command::Prob(a) => prob::run(a),
