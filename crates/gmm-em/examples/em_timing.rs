@@ -39,7 +39,12 @@ fn main() {
         });
         println!("score pass {score:?}; one EM iteration {:?}", (three - one) / 2);
         let t = Instant::now();
-        let f = GmmParams::new(3).fit(&data).unwrap();
-        println!("default fit: {:?}, {} iterations, ll {}", t.elapsed(), f.report().n_iter, f.report().log_likelihood);
+        let f = GmmParams::new(3).n_init(1).fit(&data).unwrap();
+        println!(
+            "fit (n_init 1): {:?}, {} iterations, ll {}",
+            t.elapsed(),
+            f.report().n_iter,
+            f.report().log_likelihood
+        );
     });
 }

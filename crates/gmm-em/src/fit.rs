@@ -76,28 +76,7 @@ pub(crate) fn fit(p: &GmmParams, data: &Dataset) -> Result<FittedGmm> {
         return Err(EmError::InvalidInit(format!("dimension {} given, the data has {d} columns", m.dim())));
     }
     let diag = p.covariance_type == CovarianceType::Diagonal;
-    let constant: Vec<bool> = (0..d).map(|j| data.min()[j] == data.max()[j]).collect();
-    let tf = match p.scaling {
-        Scaling::Standardise => Transform {
-            shift: data.mean().to_vec(),
-            inv_scale: (0..d).map(|j| if constant[j] { 1.0 } else { 1.0 / data.variance()[j].sqrt() }).collect(),
-        },
-        Scaling::None => Transform { shift: vec![0.0; d], inv_scale: vec![1.0; d] },
-    };
-    // The regularisation in working coordinates.
-    let reg: Vec<f64> = (0..d)
-        .map(|j| {
-            let is2 = tf.inv_scale[j] * tf.inv_scale[j];
-            match p.reg_covar {
-                RegCovar::Relative(r) if constant[j] => r * is2,
-                RegCovar::Relative(r) => r * data.variance()[j] * is2,
-                RegCovar::Absolute(a) => a * is2,
-            }
-        })
-        .collect();
-    // ln |det| of the map to working coordinates: log-densities there exceed those in
-    // the data's coordinates by exactly this.
-    let log_jacobian: f64 = tf.inv_scale.iter().map(|s| s.ln()).sum();
+    let Setup { tf, reg, log_jacobian } = setup(p, data);
     let working = Working { data, tf: &tf };
     let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
     let n_runs = if matches!(p.init, Init::Params(_)) { 1 } else { p.n_init };
@@ -145,6 +124,102 @@ pub(crate) fn fit(p: &GmmParams, data: &Dataset) -> Result<FittedGmm> {
     let report =
         FitReport::new(run.score, n, n_params, run.n_iter, run.converged, run.history, best, init_scores, warnings);
     Ok(FittedGmm { mixture, covariance_type: p.covariance_type, report })
+}
+
+/// The working coordinates, the regularisation in them, and the log-Jacobian.
+struct Setup {
+    tf: Transform,
+    reg: Vec<f64>,
+    log_jacobian: f64,
+}
+
+fn setup(p: &GmmParams, data: &Dataset) -> Setup {
+    let d = data.dim();
+    let constant: Vec<bool> = (0..d).map(|j| data.min()[j] == data.max()[j]).collect();
+    let tf = match p.scaling {
+        Scaling::Standardise => Transform {
+            shift: data.mean().to_vec(),
+            inv_scale: (0..d).map(|j| if constant[j] { 1.0 } else { 1.0 / data.variance()[j].sqrt() }).collect(),
+        },
+        Scaling::None => Transform { shift: vec![0.0; d], inv_scale: vec![1.0; d] },
+    };
+    // The regularisation in working coordinates.
+    let reg: Vec<f64> = (0..d)
+        .map(|j| {
+            let is2 = tf.inv_scale[j] * tf.inv_scale[j];
+            match p.reg_covar {
+                RegCovar::Relative(r) if constant[j] => r * is2,
+                RegCovar::Relative(r) => r * data.variance()[j] * is2,
+                RegCovar::Absolute(a) => a * is2,
+            }
+        })
+        .collect();
+    // ln |det| of the map to working coordinates: log-densities there exceed those in
+    // the data's coordinates by exactly this.
+    let log_jacobian: f64 = tf.inv_scale.iter().map(|s| s.ln()).sum();
+    Setup { tf, reg, log_jacobian }
+}
+
+/// EM one iteration at a time, from given parameters: for benchmarks, experiments, or
+/// a custom stopping rule. [`GmmParams::fit`] is the usual entry point.
+///
+/// ```
+/// use gmm_em::{Dataset, Em, GmmParams};
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let data = Dataset::from_rows(&[0.0, 0.1, 0.2, 5.0, 5.1, 5.3], 1)?;
+/// let fit = GmmParams::new(2).n_init(1).max_iter(1).fit(&data)?;
+/// let mut em = Em::new(&GmmParams::new(2), &data, fit.mixture())?;
+/// let before = em.step()?; // mean log-likelihood of the parameters going in
+/// let after = em.score();
+/// assert!(after >= before - 1e-12);
+/// # Ok(())
+/// # }
+/// ```
+#[derive(Debug, Clone)]
+pub struct Em<'a> {
+    data: &'a Dataset,
+    tf: Transform,
+    reg: Vec<f64>,
+    log_jacobian: f64,
+    model: Model,
+    iteration: usize,
+}
+
+impl<'a> Em<'a> {
+    /// EM on `data` with the settings of `params` (covariance type, scaling,
+    /// regularisation; initialisation, restarts and stopping are ignored), from `start`.
+    pub fn new(params: &GmmParams, data: &'a Dataset, start: &Mixture) -> Result<Self> {
+        params.check()?;
+        if start.dim() != data.dim() {
+            return Err(EmError::InvalidInit(format!(
+                "dimension {} given, the data has {} columns",
+                start.dim(),
+                data.dim()
+            )));
+        }
+        let Setup { tf, reg, log_jacobian } = setup(params, data);
+        let diag = params.covariance_type == CovarianceType::Diagonal;
+        let model = model_from_mixture(start, &tf, start.len(), diag)?;
+        Ok(Em { data, tf, reg, log_jacobian, model, iteration: 0 })
+    }
+
+    /// One E-step and M-step; returns the mean log-likelihood of the parameters before it.
+    pub fn step(&mut self) -> Result<f64> {
+        self.iteration += 1;
+        let pass = e_step(self.data, &self.tf, &self.model, true);
+        self.model = self.model.m_step(&pass.stats, &self.reg, self.iteration)?;
+        Ok(pass.sum_log_lik / self.data.n_samples() as f64 + self.log_jacobian)
+    }
+
+    /// Mean log-likelihood of the current parameters.
+    pub fn score(&self) -> f64 {
+        e_step(self.data, &self.tf, &self.model, false).sum_log_lik / self.data.n_samples() as f64 + self.log_jacobian
+    }
+
+    /// The current parameters, in the data's coordinates.
+    pub fn mixture(&self) -> Result<Mixture> {
+        to_mixture(&self.model, &self.tf)
+    }
 }
 
 /// EM from `model` until the mean log-likelihood changes by less than `tol`.

@@ -68,6 +68,6 @@ mod report;
 
 pub use data::Dataset;
 pub use error::{EmError, Result};
-pub use fit::{FittedGmm, score};
+pub use fit::{Em, FittedGmm, score};
 pub use params::{CovarianceType, DEFAULT_N_INIT, GmmParams, Init, RegCovar, Scaling, ValidGmmParams};
 pub use report::{BicSelection, FitReport, aic, bic, n_parameters, select_by_bic};
