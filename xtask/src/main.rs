@@ -4,10 +4,12 @@
 //! - `cargo xtask layers`: fails when a crate depends on one at or above it in the stack.
 //! - `cargo xtask bench [NAME...]`: runs criterion benchmarks, writes `target/bench/results.json`.
 //! - `cargo xtask fixtures [--check]`: writes (or checks) the synthetic pilot logs under `fixtures/`.
+//! - `cargo xtask validate [--quick]`: the analytic prediction against Monte-Carlo (see `validate`).
 
 mod bench;
 mod fixtures;
 mod layers;
+mod validate;
 
 use std::process::{Command, ExitCode};
 
@@ -18,8 +20,9 @@ fn main() -> ExitCode {
         Some("test") => test(),
         Some("bench") => bench::run(&args[1..]),
         Some("fixtures") => fixtures::run(&args[1..]),
+        Some("validate") => validate::run(&args[1..]),
         _ => Err(String::from(
-            "usage: cargo xtask <command>\n  test          layer check and the workspace tests\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n  fixtures [--check]  write (or check) the pilot fixtures\n",
+            "usage: cargo xtask <command>\n  test          layer check and the workspace tests\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n  fixtures [--check]  write (or check) the pilot fixtures\n  validate [--quick] [--samples N] [--seed S] [--figures DIR]\n                analytic prediction vs Monte-Carlo, calibration, figures\n",
         )),
     };
     match result {
@@ -31,12 +34,14 @@ fn main() -> ExitCode {
     }
 }
 
-/// The project's test command: the layer check, the fixture check, then every test of the workspace.
+/// The project's test command: the layer check, the fixture check, every test of the
+/// workspace, then the quick validation suite.
 fn test() -> Result<(), String> {
     layers::run()?;
     fixtures::run(&[String::from("--check")])?;
     cargo(&["test", "--workspace", "--all-targets"])?;
-    cargo(&["test", "--workspace", "--doc"])
+    cargo(&["test", "--workspace", "--doc"])?;
+    validate::run(&[String::from("--quick")])
 }
 
 /// Runs `cargo ARGS` in the workspace root, failing on a non-zero exit.

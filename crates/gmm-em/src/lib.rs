@@ -69,5 +69,7 @@ mod report;
 pub use data::Dataset;
 pub use error::{EmError, Result};
 pub use fit::{Em, FittedGmm, score};
-pub use params::{CovarianceType, DEFAULT_N_INIT, GmmParams, Init, RegCovar, Scaling, ValidGmmParams};
+pub use params::{
+    CovarianceType, DEFAULT_MAX_ITER, DEFAULT_N_INIT, DEFAULT_TOL, GmmParams, Init, RegCovar, Scaling, ValidGmmParams,
+};
 pub use report::{BicSelection, FitReport, aic, bic, n_parameters, select_by_bic};

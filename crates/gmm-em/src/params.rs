@@ -63,8 +63,13 @@ pub enum RegCovar {
     Absolute(f64),
 }
 
-/// EM settings as given, before checking. Defaults: full covariances, `tol = 1e-3`,
-/// `max_iter = 100`, `n_init = 8`, k-means++, `RegCovar::Relative(1e-6)`,
+/// The default convergence tolerance (see [`GmmParams`] for why it is below scikit-learn's).
+pub const DEFAULT_TOL: f64 = 1e-4;
+/// The default iteration cap per initialisation.
+pub const DEFAULT_MAX_ITER: usize = 300;
+
+/// EM settings as given, before checking. Defaults: full covariances, `tol = 1e-4`,
+/// `max_iter = 300`, `n_init = 8`, k-means++, `RegCovar::Relative(1e-6)`,
 /// [`Scaling::Standardise`], seed 0.
 ///
 /// Why eight initialisations: standardising removes the scale trap, but data made of
@@ -72,6 +77,11 @@ pub enum RegCovar {
 /// optima. On the scale-trap test data one k-means++ start reaches the best optimum
 /// about half the time and eight starts always did (eight seeds tried). A fit costs
 /// `n_init` times one run; `n_init(1)` is the fast choice for large, simple data.
+///
+/// Why `tol = 1e-4` (scikit-learn: `1e-3`): EM crosses plateaus where the mean
+/// log-likelihood gains less than `1e-3` an iteration before it climbs again. On the
+/// training fixture every start stopped at 1.983 nats/sample with `1e-3` and reached
+/// the good optimum, 2.214, with `1e-4` (49 iterations instead of 34).
 ///
 /// ```
 /// use gmm_em::{GmmParams, Init};
@@ -98,8 +108,8 @@ impl GmmParams {
         GmmParams {
             n_components,
             covariance_type: CovarianceType::Full,
-            tol: 1e-3,
-            max_iter: 100,
+            tol: DEFAULT_TOL,
+            max_iter: DEFAULT_MAX_ITER,
             n_init: DEFAULT_N_INIT,
             init: Init::KMeansPlusPlus,
             reg_covar: RegCovar::Relative(1e-6),
@@ -113,6 +123,8 @@ impl GmmParams {
     /// ([`Init::Params`]) this gives scikit-learn's iterates to rounding.
     pub fn sklearn_like(n_components: usize) -> Self {
         GmmParams::new(n_components)
+            .tol(1e-3)
+            .max_iter(100)
             .scaling(Scaling::None)
             .reg_covar(RegCovar::Absolute(1e-6))
             .init(Init::KMeans)

@@ -74,7 +74,114 @@ fn rect_prob_2d(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, reduce_48_to_16_6d, gmr_condition_113, rect_prob_2d);
+/// The paper's prediction: 4 s (100 steps), M = 3, cap 16, 6-D, collision probability
+/// at every step, model `fixtures/model_m3.json`.
+fn predict_paper_100_steps(c: &mut Criterion) {
+    let model = Mixture::from_json_str(&fixture("model_m3.json")).expect("valid model");
+    let scn = hilcps_dynamics::Scenario::paper_default();
+    pool("predict_paper_100_steps", 1);
+    c.bench_function("predict_paper_100_steps", |b| {
+        b.iter(|| {
+            let mut p = reach_predict::scenario::predictor(&scn, &model, None).expect("valid setup");
+            let mut total = 0.0;
+            p.run(|_, _, _, _, _, prob| {
+                total += prob.unwrap_or(0.0);
+                Ok(())
+            })
+            .expect("prediction runs");
+            std::hint::black_box(total)
+        })
+    });
+}
+
+/// 1e6 model-consistent Monte-Carlo samples over 100 steps, final positions only, on
+/// two threads.
+fn mc_1e6_100_steps(c: &mut Criterion) {
+    let model = Mixture::from_json_str(&fixture("model_m3.json")).expect("valid model");
+    let scn = hilcps_dynamics::Scenario::paper_default();
+    let (sys, config) = reach_predict::scenario::setup(&scn).expect("valid scenario");
+    let human = reach_predict::HumanModel::new(&model, 0, sys.m).expect("valid model");
+    let law = reach_predict::InputLaw::Model(human);
+    let mc = reach_predict::MonteCarlo { samples: 1_000_000, seed: 0, record: vec![config.steps], clip: None };
+    let pool = pool("mc_1e6_100_steps", 2).expect("a two-thread pool");
+    c.bench_function("mc_1e6_100_steps", |b| {
+        b.iter(|| {
+            pool.install(|| reach_predict::simulate(&sys, &scn.initial, &config, &law, &mc, &|_| {}).expect("runs"))
+        })
+    });
+}
+
+/// A closed-form 3-component 10-D mixture (the same in `fixtures/bench/em_peers.py`):
+/// weights 0.5, 0.3, 0.2, means `2 c + 0.5 sin(j + c)`, covariances `s_c rho_c^|i-j|`.
+fn em_bench_mixture_10d() -> Mixture {
+    let d = 10;
+    let (s, rho) = ([1.0, 0.5, 2.0], [0.5f64, -0.3, 0.2]);
+    let comps = (0..3)
+        .map(|c| {
+            let mean = (0..d).map(|j| 2.0 * c as f64 + 0.5 * ((j + c) as f64).sin()).collect();
+            let cov = (0..d * d).map(|e| s[c] * rho[c].powi((e / d).abs_diff(e % d) as i32)).collect();
+            gmm_core::Gaussian::new(mean, cov).expect("SPD")
+        })
+        .collect();
+    Mixture::new(vec![0.5, 0.3, 0.2], comps).expect("valid")
+}
+
+/// `n` draws from `mix` with seed 0.
+fn em_data(mix: &Mixture, n: usize) -> gmm_em::Dataset {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    gmm_em::Dataset::from_rows(&mix.sample_n(&mut rng, n), mix.dim()).expect("finite")
+}
+
+/// One EM iteration (E-step with the M-step's sums, then the M-step) at 1e6 x 3 drawn
+/// from `fixtures/model_m3.json`, one thread.
+fn em_iter_1m_3d(c: &mut Criterion) {
+    let mix = Mixture::from_json_str(&fixture("model_m3.json")).expect("valid model");
+    let data = em_data(&mix, 1_000_000);
+    let params = gmm_em::GmmParams::new(3);
+    pool("em_iter_1m_3d", 1);
+    c.bench_function("em_iter_1m_3d", |b| {
+        b.iter_batched_ref(
+            || gmm_em::Em::new(&params, &data, &mix).expect("valid start"),
+            |em| std::hint::black_box(em.step().expect("finite")),
+            criterion::BatchSize::LargeInput,
+        )
+    });
+}
+
+/// A whole fit at 1e6 x 3 drawn from `fixtures/model_m3.json` (seed 0): n_init 1,
+/// k-means++, tol 1e-3, one thread.
+fn em_fit_1m_3d(c: &mut Criterion) {
+    let data = em_data(&Mixture::from_json_str(&fixture("model_m3.json")).expect("valid model"), 1_000_000);
+    let params = gmm_em::GmmParams::new(3).n_init(1).tol(1e-3);
+    pool("em_fit_1m_3d", 1);
+    c.bench_function("em_fit_1m_3d", |b| b.iter(|| std::hint::black_box(params.fit(&data).expect("fit"))));
+}
+
+/// The default fit (M = 3) of the training fixture, 13,673 x 3, one thread.
+fn em_fit_13k_3d(c: &mut Criterion) {
+    let rows = hilcps_dynamics::parse_log(&fixture("pilot_train.csv")).expect("the training fixture");
+    let flat: Vec<f64> = rows.iter().flat_map(|r| [r.t, r.input[0], r.input[1]]).collect();
+    let data = gmm_em::Dataset::from_rows(&flat, 3).expect("finite");
+    let params = gmm_em::GmmParams::new(3);
+    pool("em_fit_13k_3d", 1);
+    c.bench_function("em_fit_13k_3d", |b| b.iter(|| std::hint::black_box(params.fit(&data).expect("fit"))));
+}
+
+/// A whole fit at 1e5 x 10, 3 components: n_init 1, k-means++, tol 1e-3, one thread.
+fn em_fit_100k_10d(c: &mut Criterion) {
+    let data = em_data(&em_bench_mixture_10d(), 100_000);
+    let params = gmm_em::GmmParams::new(3).n_init(1).tol(1e-3);
+    pool("em_fit_100k_10d", 1);
+    c.bench_function("em_fit_100k_10d", |b| b.iter(|| std::hint::black_box(params.fit(&data).expect("fit"))));
+}
+
+criterion_group!(benches, reduce_48_to_16_6d, gmr_condition_113, rect_prob_2d, predict_paper_100_steps, em_fit_13k_3d);
+criterion_group! {
+    name = slow;
+    config = Criterion::default().sample_size(10);
+    targets = mc_1e6_100_steps, em_iter_1m_3d, em_fit_1m_3d, em_fit_100k_10d
+}
 
 fn main() {
     // One rayon thread, the bench thread itself: single-thread benchmarks pay no
@@ -85,5 +192,6 @@ fn main() {
         .build_global()
         .expect("the global pool is configured once");
     benches();
+    slow();
     Criterion::default().configure_from_args().final_summary();
 }

@@ -49,12 +49,11 @@ fn fit_reports_the_bad_line() {
 /// The default fit on the training fixture reproduces `fixtures/model_m3.json` and is at
 /// least as good as scikit-learn-style k-means on the raw data.
 ///
-/// Switch on (remove `ignore`) once `fixtures/pilot_train.csv` and
-/// `fixtures/model_m3.json` (= `hilcps fit --data fixtures/pilot_train.csv --columns
-/// t,alpha,thrust --components 3 --output fixtures/model_m3.json`) are committed; it
-/// fails, rather than skips, when they are missing.
+/// `fixtures/model_m3.json` is `hilcps fit --data fixtures/pilot_train.csv --columns
+/// t,alpha,thrust --components 3 --output fixtures/model_m3.json`. The good optimum,
+/// 2.214362 nats/sample, is scikit-learn's best of 20 standardised k-means fits
+/// (`fixtures/scale_trap.py`, recorded in `fixtures/README.md`).
 #[test]
-#[ignore = "needs fixtures/pilot_train.csv and fixtures/model_m3.json (issue 4)"]
 fn default_fit_on_the_training_fixture() {
     let csv = root().join("fixtures/pilot_train.csv");
     let cols = hilcps::files::read_csv_columns(&csv, &["t", "alpha", "thrust"]).expect("fixtures/pilot_train.csv");
@@ -67,5 +66,6 @@ fn default_fit_on_the_training_fixture() {
     assert!((ll - model["log_likelihood"].as_f64().unwrap()).abs() < 1e-9, "{ll} vs model_m3.json");
     let raw = gmm_em::GmmParams::sklearn_like(3).fit(&data).unwrap().report().log_likelihood;
     println!("default {ll}, k-means on raw data {raw}");
-    assert!(ll >= raw - 1e-9, "default {ll} below raw k-means {raw}");
+    assert!(ll >= 2.214362 - 1e-4, "default {ll} misses the good optimum 2.214362");
+    assert!(raw <= ll - 0.1, "k-means on the raw data ({raw}) is not in the scale trap");
 }

@@ -179,7 +179,15 @@ impl Predictor {
         }
         let cur =
             Flat { weights: initial.weights().to_vec(), means: initial.flat_means(), covs: initial.flat_covariances() };
-        let cap = config.max_components.max(initial.len()) * big_m;
+        // Buffers for the largest mixture a step can produce: the cap (or, without an
+        // effective cap, the unreduced count L M^K) times M.
+        let reachable = (0..config.steps).fold(initial.len(), |c, _| c.saturating_mul(big_m));
+        let cap = config.max_components.min(reachable).max(initial.len()).saturating_mul(big_m);
+        if cap.saturating_mul(n * n) > 1 << 28 {
+            return Err(PredictError::Config(format!(
+                "up to {cap} components of dimension {n} would not fit in memory: lower max_components or the horizon"
+            )));
+        }
         let cond = human.gmr.condition_flat(&[config.start_time])?;
         Ok(Predictor {
             reducer: Reducer::new(n),

@@ -192,7 +192,8 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
     // Mean: Mahalanobis distance under the analytic covariance (directions of zero
     // variance must match exactly and are left out of the chi-square).
     let live: Vec<usize> = (0..n).filter(|&d| cov[d * n + d] > 1e-300).collect();
-    let sub: Vec<f64> = live.iter().flat_map(|&i| live.iter().map(move |&j| cov[i * n + j])).collect();
+    let cov_ref = &cov;
+    let sub: Vec<f64> = live.iter().flat_map(|&i| live.iter().map(move |&j| cov_ref[i * n + j])).collect();
     let mut l = vec![0.0; sub.len()];
     let r = live.len();
     if r > 0 && gmm_core::linalg::cholesky(&sub, r, &mut l) {

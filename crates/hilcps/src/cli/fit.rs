@@ -38,10 +38,10 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Convergence tolerance on the change of the mean log-likelihood per sample.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = gmm_em::DEFAULT_TOL)]
     tol: f64,
     /// Maximum EM iterations per initialisation.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = gmm_em::DEFAULT_MAX_ITER)]
     max_iter: usize,
     /// Covariance regularisation, relative to each column's variance.
     #[arg(long, default_value_t = 1e-6)]
