@@ -2,7 +2,7 @@
 //!
 //! The command-line front end of the hilcps workspace, and the pieces of it other
 //! tools reuse: file loading with errors that name the file, whole-or-nothing output
-//! files, and (in later work) plotting.
+//! files, and the paper's figures ([`plot`]).
 //!
 //! The binary `hilcps` offers subcommands such as `reduce`:
 //!
@@ -11,3 +11,4 @@
 //! ```
 
 pub mod files;
+pub mod plot;
