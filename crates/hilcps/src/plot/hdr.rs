@@ -3,9 +3,9 @@
 
 use super::contour::contour_lines;
 use super::density::DensityGrid;
-use super::layout::{Glyph, KEY_HEIGHT, chart_builder, draw_key, draw_title, panel_cell, split_panel};
+use super::layout::{Glyph, KEY_HEIGHT, chart_builder, draw_key, draw_title, panel_cell, panel_grid, split_panel};
 use super::scene::{Extent, SceneOverlay, SceneStyle, draw_lanes, draw_obstacle};
-use super::{FONT, Figure, Target, fmt_tick, fmt_time, grid_shape, pe, save};
+use super::{FONT, Figure, Target, fmt_tick, fmt_time, pe, save};
 use anyhow::{Result, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -40,6 +40,7 @@ struct Fig<'a> {
     panels: &'a [HdrPanel<'a>],
     scene: &'a SceneOverlay,
     cell: (u32, u32),
+    extents: Vec<Extent>,
     /// The distinct HDR masses over all panels, increasing: a level's colour is that
     /// of its mass here, so it is the same in every panel.
     masses: Vec<f64>,
@@ -75,7 +76,7 @@ pub fn hdr_vs_hull(path: &Path, panels: &[HdrPanel<'_>], scene: &SceneOverlay) -
     let mut masses: Vec<f64> = panels.iter().flat_map(|p| p.levels.iter().map(|l| l.mass)).collect();
     masses.sort_by(f64::total_cmp);
     masses.dedup();
-    save(&Fig { panels, scene, cell, masses }, path)
+    save(&Fig { panels, scene, cell, extents, masses }, path)
 }
 
 /// Contour colours, one per level in order (dark blue to orange), cycling.
@@ -90,14 +91,14 @@ const LEVEL_COLOURS: [RGBColor; 6] = [
 
 impl Figure for Fig<'_> {
     fn size(&self) -> (u32, u32) {
-        let (rows, cols) = grid_shape(self.panels.len());
+        let (rows, cols) = panel_grid(self.panels.len(), &self.extents);
         (self.cell.0 * cols as u32, KEY_HEIGHT + self.cell.1 * rows as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, _target: Target) -> Result<()> {
         let (key, body) = root.split_vertically(KEY_HEIGHT);
         draw_key(&key, &self.key(), None)?;
-        let (rows, cols) = grid_shape(self.panels.len());
+        let (rows, cols) = panel_grid(self.panels.len(), &self.extents);
         let areas = body.split_evenly((rows, cols));
         for (p, area) in self.panels.iter().zip(&areas) {
             self.draw_panel(p, area)?;

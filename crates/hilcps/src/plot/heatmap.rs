@@ -1,11 +1,13 @@
 //! Fig. 4: the predicted position density as a heat map at several times.
 
 use super::density::DensityGrid;
-use super::layout::{Glyph, KEY_HEIGHT, chart_builder, draw_key, draw_title, nice_ticks, panel_cell, split_panel};
+use super::layout::{
+    Glyph, KEY_HEIGHT, chart_builder, draw_key, draw_title, nice_ticks, panel_cell, panel_grid, split_panel,
+};
 use super::scene::{
     Extent, SceneOverlay, SceneStyle, draw_danger_zone, draw_lanes, draw_obstacle, draw_start, draw_touch_pad,
 };
-use super::{FONT, Figure, Target, fmt_prob, fmt_tick, fmt_time, grid_shape, pe, save, viridis};
+use super::{FONT, Figure, Target, fmt_prob, fmt_tick, fmt_ticks, fmt_time, pe, save, viridis};
 use anyhow::{Result, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -44,6 +46,7 @@ struct Fig<'a> {
     trajectory: &'a [[f64; 2]],
     scale: ColourScale,
     cell: (u32, u32),
+    extents: Vec<Extent>,
 }
 
 /// Width of the colour-bar strip.
@@ -81,19 +84,19 @@ pub fn density_heatmaps(
     }
     let extents: Vec<Extent> = panels.iter().map(|p| p.grid.extent).collect();
     let cell = panel_cell(&extents, BAR_WIDTH);
-    save(&Fig { panels, scene, trajectory, scale, cell }, path)
+    save(&Fig { panels, scene, trajectory, scale, cell, extents }, path)
 }
 
 impl Figure for Fig<'_> {
     fn size(&self) -> (u32, u32) {
-        let (rows, cols) = grid_shape(self.panels.len());
+        let (rows, cols) = panel_grid(self.panels.len(), &self.extents);
         (self.cell.0 * cols as u32, KEY_HEIGHT + self.cell.1 * rows as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, target: Target) -> Result<()> {
         let (key, body) = root.split_vertically(KEY_HEIGHT);
         draw_key(&key, &self.key(), Some(viridis(0.0)))?;
-        let (rows, cols) = grid_shape(self.panels.len());
+        let (rows, cols) = panel_grid(self.panels.len(), &self.extents);
         let areas = body.split_evenly((rows, cols));
         for (p, area) in self.panels.iter().zip(&areas) {
             self.draw_panel(p, area, target)?;
@@ -237,7 +240,10 @@ impl Fig<'_> {
         let max = if max > 0.0 { max } else { 1.0 };
         // Ticks as (position in [0, 1], label).
         let ticks: Vec<(f64, String)> = match self.scale {
-            ColourScale::Linear => nice_ticks(0.0, max, 5).into_iter().map(|v| (v / max, fmt_tick(v))).collect(),
+            ColourScale::Linear => {
+                let v = nice_ticks(0.0, max, 5);
+                v.iter().map(|v| v / max).zip(fmt_ticks(&v)).collect()
+            }
             ColourScale::Log { decades } => {
                 let lo = max.log10() - decades;
                 let step = (decades / 5.0).ceil().max(1.0);

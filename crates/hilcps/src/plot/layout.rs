@@ -12,17 +12,33 @@ const TITLE_HEIGHT: u32 = 36;
 const X_LABELS: u32 = 50;
 const Y_LABELS: u32 = 62;
 const MARGIN: u32 = 12;
-/// Width of the plotting area of a position panel, pixels.
-const PLOT_WIDTH: f64 = 460.0;
+/// Width of the plotting area of a position panel, pixels, for windows at least
+/// about as tall as wide; wider windows get wider plots (up to 960 px) so that the
+/// plot stays about 300 px tall.
+fn plot_width(ratio: f64) -> f64 {
+    (320.0 / ratio).clamp(460.0, 960.0)
+}
+
+/// The height-to-width ratio that sizes the panels: the tallest window's.
+fn ratio(extents: &[Extent]) -> f64 {
+    extents.iter().map(|e| e.span()[1] / e.span()[0]).fold(0.0, f64::max).clamp(0.2, 2.0)
+}
+
+/// Rows and columns of `n` position panels: near-square, or one column when the
+/// windows are so wide that their plots are wide.
+pub(crate) fn panel_grid(n: usize, extents: &[Extent]) -> (usize, usize) {
+    if plot_width(ratio(extents)) > 700.0 { (n.max(1), 1) } else { super::grid_shape(n) }
+}
 /// Height of a key strip.
 pub(crate) const KEY_HEIGHT: u32 = 34;
 
 /// Size of one position panel, so that the tallest extent fits at equal scale, with
 /// `right` pixels beside the chart (a colour bar).
 pub(crate) fn panel_cell(extents: &[Extent], right: u32) -> (u32, u32) {
-    let ratio = extents.iter().map(|e| e.span()[1] / e.span()[0]).fold(0.0, f64::max).clamp(0.25, 2.0);
-    let w = Y_LABELS + PLOT_WIDTH as u32 + 2 * MARGIN + right;
-    let h = TITLE_HEIGHT + X_LABELS + 2 * MARGIN + (PLOT_WIDTH * ratio).round() as u32;
+    let r = ratio(extents);
+    let pw = plot_width(r);
+    let w = Y_LABELS + pw as u32 + 2 * MARGIN + right;
+    let h = TITLE_HEIGHT + X_LABELS + 2 * MARGIN + (pw * r).round() as u32;
     (w, h)
 }
 

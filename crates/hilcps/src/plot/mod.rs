@@ -183,6 +183,39 @@ pub(crate) fn fmt_tick(v: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
+/// Labels for a set of tick values: the fewest decimals (up to 6) that keep them
+/// distinct and exact, scientific notation when none exceeds `1e-3` in magnitude.
+pub(crate) fn fmt_ticks(values: &[f64]) -> Vec<String> {
+    let big = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let exact = |l: &[String]| {
+        distinct(l) && values.iter().zip(l).all(|(v, s)| s.parse::<f64>().is_ok_and(|p| (p - v).abs() <= 1e-9 * big))
+    };
+    if big > 0.0 && big <= 1e-3 {
+        for d in 0..=4 {
+            let l: Vec<String> =
+                values.iter().map(|v| if *v == 0.0 { "0".into() } else { format!("{v:.d$e}") }).collect();
+            if exact(&l) {
+                return l;
+            }
+        }
+    }
+    for d in 0..=6 {
+        let l: Vec<String> = values.iter().map(|v| fmt_tick_decimals(*v, d)).collect();
+        if exact(&l) {
+            return l;
+        }
+    }
+    values.iter().map(|v| fmt_tick(*v)).collect()
+}
+
+fn fmt_tick_decimals(v: f64, d: usize) -> String {
+    if v.abs() < 1e-12 { "0".into() } else { format!("{v:.d$}") }
+}
+
+fn distinct(l: &[String]) -> bool {
+    l.iter().enumerate().all(|(i, a)| l[i + 1..].iter().all(|b| a != b))
+}
+
 /// Rows and columns for `n` panels: near-square, wider than tall.
 pub(crate) fn grid_shape(n: usize) -> (usize, usize) {
     let cols = (n as f64).sqrt().ceil().max(1.0) as usize;

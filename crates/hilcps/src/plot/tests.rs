@@ -8,10 +8,27 @@ use std::path::PathBuf;
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
 
-fn out_dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hilcps-plot-tests-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A directory for one test's figures, removed afterwards unless
+/// `HILCPS_KEEP_TEST_FIGURES` is set (to look at them).
+struct OutDir(PathBuf);
+
+impl OutDir {
+    fn new(test: &str) -> OutDir {
+        let d = std::env::temp_dir().join(format!("hilcps-plot-{test}-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        OutDir(d)
+    }
+    fn join(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for OutDir {
+    fn drop(&mut self) {
+        if std::env::var_os("HILCPS_KEEP_TEST_FIGURES").is_none() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
 }
 
 /// Checks the PNG signature and returns the image size from the IHDR chunk.
@@ -46,6 +63,7 @@ fn two_bumps() -> Mixture {
 
 #[test]
 fn gmr_bands_writes_a_png() {
+    let out = OutDir::new("gmr_bands");
     let bands: Vec<Band> = (0..=112)
         .map(|k| {
             let t = k as f64 * 0.04;
@@ -60,12 +78,12 @@ fn gmr_bands_writes_a_png() {
             InputLog { t, inputs: vec![a, b] }
         })
         .collect();
-    let path = out_dir().join("fig3.png");
+    let path = out.join("fig3.png");
     gmr_bands(&path, &bands, &logs, &["alpha [rad]".into(), "thrust T [N]".into()]).unwrap();
     let (w, h) = png_size(&path);
     assert_eq!((w, h), (1000, 40 + layout::KEY_HEIGHT + 2 * 330));
     // A label count that does not match the outputs is refused, and writes nothing.
-    let bad = out_dir().join("fig3-bad.png");
+    let bad = out.join("fig3-bad.png");
     assert!(gmr_bands(&bad, &bands, &logs, &["alpha".into()]).is_err());
     assert!(!bad.exists());
 }
@@ -82,6 +100,7 @@ fn input_logs_group_rows_by_trial() {
 
 #[test]
 fn density_heatmaps_write_pngs_and_svg() {
+    let out = OutDir::new("density_heatmaps");
     let s = scene();
     let e = Extent::around_scene(&s);
     let m = two_bumps();
@@ -98,12 +117,12 @@ fn density_heatmaps_write_pngs_and_svg() {
     ];
     for (name, scale) in [("fig4-linear.png", ColourScale::Linear), ("fig4-log.png", ColourScale::Log { decades: 4.0 })]
     {
-        let path = out_dir().join(name);
+        let path = out.join(name);
         density_heatmaps(&path, &panels, &s, &traj, scale).unwrap();
         let (w, h) = png_size(&path);
         assert!(w > 2 * h / 2 && h > 300, "{w} x {h}");
     }
-    let svg = out_dir().join("fig4.svg");
+    let svg = out.join("fig4.svg");
     density_heatmaps(&svg, &panels[1..], &s, &[], ColourScale::Linear).unwrap();
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.starts_with("<svg") && text.contains("P(collision)"), "{}", &text[..200.min(text.len())]);
@@ -113,6 +132,7 @@ fn density_heatmaps_write_pngs_and_svg() {
 
 #[test]
 fn hdr_vs_hull_writes_a_png() {
+    let out = OutDir::new("hdr_vs_hull");
     let s = scene();
     let m = two_bumps();
     let e = Extent::around_scene(&s);
@@ -123,7 +143,7 @@ fn hdr_vs_hull_writes_a_png() {
     let hull = vec![[-5.0, 2.0], [5.0, 2.0], [5.0, 9.0], [-5.0, 9.0]];
     let levels = [HdrLevel { mass: 0.5, threshold: 0.5 * g.max() }, HdrLevel { mass: 0.9, threshold: 0.1 * g.max() }];
     let panels = [HdrPanel { t: 3.0, grid: &g, levels: &levels, samples: &samples, hull: &hull }];
-    let path = out_dir().join("fig5.png");
+    let path = out.join("fig5.png");
     hdr_vs_hull(&path, &panels, &s).unwrap();
     png_size(&path);
 }
@@ -261,6 +281,9 @@ fn formatting_helpers() {
     assert_eq!(fmt_tick(-1.1e-16), "0");
     assert_eq!(layout::nice_ticks(0.0, 14.779, 5), vec![0.0, 2.5, 5.0, 7.5, 10.0, 12.5]);
     assert_eq!(layout::nice_ticks(-0.5, 0.5, 4), vec![-0.5, -0.25, 0.0, 0.25, 0.5]);
+    assert_eq!(fmt_ticks(&[0.0, 0.00025, 0.0005, 0.00075, 0.001]), ["0", "2.5e-4", "5.0e-4", "7.5e-4", "1.0e-3"]);
+    assert_eq!(fmt_ticks(&[0.0, 0.0025, 0.005, 0.0075, 0.01]), ["0", "0.0025", "0.0050", "0.0075", "0.0100"]);
+    assert_eq!(fmt_ticks(&[0.0, 2.5, 5.0, 7.5, 10.0]), ["0", "2.5", "5.0", "7.5", "10.0"]);
     assert_eq!(grid_shape(4), (2, 2));
     assert_eq!(grid_shape(1), (1, 1));
     assert_eq!(grid_shape(3), (2, 2));
