@@ -49,6 +49,10 @@ struct Fig<'a> {
     extents: Vec<Extent>,
 }
 
+/// At most this many heat-map cells each way in SVG (blocks of grid cells are
+/// averaged), to keep the files small.
+const SVG_CELLS: usize = 120;
+
 /// Width of the colour-bar strip.
 const BAR_WIDTH: u32 = 120;
 
@@ -169,23 +173,39 @@ impl Fig<'_> {
         let max = g.max();
         let block = match target {
             Target::Png => 1,
-            Target::Svg => g.nx().max(g.ny()).div_ceil(150),
+            Target::Svg => g.nx().max(g.ny()).div_ceil(SVG_CELLS),
         };
         let [dx, dy] = g.cell();
         let mut rects = Vec::new();
         for j0 in (0..g.ny()).step_by(block) {
+            let j1 = (j0 + block).min(g.ny());
+            // Runs of equal colour along a row are one rectangle.
+            let mut run: Option<(usize, RGBColor)> = None;
+            let flush = |start: usize, end: usize, c: RGBColor, rects: &mut Vec<Rectangle<(f64, f64)>>| {
+                let (x0, y0) = (e.x[0] + start as f64 * dx, e.y[0] + j0 as f64 * dy);
+                let (x1, y1) = (e.x[0] + end as f64 * dx, e.y[0] + j1 as f64 * dy);
+                rects.push(Rectangle::new([(x0, y0), (x1, y1)], c.filled()));
+            };
             for i0 in (0..g.nx()).step_by(block) {
-                let (i1, j1) = ((i0 + block).min(g.nx()), (j0 + block).min(g.ny()));
+                let i1 = (i0 + block).min(g.nx());
                 let mut sum = 0.0;
                 for j in j0..j1 {
                     for i in i0..i1 {
                         sum += g.at(i, j);
                     }
                 }
-                let v = sum / ((i1 - i0) * (j1 - j0)) as f64;
-                let (x0, y0) = (e.x[0] + i0 as f64 * dx, e.y[0] + j0 as f64 * dy);
-                let (x1, y1) = (e.x[0] + i1 as f64 * dx, e.y[0] + j1 as f64 * dy);
-                rects.push(Rectangle::new([(x0, y0), (x1, y1)], viridis(self.unit(v, max)).filled()));
+                let c = viridis(self.unit(sum / ((i1 - i0) * (j1 - j0)) as f64, max));
+                match run {
+                    Some((_, rc)) if rc == c => {}
+                    Some((start, rc)) => {
+                        flush(start, i0, rc, &mut rects);
+                        run = Some((i0, c));
+                    }
+                    None => run = Some((i0, c)),
+                }
+            }
+            if let Some((start, rc)) = run {
+                flush(start, g.nx(), rc, &mut rects);
             }
         }
         pe(chart.draw_series(rects))?;
