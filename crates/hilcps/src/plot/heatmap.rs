@@ -1,11 +1,13 @@
 //! Fig. 4: the predicted position density as a heat map at several times.
 
 use super::density::DensityGrid;
-use super::layout::{Glyph, KEY_HEIGHT, chart_builder, draw_key, draw_title, nice_ticks, panel_cell, split_panel};
+use super::layout::{
+    Glyph, KEY_HEIGHT, chart_builder, draw_key, draw_title, nice_ticks, panel_cell, panel_grid, split_panel,
+};
 use super::scene::{
     Extent, SceneOverlay, SceneStyle, draw_danger_zone, draw_lanes, draw_obstacle, draw_start, draw_touch_pad,
 };
-use super::{FONT, Figure, Target, fmt_prob, fmt_tick, fmt_time, grid_shape, pe, save, viridis};
+use super::{FONT, Figure, Target, fmt_prob, fmt_tick, fmt_ticks, fmt_time, pe, save, viridis};
 use anyhow::{Result, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -44,7 +46,12 @@ struct Fig<'a> {
     trajectory: &'a [[f64; 2]],
     scale: ColourScale,
     cell: (u32, u32),
+    extents: Vec<Extent>,
 }
+
+/// At most this many heat-map cells each way in SVG (blocks of grid cells are
+/// averaged), to keep the files small.
+const SVG_CELLS: usize = 120;
 
 /// Width of the colour-bar strip.
 const BAR_WIDTH: u32 = 120;
@@ -81,19 +88,19 @@ pub fn density_heatmaps(
     }
     let extents: Vec<Extent> = panels.iter().map(|p| p.grid.extent).collect();
     let cell = panel_cell(&extents, BAR_WIDTH);
-    save(&Fig { panels, scene, trajectory, scale, cell }, path)
+    save(&Fig { panels, scene, trajectory, scale, cell, extents }, path)
 }
 
 impl Figure for Fig<'_> {
     fn size(&self) -> (u32, u32) {
-        let (rows, cols) = grid_shape(self.panels.len());
+        let (rows, cols) = panel_grid(self.panels.len(), &self.extents);
         (self.cell.0 * cols as u32, KEY_HEIGHT + self.cell.1 * rows as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, target: Target) -> Result<()> {
         let (key, body) = root.split_vertically(KEY_HEIGHT);
         draw_key(&key, &self.key(), Some(viridis(0.0)))?;
-        let (rows, cols) = grid_shape(self.panels.len());
+        let (rows, cols) = panel_grid(self.panels.len(), &self.extents);
         let areas = body.split_evenly((rows, cols));
         for (p, area) in self.panels.iter().zip(&areas) {
             self.draw_panel(p, area, target)?;
@@ -166,23 +173,39 @@ impl Fig<'_> {
         let max = g.max();
         let block = match target {
             Target::Png => 1,
-            Target::Svg => g.nx().max(g.ny()).div_ceil(150),
+            Target::Svg => g.nx().max(g.ny()).div_ceil(SVG_CELLS),
         };
         let [dx, dy] = g.cell();
         let mut rects = Vec::new();
         for j0 in (0..g.ny()).step_by(block) {
+            let j1 = (j0 + block).min(g.ny());
+            // Runs of equal colour along a row are one rectangle.
+            let mut run: Option<(usize, RGBColor)> = None;
+            let flush = |start: usize, end: usize, c: RGBColor, rects: &mut Vec<Rectangle<(f64, f64)>>| {
+                let (x0, y0) = (e.x[0] + start as f64 * dx, e.y[0] + j0 as f64 * dy);
+                let (x1, y1) = (e.x[0] + end as f64 * dx, e.y[0] + j1 as f64 * dy);
+                rects.push(Rectangle::new([(x0, y0), (x1, y1)], c.filled()));
+            };
             for i0 in (0..g.nx()).step_by(block) {
-                let (i1, j1) = ((i0 + block).min(g.nx()), (j0 + block).min(g.ny()));
+                let i1 = (i0 + block).min(g.nx());
                 let mut sum = 0.0;
                 for j in j0..j1 {
                     for i in i0..i1 {
                         sum += g.at(i, j);
                     }
                 }
-                let v = sum / ((i1 - i0) * (j1 - j0)) as f64;
-                let (x0, y0) = (e.x[0] + i0 as f64 * dx, e.y[0] + j0 as f64 * dy);
-                let (x1, y1) = (e.x[0] + i1 as f64 * dx, e.y[0] + j1 as f64 * dy);
-                rects.push(Rectangle::new([(x0, y0), (x1, y1)], viridis(self.unit(v, max)).filled()));
+                let c = viridis(self.unit(sum / ((i1 - i0) * (j1 - j0)) as f64, max));
+                match run {
+                    Some((_, rc)) if rc == c => {}
+                    Some((start, rc)) => {
+                        flush(start, i0, rc, &mut rects);
+                        run = Some((i0, c));
+                    }
+                    None => run = Some((i0, c)),
+                }
+            }
+            if let Some((start, rc)) = run {
+                flush(start, g.nx(), rc, &mut rects);
             }
         }
         pe(chart.draw_series(rects))?;
@@ -237,7 +260,10 @@ impl Fig<'_> {
         let max = if max > 0.0 { max } else { 1.0 };
         // Ticks as (position in [0, 1], label).
         let ticks: Vec<(f64, String)> = match self.scale {
-            ColourScale::Linear => nice_ticks(0.0, max, 5).into_iter().map(|v| (v / max, fmt_tick(v))).collect(),
+            ColourScale::Linear => {
+                let v = nice_ticks(0.0, max, 5);
+                v.iter().map(|v| v / max).zip(fmt_ticks(&v)).collect()
+            }
             ColourScale::Log { decades } => {
                 let lo = max.log10() - decades;
                 let step = (decades / 5.0).ceil().max(1.0);
