@@ -14,7 +14,9 @@
 use anyhow::{Context, Result};
 use gmm_core::Mixture;
 use hilcps_dynamics::{LogRow, Scenario, parse_log};
-use reach_predict::analysis::{DensityGrid, HDR_LEVELS, convex_hull, fraction_inside, hdr_log_thresholds, polygon_area, positions};
+use reach_predict::analysis::{
+    DensityGrid, HDR_LEVELS, convex_hull, fraction_inside, hdr_log_thresholds, polygon_area, positions,
+};
 use reach_predict::{HumanModel, InputLaw, MonteCarlo, PredictedStep, scenario, simulate};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -46,7 +48,14 @@ pub struct DemoConfig {
 
 impl Default for DemoConfig {
     fn default() -> Self {
-        DemoConfig { out: PathBuf::from("hilcps-out"), model_samples: 20_000, uniform_samples: 5000, hdr_draws: 100_000, grid: 512, seed: 0 }
+        DemoConfig {
+            out: PathBuf::from("hilcps-out"),
+            model_samples: 20_000,
+            uniform_samples: 5000,
+            hdr_draws: 100_000,
+            grid: 512,
+            seed: 0,
+        }
     }
 }
 
@@ -131,18 +140,37 @@ pub fn run(cfg: &DemoConfig, progress: &dyn Fn(&str)) -> Result<DemoSummary> {
     let mc = |n: usize| MonteCarlo { samples: n, seed: cfg.seed, record: record.clone(), clip: None };
     let model_mc = simulate(&sys, &scn.initial, &config, &InputLaw::Model(human), &mc(cfg.model_samples), &|_| {})?;
     let bounds = scn.input_bounds.clone().context("the scenario has input bounds")?;
-    let uniform_mc = simulate(&sys, &scn.initial, &config, &InputLaw::Uniform(bounds), &mc(cfg.uniform_samples), &|_| {})?;
+    let uniform_mc =
+        simulate(&sys, &scn.initial, &config, &InputLaw::Uniform(bounds), &mc(cfg.uniform_samples), &|_| {})?;
     stages.lap("Monte-Carlo (model and uniform)");
 
     progress("HDR and hulls");
     let comparisons = record
         .iter()
-        .map(|&k| compare(cfg, &scn, &steps[k], model_mc.at_step(k).expect("recorded"), uniform_mc.at_step(k).expect("recorded")))
+        .map(|&k| {
+            compare(
+                cfg,
+                &scn,
+                &steps[k],
+                model_mc.at_step(k).expect("recorded"),
+                uniform_mc.at_step(k).expect("recorded"),
+            )
+        })
         .collect::<Result<Vec<_>>>()?;
     stages.lap("HDR areas and hulls");
 
     progress("figures");
-    files.extend(crate::plot::demo_figures(&cfg.out, &scn, &bands, &train, &steps, &record, &truth, &uniform_mc, cfg)?);
+    files.extend(crate::figures::demo_figures(
+        &cfg.out,
+        &scn,
+        &bands,
+        &train,
+        &steps,
+        &record,
+        &truth,
+        &uniform_mc,
+        cfg.seed,
+    )?);
     stages.lap("figures");
 
     let report = cfg.out.join("report.md");
@@ -163,7 +191,13 @@ fn fit_model(rows: &[LogRow]) -> Result<(Mixture, f64)> {
 }
 
 /// The comparison at one report time.
-fn compare(cfg: &DemoConfig, scn: &Scenario, step: &PredictedStep, model_x: &[f64], uniform_x: &[f64]) -> Result<Comparison> {
+fn compare(
+    cfg: &DemoConfig,
+    scn: &Scenario,
+    step: &PredictedStep,
+    model_x: &[f64],
+    uniform_x: &[f64],
+) -> Result<Comparison> {
     let n = scn.initial.dim();
     let dims = scn.position_dims;
     let pos = step.mixture.marginal(&dims)?;
@@ -191,12 +225,22 @@ fn compare(cfg: &DemoConfig, scn: &Scenario, step: &PredictedStep, model_x: &[f6
 /// The summary table printed by `hilcps demo`.
 pub fn table(s: &DemoSummary) -> String {
     let mut t = String::new();
-    let _ = writeln!(t, "{:>6} {:>12} {:>12} {:>12} {:>14} {:>14} {:>7}", "t (s)", "P(collision)", "MC model", "MC uniform", "HDR-99 (m^2)", "hull (m^2)", "ratio");
+    let _ = writeln!(
+        t,
+        "{:>6} {:>12} {:>12} {:>12} {:>14} {:>14} {:>7}",
+        "t (s)", "P(collision)", "MC model", "MC uniform", "HDR-99 (m^2)", "hull (m^2)", "ratio"
+    );
     for c in &s.comparisons {
         let _ = writeln!(
             t,
             "{:>6.2} {:>12.3e} {:>12.3e} {:>12.3e} {:>14.1} {:>14.1} {:>7.3}",
-            c.t, c.collision_probability, c.collision_fraction_model, c.collision_fraction_uniform, c.hdr99_area, c.hull_area, c.hdr99_area / c.hull_area
+            c.t,
+            c.collision_probability,
+            c.collision_fraction_model,
+            c.collision_fraction_uniform,
+            c.hdr99_area,
+            c.hull_area,
+            c.hdr99_area / c.hull_area
         );
     }
     let _ = writeln!(t);
@@ -218,13 +262,24 @@ fn markdown(cfg: &DemoConfig, s: &DemoSummary) -> String {
          position mean +- 6 sd.\n",
         s.log_likelihood, cfg.model_samples, cfg.uniform_samples, cfg.hdr_draws, cfg.grid, cfg.grid
     );
-    let _ = writeln!(m, "| t (s) | P(collision), analytic | fraction, model MC | fraction, uniform MC | P(obstacle) | obstacle, uniform MC | HDR-99 area (m^2) | hull area (m^2) | HDR-99 / hull |");
+    let _ = writeln!(
+        m,
+        "| t (s) | P(collision), analytic | fraction, model MC | fraction, uniform MC | P(obstacle) | obstacle, uniform MC | HDR-99 area (m^2) | hull area (m^2) | HDR-99 / hull |"
+    );
     let _ = writeln!(m, "|---|---|---|---|---|---|---|---|---|");
     for c in &s.comparisons {
         let _ = writeln!(
             m,
             "| {:.2} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.1} | {:.1} | {:.3} |",
-            c.t, c.collision_probability, c.collision_fraction_model, c.collision_fraction_uniform, c.obstacle_probability, c.obstacle_fraction_uniform, c.hdr99_area, c.hull_area, c.hdr99_area / c.hull_area
+            c.t,
+            c.collision_probability,
+            c.collision_fraction_model,
+            c.collision_fraction_uniform,
+            c.obstacle_probability,
+            c.obstacle_fraction_uniform,
+            c.hdr99_area,
+            c.hull_area,
+            c.hdr99_area / c.hull_area
         );
     }
     let _ = writeln!(m, "\n## Timings\n\n| stage | s |\n|---|---|");

@@ -10,5 +10,7 @@
 //! hilcps reduce --input mixture.json --max-components 16 --output reduced.json
 //! ```
 
+pub mod demo;
+pub mod figures;
 pub mod files;
 pub mod plot;

@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch.
 
 mod condition;
+mod demo;
 mod fit;
 mod predict;
 mod prob;
@@ -20,6 +21,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    Demo(demo::Args),
     Fit(fit::Args),
     Reduce(reduce::Args),
     Condition(condition::Args),
@@ -32,6 +34,7 @@ enum Command {
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
+        Command::Demo(a) => demo::run(a),
         Command::Fit(a) => fit::run(a),
         Command::Reduce(a) => reduce::run(a),
         Command::Condition(a) => condition::run(a),
