@@ -8,7 +8,7 @@ fn demo_writes_the_figures_and_a_sane_report() {
     let cfg = DemoConfig {
         out: out.clone(),
         model_samples: 3000,
-        uniform_samples: 1000,
+        uniform_samples: 5000,
         hdr_draws: 10_000,
         grid: 128,
         seed: 1,
