@@ -199,3 +199,35 @@ fn scenario_predict_and_simulate_work_together() {
         .unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("bad.json"));
 }
+
+#[test]
+fn plot_draws_predictions_and_samples_and_names_bad_files() {
+    let dir = scratch("plot");
+    let pred = dir.join("pred.json");
+    let ok = hilcps()
+        .args(["predict", "--model"])
+        .arg(fixture("model_m3.json"))
+        .args(["--horizon", "1.6", "--output"])
+        .arg(&pred)
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let o =
+        hilcps().args(["plot", "--input"]).arg(&pred).args(["--times", "0,1.5", "--out"]).arg(&dir).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(&std::fs::read(dir.join("prediction.png")).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    let csv = dir.join("mc.csv");
+    let ok = hilcps()
+        .args(["simulate", "--uniform-inputs", "--samples", "200", "--horizon", "1.6", "--times", "1.5", "--output"])
+        .arg(&csv)
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    assert!(hilcps().args(["plot", "--input"]).arg(&csv).arg("--out").arg(&dir).status().unwrap().success());
+    assert!(dir.join("samples.png").exists());
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "sample,k,t,px,py,theta,vx,vy,omega\n0,1,0.04,1,2,3\n").unwrap();
+    let o = hilcps().args(["plot", "--input"]).arg(&bad).arg("--out").arg(&dir).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("bad.csv") && err.contains("line 2"), "{err}");
+}

@@ -21,8 +21,7 @@ mod calibration;
 mod cases;
 pub mod stats;
 
-use gmm_core::BoxRegion;
-use reach_predict::analysis::{DensityGrid, HDR_LEVELS, hdr_log_thresholds};
+use reach_predict::analysis::{HDR_LEVELS, hdr_log_thresholds};
 use reach_predict::{InputLaw, MonteCarlo, PredictedStep, simulate};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
@@ -131,7 +130,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         std::fs::write(root.join("docs/validation.md"), &md).map_err(|e| e.to_string())?;
     }
     if let Some(dir) = &o.figures {
-        figures(dir, &cases[0])?;
+        figures(dir)?;
     }
     println!(
         "validate: {} checks, {} failed, {:.1} s; report in target/validate/",
@@ -403,9 +402,13 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
     s
 }
 
-/// Writes the figures of the first scenario (the paper's) — see `hilcps::plot`.
-fn figures(dir: &std::path::Path, case: &cases::Case) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
-    let _ = (case, DensityGrid::cell_area, BoxRegion::dims);
-    Err("figures: the plotting library is not wired into xtask yet".into())
+/// Writes the paper's figures (Figs. 3-5) into `dir`: the demo's run of the paper's
+/// scenario (`hilcps::demo`), which also leaves its model and report there.
+fn figures(dir: &std::path::Path) -> Result<(), String> {
+    let cfg = hilcps::demo::DemoConfig { out: dir.to_path_buf(), ..hilcps::demo::DemoConfig::default() };
+    let summary = hilcps::demo::run(&cfg, &|_| {}).map_err(|e| format!("figures: {e:#}"))?;
+    for f in summary.files.iter().filter(|f| f.extension().is_some_and(|e| e == "png")) {
+        println!("  wrote {}", f.display());
+    }
+    Ok(())
 }

@@ -3,6 +3,7 @@
 mod condition;
 mod demo;
 mod fit;
+mod plot;
 mod predict;
 mod prob;
 mod progress;
@@ -26,6 +27,7 @@ enum Command {
     Reduce(reduce::Args),
     Condition(condition::Args),
     Prob(prob::Args),
+    Plot(plot::Args),
     Predict(predict::PredictArgs),
     Simulate(simulate::Args),
     Scenario(predict::ScenarioArgs),
@@ -39,6 +41,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Reduce(a) => reduce::run(a),
         Command::Condition(a) => condition::run(a),
         Command::Prob(a) => prob::run(a),
+        Command::Plot(a) => plot::run(a),
         Command::Predict(a) => predict::run_predict(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Scenario(a) => predict::run_scenario(a),
