@@ -700,7 +700,7 @@ impl<const L: usize> Lanes<L> {
     }
 
     #[inline(always)]
-    fn gather(src: [&[f64]; L], idx: usize) -> Self {
+    fn gather<const N: usize>(src: [&[f64; N]; L], idx: usize) -> Self {
         Lanes(std::array::from_fn(|l| src[l][idx]))
     }
 }
@@ -719,8 +719,6 @@ fn merged_log_det_lanes<const R: usize, const L: usize>(
 ) -> [f64; L] {
     let (av, bv) = (Lanes(a), Lanes(b));
     let ab = av * bv;
-    let (mi, mj) = (mi.map(|m| &m[..]), mj.map(|m| &m[..]));
-    let (si, sj) = (si.map(|s| &s[..]), sj.map(|s| &s[..]));
     let d: [Lanes<L>; R] = std::array::from_fn(|x| Lanes::gather(mi, x) - Lanes::gather(mj, x));
     // The lower triangle of S + delta I, packed.
     let mut m = [Lanes::splat(0.0); MAX_PACKED];
