@@ -441,51 +441,59 @@ impl Reducer {
         }
     }
 
-    /// Costs of the pairs in `self.pairs`, into `self.pair_costs`, four at a time.
+    /// Costs of the pairs in `self.pairs`, into `self.pair_costs`, four at a time, under
+    /// `pulp`'s runtime CPU dispatch (the lanes compile for AVX2 where the CPU has it;
+    /// the IEEE operations, and so the bits, are the same on every path).
     fn batch_costs(&mut self, weights: &[f64]) {
-        let (r, (ms, cs)) = (self.r, self.strides());
         let n_pairs = self.pairs.len();
         self.pair_costs.resize(n_pairs, 0.0);
-        let full = if (1..=8).contains(&r) { n_pairs / LANES * LANES } else { 0 };
-        for start in (0..full).step_by(LANES) {
-            let pairs: [(usize, usize); LANES] = std::array::from_fn(|l| self.pairs[start + l]);
-            let w: [(f64, f64); LANES] = pairs.map(|(i, j)| (weights[i], weights[j]));
-            let a = w.map(|(wi, wj)| wi / (wi + wj));
-            let b = w.map(|(wi, wj)| wj / (wi + wj));
-            let mi = pairs.map(|(i, _)| fixed(&self.cmeans[i * ms..(i + 1) * ms]));
-            let mj = pairs.map(|(_, j)| fixed(&self.cmeans[j * ms..(j + 1) * ms]));
-            let si = pairs.map(|(i, _)| fixed(&self.ccovs[i * cs..(i + 1) * cs]));
-            let sj = pairs.map(|(_, j)| fixed(&self.ccovs[j * cs..(j + 1) * cs]));
-            let delta = self.delta;
-            macro_rules! lanes {
-                ($r:literal) => {
-                    merged_log_det_lanes::<$r, LANES>(a, b, mi, mj, si, sj, delta)
-                };
-            }
-            let lij = match r {
-                1 => lanes!(1),
-                2 => lanes!(2),
-                3 => lanes!(3),
-                4 => lanes!(4),
-                5 => lanes!(5),
-                6 => lanes!(6),
-                7 => lanes!(7),
-                _ => lanes!(8),
-            };
-            for l in 0..LANES {
-                let (i, j) = pairs[l];
-                let (wi, wj) = w[l];
-                self.pair_costs[start + l] = self.cost_from(wi, wj, lij[l], i, j);
-            }
-        }
+        let full = if (1..=MAX_FIXED).contains(&self.r) { n_pairs / LANES * LANES } else { 0 };
+        let mut costs = std::mem::take(&mut self.pair_costs);
+        pulp::Arch::new().dispatch(BatchOp { reducer: self, weights, out: &mut costs[..full] });
+        self.pair_costs = costs;
         for k in full..n_pairs {
             let (i, j) = self.pairs[k];
             self.pair_costs[k] = self.pair_cost(weights, i, j);
         }
     }
 
+    /// One group of [`LANES`] pair costs (`pairs[start..start + LANES]`).
+    #[inline(always)]
+    fn lane_group(&self, weights: &[f64], start: usize, out: &mut [f64]) {
+        let (r, (ms, cs)) = (self.r, self.strides());
+        let pairs: [(usize, usize); LANES] = std::array::from_fn(|l| self.pairs[start + l]);
+        let w: [(f64, f64); LANES] = pairs.map(|(i, j)| (weights[i], weights[j]));
+        let a = w.map(|(wi, wj)| wi / (wi + wj));
+        let b = w.map(|(wi, wj)| wj / (wi + wj));
+        let mi = pairs.map(|(i, _)| fixed(&self.cmeans[i * ms..(i + 1) * ms]));
+        let mj = pairs.map(|(_, j)| fixed(&self.cmeans[j * ms..(j + 1) * ms]));
+        let si = pairs.map(|(i, _)| fixed(&self.ccovs[i * cs..(i + 1) * cs]));
+        let sj = pairs.map(|(_, j)| fixed(&self.ccovs[j * cs..(j + 1) * cs]));
+        let delta = self.delta;
+        macro_rules! lanes {
+            ($r:literal) => {
+                merged_log_det_lanes::<$r, LANES>(a, b, mi, mj, si, sj, delta)
+            };
+        }
+        let lij = match r {
+            1 => lanes!(1),
+            2 => lanes!(2),
+            3 => lanes!(3),
+            4 => lanes!(4),
+            5 => lanes!(5),
+            6 => lanes!(6),
+            7 => lanes!(7),
+            _ => lanes!(8),
+        };
+        for l in 0..LANES {
+            let (i, j) = pairs[l];
+            let (wi, wj) = w[l];
+            out[l] = self.cost_from(wi, wj, lij[l], i, j);
+        }
+    }
+
     /// `B(i, j)` from the merged `ln det`.
-    #[inline]
+    #[inline(always)]
     fn cost_from(&self, wi: f64, wj: f64, lij: f64, i: usize, j: usize) -> f64 {
         let c = 0.5 * ((wi + wj) * lij - wi * self.log_dets[i] - wj * self.log_dets[j]);
         if c.is_nan() { f64::INFINITY } else { c }
@@ -653,11 +661,31 @@ impl Reducer {
     }
 }
 
-/// Lanes of the batched cost kernel: four pair costs computed side by side, so the
+/// The batched pair costs as a `pulp` operation: `with_simd` and everything it calls
+/// are `inline(always)`, so they compile with the dispatched target features.
+struct BatchOp<'a> {
+    reducer: &'a Reducer,
+    weights: &'a [f64],
+    out: &'a mut [f64],
+}
+
+impl pulp::WithSimd for BatchOp<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let BatchOp { reducer, weights, out } = self;
+        for (g, chunk) in out.chunks_exact_mut(LANES).enumerate() {
+            reducer.lane_group(weights, g * LANES, chunk);
+        }
+    }
+}
+
+/// Lanes of the batched cost kernel: eight pair costs computed side by side, so the
 /// dependent chain of each Cholesky (a square root and a division a column) overlaps
 /// with the others'. Lanes are independent and each follows exactly the operations of
 /// a one-lane call, so batching never changes a result bit.
-const LANES: usize = 4;
+const LANES: usize = 8;
 
 /// A running product of pivots stays inside this range, else the `ln` of each pivot is
 /// summed instead (no overflow, underflow or loss of precision in subnormals).
@@ -684,7 +712,11 @@ macro_rules! lanewise {
             type Output = Self;
             #[inline(always)]
             fn $method(self, o: Self) -> Self {
-                Lanes(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+                let mut out = self.0;
+                for l in 0..L {
+                    out[l] = out[l] $op o.0[l];
+                }
+                Lanes(out)
             }
         }
     };
@@ -701,7 +733,11 @@ impl<const L: usize> Lanes<L> {
 
     #[inline(always)]
     fn gather<const N: usize>(src: [&[f64; N]; L], idx: usize) -> Self {
-        Lanes(std::array::from_fn(|l| src[l][idx]))
+        let mut out = [0.0; L];
+        for l in 0..L {
+            out[l] = src[l][idx];
+        }
+        Lanes(out)
     }
 }
 
@@ -719,23 +755,25 @@ fn merged_log_det_lanes<const R: usize, const L: usize>(
 ) -> [f64; L] {
     let (av, bv) = (Lanes(a), Lanes(b));
     let ab = av * bv;
-    let d: [Lanes<L>; R] = std::array::from_fn(|x| Lanes::gather(mi, x) - Lanes::gather(mj, x));
-    // The lower triangle of S + delta I, packed.
-    let mut m = [Lanes::splat(0.0); MAX_PACKED];
+    let mut d = [Lanes::splat(0.0); R];
+    for x in 0..R {
+        d[x] = Lanes::gather(mi, x) - Lanes::gather(mj, x);
+    }
+    // The lower triangle of S + delta I (the upper one is never read).
+    let mut m = [[Lanes::splat(0.0); R]; R];
     for x in 0..R {
         for y in 0..x + 1 {
             let idx = x * (x + 1) / 2 + y;
-            m[idx] = av * Lanes::gather(si, idx) + bv * Lanes::gather(sj, idx) + ab * d[x] * d[y];
+            m[x][y] = av * Lanes::gather(si, idx) + bv * Lanes::gather(sj, idx) + ab * d[x] * d[y];
         }
-        m[x * (x + 1) / 2 + x] = m[x * (x + 1) / 2 + x] + Lanes::splat(delta);
+        m[x][x] = m[x][x] + Lanes::splat(delta);
     }
     let mut pivots = [[0.0; L]; R];
     let mut failed = [false; L];
     for j in 0..R {
-        let jj = j * (j + 1) / 2;
-        let mut pivot = m[jj + j];
+        let mut pivot = m[j][j];
         for k in 0..j {
-            pivot = pivot - m[jj + k] * m[jj + k];
+            pivot = pivot - m[j][k] * m[j][k];
         }
         // A failed lane goes on with a harmless pivot; its result is discarded.
         let mut ljj = [0.0; L];
@@ -748,14 +786,13 @@ fn merged_log_det_lanes<const R: usize, const L: usize>(
             ljj[l] = p.sqrt();
             inv[l] = 1.0 / ljj[l];
         }
-        m[jj + j] = Lanes(ljj);
+        m[j][j] = Lanes(ljj);
         for i in j + 1..R {
-            let ii = i * (i + 1) / 2;
-            let mut s = m[ii + j];
+            let mut s = m[i][j];
             for k in 0..j {
-                s = s - m[ii + k] * m[jj + k];
+                s = s - m[i][k] * m[j][k];
             }
-            m[ii + j] = s * Lanes(inv);
+            m[i][j] = s * Lanes(inv);
         }
     }
     let mut out = [0.0; L];
