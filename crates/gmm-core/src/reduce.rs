@@ -714,16 +714,16 @@ macro_rules! lanewise {
             fn $method(self, o: Self) -> Self {
                 let mut out = self.0;
                 for l in 0..L {
-                    out[l] = out[l] $op o.0[l];
+                    out[l] $op o.0[l];
                 }
                 Lanes(out)
             }
         }
     };
 }
-lanewise!(Add, add, +);
-lanewise!(Sub, sub, -);
-lanewise!(Mul, mul, *);
+lanewise!(Add, add, +=);
+lanewise!(Sub, sub, -=);
+lanewise!(Mul, mul, *=);
 
 impl<const L: usize> Lanes<L> {
     #[inline(always)]
