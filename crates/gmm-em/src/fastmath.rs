@@ -15,12 +15,17 @@ const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
 
 /// `exp(x)` for `x <= 0` (the E-step's `log p - max log p`).
 ///
-/// Inputs below `-708` are clamped there: the result is then `~3e-308` instead of a
-/// smaller number or zero, a responsibility that no statistic can notice. Relative
-/// error about `2e-16` on `[-708, 0]`.
+/// Inputs below `-400` are clamped there: the result is then `~2e-174` instead of a
+/// smaller number or zero, a responsibility that no statistic can notice (it is
+/// `1e-174` of the sample's total). The clamp is about speed: the M-step multiplies
+/// responsibilities by the data's first and second moments, and with responsibilities
+/// near `1e-308` those products are subnormal numbers, which cost about a hundred times
+/// a normal multiply (measured: one EM iteration at 1e6 x 3 on data drawn from
+/// `fixtures/model_m3.json` took 68 ms with a `-708` clamp, 17 ms with this one).
+/// Relative error about `2e-16` on `[-400, 0]`.
 #[inline(always)]
 pub(crate) fn exp_nonpositive(x: f64) -> f64 {
-    let x = x.max(-708.0);
+    let x = x.max(-400.0);
     let t = x * LOG2_E + MAGIC;
     let n = t - MAGIC;
     // r in [-ln2/2, ln2/2]; the split keeps it exact to the last bit.
@@ -54,14 +59,16 @@ mod tests {
     fn matches_libm() {
         let mut worst = 0.0f64;
         let mut x = 0.0;
-        while x > -708.0 {
+        while x > -400.0 {
             let (a, b) = (exp_nonpositive(x), x.exp());
             worst = worst.max(((a - b) / b).abs());
             x -= 0.013_7;
         }
         assert!(worst < 1e-15, "worst relative error {worst:e}");
         assert_eq!(exp_nonpositive(0.0), 1.0);
-        assert!(exp_nonpositive(-1e6) > 0.0 && exp_nonpositive(-1e6) < 1e-307);
-        assert!(exp_nonpositive(f64::NEG_INFINITY) < 1e-307);
+        // The clamp: a tiny normal number, never zero or subnormal.
+        let floor = exp_nonpositive(-1e6);
+        assert!(floor.is_normal() && floor < 1e-170, "{floor:e}");
+        assert_eq!(exp_nonpositive(f64::NEG_INFINITY), floor);
     }
 }
