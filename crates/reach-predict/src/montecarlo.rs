@@ -84,6 +84,29 @@ struct SparseStep {
     /// `(row, col, value)` of the non-zeros of `A`, then of `B`.
     a: Vec<(usize, usize, f64)>,
     b: Vec<(usize, usize, f64)>,
+    /// `(A, B)` row-major, kept for the fixed-size paths.
+    dense6: Option<(Vec<f64>, Vec<f64>)>,
+    dense4: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+/// `out = A x + B u` for fixed sizes, each row summed in column order (`A` then `B`):
+/// the sparse path's order of the non-zero terms, and an exact zero term never changes
+/// a sum, so both paths give the same values.
+#[inline(always)]
+fn dense_step<const N: usize, const M: usize>(ab: &(Vec<f64>, Vec<f64>), x: &[f64], u: &[f64], out: &mut [f64]) {
+    let (a, b) = (&ab.0[..N * N], &ab.1[..N * M]);
+    let x: &[f64; N] = x[..N].try_into().expect("state of size N");
+    let u: &[f64; M] = u[..M].try_into().expect("input of size M");
+    for r in 0..N {
+        let mut acc = 0.0;
+        for c in 0..N {
+            acc += a[r * N + c] * x[c];
+        }
+        for c in 0..M {
+            acc += b[r * M + c] * u[c];
+        }
+        out[r] = acc;
+    }
 }
 
 impl SparseStep {
@@ -91,11 +114,19 @@ impl SparseStep {
         let nz = |mat: &[f64], cols: usize| {
             mat.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, v)| (i / cols, i % cols, *v)).collect()
         };
-        SparseStep { n: sys.n, a: nz(&sys.a, sys.n), b: nz(&sys.b, sys.m) }
+        let dense = |n: usize| (sys.n == n && sys.m == 2).then(|| (sys.a.clone(), sys.b.clone()));
+        SparseStep { n: sys.n, a: nz(&sys.a, sys.n), b: nz(&sys.b, sys.m), dense6: dense(6), dense4: dense(4) }
     }
 
     #[inline]
     fn apply(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        // The paper's size (and the car-like 4 x 2) as dense fixed-size products: the
+        // zero entries cost less than the sparse bookkeeping.
+        match (&self.dense6, &self.dense4) {
+            (Some(d), _) if x.len() == 6 && u.len() == 2 => return dense_step::<6, 2>(d, x, u, out),
+            (_, Some(d)) if x.len() == 4 && u.len() == 2 => return dense_step::<4, 2>(d, x, u, out),
+            _ => {}
+        }
         out[..self.n].fill(0.0);
         for &(r, c, v) in &self.a {
             out[r] += v * x[c];
@@ -194,6 +225,11 @@ pub fn simulate(
     };
     let stepper = SparseStep::new(sys);
     let mut states: Vec<Vec<f64>> = vec![vec![0.0; mc.samples * n]; mc.record.len()];
+    // Which output block, if any, records step k (a table: no search in the loop).
+    let mut slot = vec![usize::MAX; config.steps + 1];
+    for (r, &k) in mc.record.iter().enumerate() {
+        slot[k] = r;
+    }
     let one_chunk = |first: usize, outs: &mut [&mut [f64]]| {
         let count = outs[0].len() / n;
         let mut x = vec![0.0; n];
@@ -204,23 +240,35 @@ pub fn simulate(
             let mut rng = ChaCha8Rng::seed_from_u64(mc.seed);
             rng.set_stream((first + s) as u64);
             initial.sample_into(&mut rng, &mut z[..n], &mut x);
-            for k in 0..=config.steps {
-                if let Some(r) = mc.record.iter().position(|&r| r == k) {
-                    outs[r][s * n..(s + 1) * n].copy_from_slice(&x);
+            if slot[0] != usize::MAX {
+                outs[slot[0]][s * n..(s + 1) * n].copy_from_slice(&x);
+            }
+            // One loop per input law, so the law is not re-matched every step.
+            let mut advance = |k: usize, x: &mut Vec<f64>, y: &mut Vec<f64>, u: &[f64]| {
+                stepper.apply(x, u, y);
+                std::mem::swap(x, y);
+                let r = slot[k + 1];
+                if r != usize::MAX {
+                    outs[r][s * n..(s + 1) * n].copy_from_slice(x);
                 }
-                if k == config.steps {
-                    break;
+            };
+            match (law, &laws) {
+                (InputLaw::Model(_), Some(l)) => {
+                    for (k, step_law) in l.iter().enumerate() {
+                        draw_input(step_law, m, &mut rng, &mut z[..m], &mut u);
+                        if let Some(c) = &mc.clip {
+                            c.clamp(&mut u);
+                        }
+                        advance(k, &mut x, &mut y, &u);
+                    }
                 }
-                match (law, &laws) {
-                    (InputLaw::Model(_), Some(l)) => draw_input(&l[k], m, &mut rng, &mut z[..m], &mut u),
-                    (InputLaw::Uniform(b), _) => b.sample_uniform_into(&mut rng, &mut u),
-                    _ => unreachable!("model laws are built for the model law"),
+                (InputLaw::Uniform(b), _) => {
+                    for k in 0..config.steps {
+                        b.sample_uniform_into(&mut rng, &mut u);
+                        advance(k, &mut x, &mut y, &u);
+                    }
                 }
-                if let Some(c) = &mc.clip {
-                    c.clamp(&mut u);
-                }
-                stepper.apply(&x, &u, &mut y);
-                std::mem::swap(&mut x, &mut y);
+                _ => unreachable!("model laws are built for the model law"),
             }
         }
         progress(count);
