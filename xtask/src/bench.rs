@@ -1,5 +1,5 @@
 //! `cargo xtask bench [NAME...]`: runs the criterion suite (`crates/hilcps/benches`),
-//! prints a table beside the measured peers (`fixtures/bench/peers*.json`), and merges the medians into
+//! prints a table beside the measured peers (`fixtures/bench/peers.json`), and merges the medians into
 //! `target/bench/results.json` as `[{"name", "median_ns", "samples", "threads"}]`.
 
 use serde_json::{Value, json};
@@ -54,26 +54,11 @@ fn read_result(root: &Path, dir: &Path) -> Result<Value, String> {
     Ok(json!({"name": name, "median_ns": median, "samples": samples, "threads": threads}))
 }
 
-/// Peer measurements from the committed scripts: every `fixtures/bench/peers*.json`,
-/// each an array of `{"name", "peer", "median_ns"}` or an object with such a `"peers"`
-/// array. None found means no comparison column.
+/// `fixtures/bench/peers.json`: `[{"name", "peer", "median_ns"}]`, collected by
+/// `fixtures/bench/run_all.py` from the committed peer scripts; missing means no
+/// comparison column.
 fn load_peers(root: &Path) -> Vec<Value> {
-    let Ok(dir) = std::fs::read_dir(root.join("fixtures/bench")) else { return Vec::new() };
-    let mut paths: Vec<_> = dir
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("peers") && n.ends_with(".json"))
-        })
-        .collect();
-    paths.sort();
-    paths
-        .iter()
-        .filter_map(|p| read_json(p).ok())
-        .flat_map(|v| match v {
-            Value::Array(a) => a,
-            other => other["peers"].as_array().cloned().unwrap_or_default(),
-        })
-        .collect()
+    read_json(&root.join("fixtures/bench/peers.json")).ok().and_then(|v| v.as_array().cloned()).unwrap_or_default()
 }
 
 fn human(ns: f64) -> String {
