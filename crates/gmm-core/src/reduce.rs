@@ -424,19 +424,20 @@ impl Reducer {
         merged_packed(r, a, b, mi, mj, si, sj, &mut self.scratch_p[..pr]);
         let delta = self.delta;
         macro_rules! one {
-            ($r:literal) => {
-                merged_log_det_lanes::<$r, 1>([a], [b], [fixed(mi)], [fixed(mj)], [fixed(si)], [fixed(sj)], delta)[0]
+            ($r:literal, $p:literal) => {
+                merged_log_det_lanes::<$r, $p, 1>([a], [b], [fixed(mi)], [fixed(mj)], [fixed(si)], [fixed(sj)], delta)
+                    [0]
             };
         }
         match r {
-            1 => one!(1),
-            2 => one!(2),
-            3 => one!(3),
-            4 => one!(4),
-            5 => one!(5),
-            6 => one!(6),
-            7 => one!(7),
-            8 => one!(8),
+            1 => one!(1, 1),
+            2 => one!(2, 3),
+            3 => one!(3, 6),
+            4 => one!(4, 10),
+            5 => one!(5, 15),
+            6 => one!(6, 21),
+            7 => one!(7, 28),
+            8 => one!(8, 36),
             _ => merged_log_det_dyn(r, a, b, mi, mj, si, sj, delta, &mut self.scratch_c),
         }
     }
@@ -471,19 +472,19 @@ impl Reducer {
         let sj = pairs.map(|(_, j)| fixed(&self.ccovs[j * cs..(j + 1) * cs]));
         let delta = self.delta;
         macro_rules! lanes {
-            ($r:literal) => {
-                merged_log_det_lanes::<$r, LANES>(a, b, mi, mj, si, sj, delta)
+            ($r:literal, $p:literal) => {
+                merged_log_det_lanes::<$r, $p, LANES>(a, b, mi, mj, si, sj, delta)
             };
         }
         let lij = match r {
-            1 => lanes!(1),
-            2 => lanes!(2),
-            3 => lanes!(3),
-            4 => lanes!(4),
-            5 => lanes!(5),
-            6 => lanes!(6),
-            7 => lanes!(7),
-            _ => lanes!(8),
+            1 => lanes!(1, 1),
+            2 => lanes!(2, 3),
+            3 => lanes!(3, 6),
+            4 => lanes!(4, 10),
+            5 => lanes!(5, 15),
+            6 => lanes!(6, 21),
+            7 => lanes!(7, 28),
+            _ => lanes!(8, 36),
         };
         for l in 0..LANES {
             let (i, j) = pairs[l];
@@ -744,7 +745,7 @@ impl<const L: usize> Lanes<L> {
 /// `ln det(S + delta I)` for each lane's `S = a S_i + b S_j + a b (m_i - m_j)(m_i - m_j)^T`
 /// (packed inputs); `+inf` for a lane whose factorisation fails.
 #[inline(always)]
-fn merged_log_det_lanes<const R: usize, const L: usize>(
+fn merged_log_det_lanes<const R: usize, const P: usize, const L: usize>(
     a: [f64; L],
     b: [f64; L],
     mi: [&[f64; MAX_FIXED]; L],
@@ -759,21 +760,25 @@ fn merged_log_det_lanes<const R: usize, const L: usize>(
     for x in 0..R {
         d[x] = Lanes::gather(mi, x) - Lanes::gather(mj, x);
     }
-    // The lower triangle of S + delta I (the upper one is never read).
-    let mut m = [[Lanes::splat(0.0); R]; R];
+    // The lower triangle of S + delta I, packed into exactly `P = R (R + 1) / 2` entries:
+    // every entry is written before it is read, so the compiler drops the zero-fill
+    // (with a larger array it kept a memset that cost a quarter of the reduction).
+    debug_assert_eq!(P, R * (R + 1) / 2);
+    let mut m = [Lanes::splat(0.0); P];
     for x in 0..R {
         for y in 0..x + 1 {
             let idx = x * (x + 1) / 2 + y;
-            m[x][y] = av * Lanes::gather(si, idx) + bv * Lanes::gather(sj, idx) + ab * d[x] * d[y];
+            m[idx] = av * Lanes::gather(si, idx) + bv * Lanes::gather(sj, idx) + ab * d[x] * d[y];
         }
-        m[x][x] = m[x][x] + Lanes::splat(delta);
+        m[x * (x + 1) / 2 + x] = m[x * (x + 1) / 2 + x] + Lanes::splat(delta);
     }
     let mut pivots = [[0.0; L]; R];
     let mut failed = [false; L];
     for j in 0..R {
-        let mut pivot = m[j][j];
+        let jj = j * (j + 1) / 2;
+        let mut pivot = m[jj + j];
         for k in 0..j {
-            pivot = pivot - m[j][k] * m[j][k];
+            pivot = pivot - m[jj + k] * m[jj + k];
         }
         // A failed lane goes on with a harmless pivot; its result is discarded.
         let mut ljj = [0.0; L];
@@ -786,13 +791,14 @@ fn merged_log_det_lanes<const R: usize, const L: usize>(
             ljj[l] = p.sqrt();
             inv[l] = 1.0 / ljj[l];
         }
-        m[j][j] = Lanes(ljj);
+        m[jj + j] = Lanes(ljj);
         for i in j + 1..R {
-            let mut s = m[i][j];
+            let ii = i * (i + 1) / 2;
+            let mut s = m[ii + j];
             for k in 0..j {
-                s = s - m[i][k] * m[j][k];
+                s = s - m[ii + k] * m[jj + k];
             }
-            m[i][j] = s * Lanes(inv);
+            m[ii + j] = s * Lanes(inv);
         }
     }
     let mut out = [0.0; L];
