@@ -125,15 +125,21 @@ pub fn runnalls_cost(wi: f64, gi: &Gaussian, wj: f64, gj: &Gaussian) -> Result<f
     Ok(0.5 * (w * lij - wi * gi.log_det()? - wj * gj.log_det()?))
 }
 
-/// Greedy Runnalls reduction of weighted components (any positive total weight).
-pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Reduction> {
+/// Validated weighted components in the reducer's flat form: weights, means, covariances.
+type Flat = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+fn flatten(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Flat> {
     check_components(weights, components)?;
     options.validate()?;
-    let d = components[0].dim();
-    let mut w = weights.to_vec();
-    let mut means: Vec<f64> = components.iter().flat_map(|g| g.mean().iter().copied()).collect();
-    let mut covs: Vec<f64> = components.iter().flat_map(|g| g.covariance().iter().copied()).collect();
-    let mut reducer = Reducer::new(d);
+    let means = components.iter().flat_map(|g| g.mean().iter().copied()).collect();
+    let covs = components.iter().flat_map(|g| g.covariance().iter().copied()).collect();
+    Ok((weights.to_vec(), means, covs))
+}
+
+/// Greedy Runnalls reduction of weighted components (any positive total weight).
+pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Reduction> {
+    let (mut w, mut means, mut covs) = flatten(weights, components, options)?;
+    let mut reducer = Reducer::new(components[0].dim());
     reducer.reduce_flat(&mut w, &mut means, &mut covs, options)?;
     Ok(reducer.finish(w, &means, &covs))
 }
@@ -141,13 +147,8 @@ pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions)
 /// Reference reduction that recomputes every pair cost before every merge: `O(n^3)`
 /// cost evaluations. Same costs, same tie-break, no cache; for testing [`reduce`].
 pub fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Reduction> {
-    check_components(weights, components)?;
-    options.validate()?;
-    let d = components[0].dim();
-    let mut w = weights.to_vec();
-    let mut means: Vec<f64> = components.iter().flat_map(|g| g.mean().iter().copied()).collect();
-    let mut covs: Vec<f64> = components.iter().flat_map(|g| g.covariance().iter().copied()).collect();
-    let mut r = Reducer::new(d);
+    let (mut w, mut means, mut covs) = flatten(weights, components, options)?;
+    let mut r = Reducer::new(components[0].dim());
     let n = w.len();
     r.prepare(&w, &means, &covs);
     while r.active_count > options.max_components {
