@@ -231,3 +231,33 @@ fn plot_draws_predictions_and_samples_and_names_bad_files() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("bad.csv") && err.contains("line 2"), "{err}");
 }
+
+#[test]
+fn condition_on_several_dimensions_reads_points_from_a_csv() {
+    let dir = scratch("atfile");
+    let points = dir.join("points.csv");
+    std::fs::write(&points, "t,alpha\n0.5,0.01\n2.0,-0.02\n").unwrap();
+    let o = hilcps()
+        .args(["condition", "--model"])
+        .arg(fixture("model_m3.json"))
+        .args(["--given", "0,1", "--at-file"])
+        .arg(&points)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v.as_array().unwrap().len(), 2);
+    assert_eq!(v[1]["at"], serde_json::json!([2.0, -0.02]));
+    assert_eq!(v[0]["mean"].as_array().unwrap().len(), 1);
+    // A bad row is reported with its line.
+    std::fs::write(&points, "0.5,0.01\n2.0\n").unwrap();
+    let o = hilcps()
+        .args(["condition", "--model"])
+        .arg(fixture("model_m3.json"))
+        .args(["--given", "0,1", "--at-file"])
+        .arg(&points)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("points.csv:2"), "{err}");
+}
