@@ -84,29 +84,34 @@ struct SparseStep {
     /// `(row, col, value)` of the non-zeros of `A`, then of `B`.
     a: Vec<(usize, usize, f64)>,
     b: Vec<(usize, usize, f64)>,
-    /// `(A, B)` row-major, kept for the fixed-size paths.
+    /// `(A, B)` column-major, for the fixed-size paths.
     dense6: Option<(Vec<f64>, Vec<f64>)>,
     dense4: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 /// `out = A x + B u` for fixed sizes, each row summed in column order (`A` then `B`):
 /// the sparse path's order of the non-zero terms, and an exact zero term never changes
-/// a sum, so both paths give the same values.
+/// a sum, so both paths give the same values. The loops run column by column (the
+/// same order within each row) so that the rows vectorise.
 #[inline(always)]
 fn dense_step<const N: usize, const M: usize>(ab: &(Vec<f64>, Vec<f64>), x: &[f64], u: &[f64], out: &mut [f64]) {
+    // `ab` holds A and B column-major: column c is contiguous, so each column's update
+    // of all rows is one vector operation.
     let (a, b) = (&ab.0[..N * N], &ab.1[..N * M]);
     let x: &[f64; N] = x[..N].try_into().expect("state of size N");
     let u: &[f64; M] = u[..M].try_into().expect("input of size M");
-    for r in 0..N {
-        let mut acc = 0.0;
-        for c in 0..N {
-            acc += a[r * N + c] * x[c];
+    let mut acc = [0.0; N];
+    for c in 0..N {
+        for r in 0..N {
+            acc[r] += a[c * N + r] * x[c];
         }
-        for c in 0..M {
-            acc += b[r * M + c] * u[c];
-        }
-        out[r] = acc;
     }
+    for c in 0..M {
+        for r in 0..N {
+            acc[r] += b[c * N + r] * u[c];
+        }
+    }
+    out[..N].copy_from_slice(&acc);
 }
 
 impl SparseStep {
@@ -114,7 +119,12 @@ impl SparseStep {
         let nz = |mat: &[f64], cols: usize| {
             mat.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, v)| (i / cols, i % cols, *v)).collect()
         };
-        let dense = |n: usize| (sys.n == n && sys.m == 2).then(|| (sys.a.clone(), sys.b.clone()));
+        // Column-major copies for the fixed-size paths.
+        let transpose = |m: &[f64], rows: usize, cols: usize| -> Vec<f64> {
+            (0..cols).flat_map(|c| (0..rows).map(move |r| m[r * cols + c])).collect()
+        };
+        let dense =
+            |n: usize| (sys.n == n && sys.m == 2).then(|| (transpose(&sys.a, n, n), transpose(&sys.b, n, sys.m)));
         SparseStep { n: sys.n, a: nz(&sys.a, sys.n), b: nz(&sys.b, sys.m), dense6: dense(6), dense4: dense(4) }
     }
 
