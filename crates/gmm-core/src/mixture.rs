@@ -259,7 +259,7 @@ impl Mixture {
             .expect("a validated mixture has positive total weight")
     }
 
-    /// Runnalls' greedy reduction to at most `max_components` (see [`crate::reduce`]).
+    /// Runnalls' greedy reduction to at most `max_components` (see [`mod@crate::reduce`]).
     pub fn reduce(&self, max_components: usize) -> Result<Mixture> {
         let r = self.reduce_with(&ReduceOptions::new(max_components))?;
         Ok(r.into_mixture())
