@@ -2,6 +2,7 @@
 //! re-estimates them from the sufficient statistics of an E-step.
 
 use crate::error::{EmError, Result};
+use gmm_core::linalg::cholesky;
 
 /// `ln(2 pi)`.
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
@@ -130,30 +131,6 @@ impl Model {
         weights.iter_mut().for_each(|w| *w /= total);
         Model::new(weights, means, covs, d, diag, iteration)
     }
-}
-
-/// Lower Cholesky factor; `false` unless every pivot is positive.
-pub(crate) fn cholesky(a: &[f64], d: usize, l: &mut [f64]) -> bool {
-    for i in 0..d {
-        for j in 0..=i {
-            let mut s = a[i * d + j];
-            for p in 0..j {
-                s -= l[i * d + p] * l[j * d + p];
-            }
-            if i == j {
-                if !(s > 0.0) || !s.is_finite() {
-                    return false;
-                }
-                l[i * d + i] = s.sqrt();
-            } else {
-                l[i * d + j] = s / l[j * d + j];
-            }
-        }
-        for j in i + 1..d {
-            l[i * d + j] = 0.0;
-        }
-    }
-    true
 }
 
 /// `out = L^-1` for lower-triangular `L` (column by column forward substitution).
