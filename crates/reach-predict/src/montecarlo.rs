@@ -178,7 +178,7 @@ fn model_laws(human: &HumanModel, config: &PredictConfig, m: usize) -> Result<Ve
 }
 
 /// Draws `u` from one step's law into `u` (scratch `z`).
-#[inline]
+#[inline(always)]
 fn draw_input<R: Rng>(law: &StepLaw, m: usize, rng: &mut R, z: &mut [f64], u: &mut [f64]) {
     let target: f64 = rng.random::<f64>() * law.cumulative[law.cumulative.len() - 1];
     let i = law.cumulative.iter().position(|&c| target < c).unwrap_or(law.cumulative.len() - 1);
@@ -192,6 +192,55 @@ fn draw_input<R: Rng>(law: &StepLaw, m: usize, rng: &mut R, z: &mut [f64], u: &m
             acc += f[r * m + c] * z[c];
         }
         u[r] = acc;
+    }
+}
+
+/// Everything a chunk of samples needs, for the fixed-size loop.
+struct FixedRun<'a> {
+    initial: &'a Mixture,
+    law: &'a InputLaw,
+    laws: Option<&'a [StepLaw]>,
+    clip: Option<&'a InputBounds>,
+    slot: &'a [usize],
+    seed: u64,
+    first: usize,
+}
+
+impl FixedRun<'_> {
+    /// Samples `first..first + count` for an `N`-state, `M`-input system whose column-major
+    /// `A` and `B` are `ab`, recording into `outs`.
+    fn run<const N: usize, const M: usize>(&self, ab: &(Vec<f64>, Vec<f64>), outs: &mut [&mut [f64]], count: usize) {
+        let steps = self.slot.len() - 1;
+        for s in 0..count {
+            let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+            rng.set_stream((self.first + s) as u64);
+            let mut x = [0.0; N];
+            let mut zx = [0.0; N];
+            self.initial.sample_into(&mut rng, &mut zx, &mut x);
+            let mut record = |k: usize, x: &[f64; N]| {
+                let r = self.slot[k];
+                if r != usize::MAX {
+                    outs[r][s * N..(s + 1) * N].copy_from_slice(x);
+                }
+            };
+            record(0, &x);
+            let mut u = [0.0; M];
+            let mut z = [0.0; M];
+            for k in 0..steps {
+                match (self.law, self.laws) {
+                    (InputLaw::Model(_), Some(l)) => draw_input(&l[k], M, &mut rng, &mut z, &mut u),
+                    (InputLaw::Uniform(b), _) => b.sample_uniform_into(&mut rng, &mut u),
+                    _ => unreachable!("model laws are built for the model law"),
+                }
+                if let Some(c) = self.clip {
+                    c.clamp(&mut u);
+                }
+                let mut y = [0.0; N];
+                dense_step::<N, M>(ab, &x, &u, &mut y);
+                x = y;
+                record(k + 1, &x);
+            }
+        }
     }
 }
 
@@ -242,6 +291,23 @@ pub fn simulate(
     }
     let one_chunk = |first: usize, outs: &mut [&mut [f64]]| {
         let count = outs[0].len() / n;
+        // The paper's size (and 4 x 2) on stack arrays: the same operations in the same
+        // order as the general loop below, a third fewer instructions.
+        let fixed =
+            FixedRun { initial, law, laws: laws.as_deref(), clip: mc.clip.as_ref(), slot: &slot, seed: mc.seed, first };
+        match (&stepper.dense6, &stepper.dense4) {
+            (Some(d), _) => {
+                fixed.run::<6, 2>(d, outs, count);
+                progress(count);
+                return;
+            }
+            (_, Some(d)) => {
+                fixed.run::<4, 2>(d, outs, count);
+                progress(count);
+                return;
+            }
+            _ => {}
+        }
         let mut x = vec![0.0; n];
         let mut y = vec![0.0; n];
         let mut z = vec![0.0; n.max(m)];

@@ -106,3 +106,30 @@ fn bad_settings_are_errors() {
         .is_err()
     );
 }
+
+#[test]
+fn the_general_loop_agrees_with_the_analytic_mean_too() {
+    // A 3-state system: neither fixed-size path (6 x 2, 4 x 2) applies.
+    use reach_predict::{Dynamics, HumanModel, PredictConfig, Predictor};
+    let model = fixture_model();
+    let sys =
+        Dynamics::new(3, 2, vec![1.0, 0.04, 0.0, 0.0, 1.0, 0.04, 0.0, 0.0, 0.9], vec![0.0, 0.0, 0.0, 0.04, 0.04, 0.0])
+            .unwrap();
+    let config = PredictConfig { dt: 0.04, start_time: 0.0, steps: 50, max_components: 8, danger_zone: None };
+    let x0 =
+        Mixture::single(Gaussian::new(vec![0.0, 1.0, 0.0], vec![0.1, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.1]).unwrap());
+    let pred = Predictor::new(sys.clone(), HumanModel::new(&model, 0, 2).unwrap(), config.clone(), &x0)
+        .unwrap()
+        .predict()
+        .unwrap();
+    let mc = MonteCarlo { samples: 20_000, seed: 5, record: vec![50], clip: None };
+    let law = InputLaw::Model(HumanModel::new(&model, 0, 2).unwrap());
+    let s = simulate(&sys, &x0, &config, &law, &mc, &|_| {}).unwrap();
+    let (mean, cov) = (pred[50].mixture.mean(), pred[50].mixture.covariance());
+    let x = s.at_step(50).unwrap();
+    for d in 0..3 {
+        let sm: f64 = x.chunks_exact(3).map(|r| r[d]).sum::<f64>() / 20_000.0;
+        let se = (cov[d * 3 + d] / 20_000.0).sqrt();
+        assert!((sm - mean[d]).abs() < 5.0 * se, "dim {d}: {sm} vs {} (se {se})", mean[d]);
+    }
+}
