@@ -9,11 +9,17 @@
 //! merges the pair of least cost until the target count is reached.
 //!
 //! # Cost of the implementation
-//! Pair costs are cached in a packed triangle and each row keeps its best partner;
-//! after a merge only the merged component's costs are recomputed (and the rows whose
-//! best partner was one of the merged pair are rescanned). `ln det` of every component
-//! is cached. A reduction of `n` to `m` components thus costs `O(n^2)` cost evaluations
-//! for the initial table plus `O(n)` per merge, each a `d x d` Cholesky.
+//! Pair costs are cached in a table and each row keeps its best partner; after a merge
+//! only the merged component's costs are recomputed (and the rows whose best partner
+//! was one of the merged pair are rescanned). `ln det` of every component is cached. A
+//! reduction of `n` to `m` components thus costs `O(n^2)` cost evaluations for the
+//! initial table plus `O(n)` per merge.
+//!
+//! A cost is one `r x r` merge and `ln det`. The costs of one component against all
+//! others are computed eight at a time, side by side (one component broadcast, the
+//! others read from a lane-blocked copy), with a square-root-free `L D L^T`
+//! factorisation and one `ln` of the product of the pivots. See `docs/decisions.md`
+//! ("small-matrix kernel") for what this buys.
 //!
 //! # Tie-break
 //! The pair with the smallest cost is merged; among exactly equal costs, the pair
@@ -167,7 +173,8 @@ pub fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &Redu
         if options.threshold.is_some_and(|t| cost > t) {
             break;
         }
-        r.apply_merge(&mut w, &mut means, &mut covs, i, j, cost);
+        let log_det = r.merged_log_det(w[i], w[j], i, j);
+        r.apply_merge(&mut w, &mut means, &mut covs, i, j, cost, log_det);
     }
     Ok(r.finish(w, &means, &covs))
 }
@@ -183,20 +190,26 @@ pub struct Reducer {
     basis: Vec<f64>,
     projected: bool,
     delta: f64,
-    /// Cost-space means (`n x r`) and packed covariances (`n x packed(r)`).
+    /// Cost-space means (`n x r`) and packed covariances (`n x packed(r)`), by label.
     cmeans: Vec<f64>,
     ccovs: Vec<f64>,
+    /// The same components by position, laid out for the lane kernel.
+    columns: Columns,
     log_dets: Vec<f64>,
-    /// Strictly-lower packed pair costs: `(i, j)`, `i < j`, at `j (j - 1) / 2 + i`.
+    /// Pair costs `(i, j)`, `i < j`, at `i n + j` (row `i` contiguous for rescans);
+    /// `NaN` once `j` is merged away.
     costs: Vec<f64>,
+    /// The merged `ln det` behind each cost, same layout: a merge reuses it.
+    pair_log_dets: Vec<f64>,
     best_cost: Vec<f64>,
     best_j: Vec<usize>,
     active: Vec<bool>,
     active_count: usize,
     merges: Vec<Merge>,
-    /// Pairs whose costs are due, and their costs (batched evaluation).
-    pairs: Vec<(usize, usize)>,
-    pair_costs: Vec<f64>,
+    /// One row of results by position, and the merged `ln det`s behind its costs (see
+    /// [`Reducer::row`]).
+    row: Vec<f64>,
+    row_log_dets: Vec<f64>,
     scratch_p: Vec<f64>,
     scratch_m: Vec<f64>,
     scratch_c: Vec<f64>,
@@ -213,6 +226,88 @@ struct Scratch {
     values: Vec<f64>,
 }
 
+/// The active cost-space components by *position*, in blocks of [`LANES`] positions:
+/// within a block, entry `e` (the `r` mean coordinates, then the packed covariance) of
+/// its `LANES` components is contiguous, so one block is one lane group of the kernel
+/// and each entry one vector load, where a pair list would gather it value by value.
+/// Positions `0..len` hold the active components; the last one moves into the place of
+/// a component merged away, so a row of costs covers exactly the active components.
+#[derive(Debug, Clone, Default)]
+struct Columns {
+    data: Vec<f64>,
+    /// Weights by position; zero in the padding, so padded lanes stay finite.
+    weights: Vec<f64>,
+    /// Cached `ln det(S + delta I)` by position.
+    log_dets: Vec<f64>,
+    /// Positions allocated (a whole number of blocks).
+    stride: usize,
+    entries: usize,
+    len: usize,
+    label: Vec<usize>,
+    pos: Vec<usize>,
+}
+
+impl Columns {
+    /// Room for `n` components of `entries` values. Old values stay in place (they are
+    /// finite), so nothing is zero-filled but the padding's weights.
+    fn reset(&mut self, n: usize, entries: usize) {
+        self.stride = n.div_ceil(LANES) * LANES;
+        self.entries = entries;
+        self.len = n;
+        self.data.resize(entries * self.stride, 0.0);
+        for v in [&mut self.weights, &mut self.log_dets] {
+            v.resize(self.stride, 0.0);
+            v[n..].fill(0.0);
+        }
+        self.label.clear();
+        self.label.extend(0..n);
+        self.label.resize(self.stride, NONE);
+        self.pos.clear();
+        self.pos.extend(0..n);
+    }
+
+    /// Writes label `k`'s weight and entries (mean, then packed covariance) in its place.
+    fn put(&mut self, k: usize, weight: f64, mean: &[f64], cov: &[f64]) {
+        let p = self.pos[k];
+        self.weights[p] = weight;
+        let base = self.index(p, 0);
+        for (e, &v) in mean.iter().chain(cov).enumerate() {
+            self.data[base + e * LANES] = v;
+        }
+    }
+
+    #[inline(always)]
+    fn index(&self, p: usize, e: usize) -> usize {
+        (p / LANES * self.entries + e) * LANES + p % LANES
+    }
+
+    /// Entries of the block of positions `g * LANES..(g + 1) * LANES`.
+    #[inline(always)]
+    fn block(&self, g: usize) -> &[f64] {
+        let len = self.entries * LANES;
+        &self.data[g * len..(g + 1) * len]
+    }
+
+    /// Drops label `k`; the component at the last position takes its place.
+    fn remove(&mut self, k: usize) {
+        let (p, last) = (self.pos[k], self.len - 1);
+        if p != last {
+            for e in 0..self.entries {
+                let (to, from) = (self.index(p, e), self.index(last, e));
+                self.data[to] = self.data[from];
+            }
+            self.weights[p] = self.weights[last];
+            self.log_dets[p] = self.log_dets[last];
+            let moved = self.label[last];
+            self.label[p] = moved;
+            self.pos[moved] = p;
+        }
+        self.weights[last] = 0.0;
+        self.label[last] = NONE;
+        self.len = last;
+    }
+}
+
 const NONE: usize = usize::MAX;
 
 impl Reducer {
@@ -226,15 +321,17 @@ impl Reducer {
             delta: 0.0,
             cmeans: Vec::new(),
             ccovs: Vec::new(),
+            columns: Columns::default(),
             log_dets: Vec::new(),
             costs: Vec::new(),
+            pair_log_dets: Vec::new(),
             best_cost: Vec::new(),
             best_j: Vec::new(),
             active: Vec::new(),
             active_count: 0,
             merges: Vec::new(),
-            pairs: Vec::new(),
-            pair_costs: Vec::new(),
+            row: Vec::new(),
+            row_log_dets: Vec::new(),
             scratch_p: vec![0.0; packed_len(d)],
             scratch_m: vec![0.0; d],
             scratch_c: vec![0.0; d * d],
@@ -285,29 +382,36 @@ impl Reducer {
             if options.threshold.is_some_and(|t| cost > t) {
                 break;
             }
-            self.apply_merge(weights, means, covs, i, j, cost);
-            self.update_after_merge(weights, i, j);
+            let log_det = self.pair_log_dets[self.cost_index(i, j)];
+            self.apply_merge(weights, means, covs, i, j, cost, log_det);
+            self.update_after_merge(i, j);
         }
         self.compact(weights, means, covs);
         Ok(())
     }
 
-    /// Sets up the cost space (common range, regularisation) and cached `ln det`s.
+    /// Sets up the cost space (common range, regularisation), the columns and the
+    /// cached `ln det`s.
     fn prepare(&mut self, weights: &[f64], means: &[f64], covs: &[f64]) {
         let (d, n) = (self.d, weights.len());
         self.choose_cost_space(weights, means, covs);
-        let (pr, (ms, cs)) = (packed_len(self.r), self.strides());
+        let (r, pr, (ms, cs)) = (self.r, packed_len(self.r), self.strides());
         self.cmeans.resize(n * ms, 0.0);
         self.ccovs.resize(n * cs, 0.0);
         for k in 0..n {
             let (m, s) = (&means[k * d..(k + 1) * d], &covs[k * d * d..(k + 1) * d * d]);
             self.project(m, s, k);
         }
-        self.log_dets.resize(n, 0.0);
+        self.columns.reset(n, r + pr);
         for k in 0..n {
-            self.scratch_p[..pr].copy_from_slice(&self.ccovs[k * cs..k * cs + pr]);
-            self.log_dets[k] = self.regularised_log_det();
+            self.columns.put(k, weights[k], &self.cmeans[k * ms..k * ms + r], &self.ccovs[k * cs..k * cs + pr]);
         }
+        // Each component's own `ln det`, through the merge kernel (weights 0 and 1 give
+        // the component's covariance exactly), so a cost compares like with like.
+        self.row(0, 0, Row::OwnLogDets);
+        self.log_dets.clear();
+        self.log_dets.extend_from_slice(&self.row[..n]);
+        self.columns.log_dets[..n].copy_from_slice(&self.row[..n]);
         self.active.clear();
         self.active.resize(n, true);
         self.active_count = n;
@@ -396,39 +500,27 @@ impl Reducer {
         }
     }
 
-    /// `ln det(P + delta I)` of the packed matrix in `scratch_p` (destroyed); `-inf`
-    /// never occurs since `delta > 0` unless the whole cost space is a point, `+inf`
-    /// marks a failed factorisation (the pair is then merged last).
-    fn regularised_log_det(&mut self) -> f64 {
-        let r = self.r;
-        for a in 0..r {
-            self.scratch_p[packed_index(a, a)] += self.delta;
-        }
-        linalg::log_det_packed_in_place(&mut self.scratch_p[..packed_len(r)], r).unwrap_or(f64::INFINITY)
-    }
-
-    /// The cost of merging active components `i` and `j` in the cost space.
+    /// The cost of merging active components `i < j` in the cost space, one pair at a
+    /// time (the reference reducer's path; the same bits as a lane of a row).
     fn pair_cost(&mut self, weights: &[f64], i: usize, j: usize) -> f64 {
         let (wi, wj) = (weights[i], weights[j]);
         let lij = self.merged_log_det(wi, wj, i, j);
         self.cost_from(wi, wj, lij, i, j)
     }
 
-    /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`; the merged packed
-    /// covariance (without `delta`) is left in `scratch_p` for [`Reducer::merge_cost_space`].
+    /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`.
     fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
-        let (r, pr, (ms, cs)) = (self.r, packed_len(self.r), self.strides());
+        let (r, (ms, cs)) = (self.r, self.strides());
         let w = wi + wj;
         let (a, b) = (wi / w, wj / w);
         let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
         let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
-        merged_packed(r, a, b, mi, mj, si, sj, &mut self.scratch_p[..pr]);
         let delta = self.delta;
         macro_rules! one {
-            ($r:literal, $p:literal) => {
-                merged_log_det_lanes::<$r, $p, 1>([a], [b], [fixed(mi)], [fixed(mj)], [fixed(si)], [fixed(sj)], delta)
-                    [0]
-            };
+            ($r:literal, $p:literal) => {{
+                let load = |e: usize| Lanes([if e < $r { mj[e] } else { sj[e - $r] }]);
+                merged_log_det_lanes::<$r, $p, 1>(Lanes([a]), Lanes([b]), fixed(mi), fixed(si), load, delta)[0]
+            }};
         }
         match r {
             1 => one!(1, 1),
@@ -443,82 +535,113 @@ impl Reducer {
         }
     }
 
-    /// Costs of the pairs in `self.pairs`, into `self.pair_costs`, four at a time, under
-    /// `pulp`'s runtime CPU dispatch (the lanes compile for AVX2 where the CPU has it;
-    /// the IEEE operations, and so the bits, are the same on every path).
-    fn batch_costs(&mut self, weights: &[f64]) {
-        let n_pairs = self.pairs.len();
-        self.pair_costs.resize(n_pairs, 0.0);
-        let full = if (1..=MAX_FIXED).contains(&self.r) { n_pairs / LANES * LANES } else { 0 };
-        let mut costs = std::mem::take(&mut self.pair_costs);
-        pulp::Arch::new().dispatch(BatchOp { reducer: self, weights, out: &mut costs[..full] });
-        self.pair_costs = costs;
-        for k in full..n_pairs {
-            let (i, j) = self.pairs[k];
-            self.pair_costs[k] = self.pair_cost(weights, i, j);
+    /// One row over the active positions `p >= from` (`from` a multiple of [`LANES`]),
+    /// into `self.row[p]`: the cost of merging
+    /// label `c` with the component at `p` ([`Row::Costs`]), or each position's own
+    /// `ln det(S + delta I)` ([`Row::OwnLogDets`]: weights 0 for `c` and 1 for the other
+    /// give the other's covariance exactly).
+    ///
+    /// Rows run [`LANES`] positions at a time under `pulp`'s runtime CPU dispatch (the
+    /// lanes compile for AVX2 where the CPU has it; the IEEE operations, and so the
+    /// bits, are those of [`Reducer::pair_cost`] on every path).
+    fn row(&mut self, c: usize, from: usize, mode: Row) {
+        if self.row.len() < self.columns.stride {
+            self.row.resize(self.columns.stride, 0.0);
+            self.row_log_dets.resize(self.columns.stride, 0.0);
         }
-    }
-
-    /// One group of [`LANES`] pair costs (`pairs[start..start + LANES]`).
-    #[inline(always)]
-    fn lane_group(&self, weights: &[f64], start: usize, out: &mut [f64]) {
+        debug_assert!(from.is_multiple_of(LANES));
+        if (1..=MAX_FIXED).contains(&self.r) {
+            let (mut row, mut lds) = (std::mem::take(&mut self.row), std::mem::take(&mut self.row_log_dets));
+            pulp::Arch::new().dispatch(RowOp { reducer: self, c, from, mode, out: &mut row, out_log_dets: &mut lds });
+            (self.row, self.row_log_dets) = (row, lds);
+            return;
+        }
         let (r, (ms, cs)) = (self.r, self.strides());
-        let pairs: [(usize, usize); LANES] = std::array::from_fn(|l| self.pairs[start + l]);
-        let w: [(f64, f64); LANES] = pairs.map(|(i, j)| (weights[i], weights[j]));
-        let a = w.map(|(wi, wj)| wi / (wi + wj));
-        let b = w.map(|(wi, wj)| wj / (wi + wj));
-        let mi = pairs.map(|(i, _)| fixed(&self.cmeans[i * ms..(i + 1) * ms]));
-        let mj = pairs.map(|(_, j)| fixed(&self.cmeans[j * ms..(j + 1) * ms]));
-        let si = pairs.map(|(i, _)| fixed(&self.ccovs[i * cs..(i + 1) * cs]));
-        let sj = pairs.map(|(_, j)| fixed(&self.ccovs[j * cs..(j + 1) * cs]));
-        let delta = self.delta;
-        macro_rules! lanes {
-            ($r:literal, $p:literal) => {
-                merged_log_det_lanes::<$r, $p, LANES>(a, b, mi, mj, si, sj, delta)
+        let cols = &self.columns;
+        let wc = cols.weights[cols.pos[c]];
+        for p in from..cols.len {
+            let k = cols.label[p];
+            let wk = cols.weights[p];
+            let (a, b) = match mode {
+                Row::OwnLogDets => (0.0, 1.0),
+                Row::Costs => (wc / (wc + wk), wk / (wc + wk)),
+            };
+            let (mc, mk) = (&self.cmeans[c * ms..(c + 1) * ms], &self.cmeans[k * ms..(k + 1) * ms]);
+            let (sc, sk) = (&self.ccovs[c * cs..(c + 1) * cs], &self.ccovs[k * cs..(k + 1) * cs]);
+            let ld = merged_log_det_dyn(r, a, b, mc, mk, sc, sk, self.delta, &mut self.scratch_c);
+            self.row_log_dets[p] = ld;
+            self.row[p] = match mode {
+                Row::OwnLogDets => ld,
+                Row::Costs if c < k => cost_of(wc, wk, ld, self.log_dets[c], self.log_dets[k]),
+                Row::Costs => cost_of(wk, wc, ld, self.log_dets[k], self.log_dets[c]),
             };
         }
-        let lij = match r {
-            1 => lanes!(1, 1),
-            2 => lanes!(2, 3),
-            3 => lanes!(3, 6),
-            4 => lanes!(4, 10),
-            5 => lanes!(5, 15),
-            6 => lanes!(6, 21),
-            7 => lanes!(7, 28),
-            _ => lanes!(8, 36),
-        };
-        for l in 0..LANES {
-            let (i, j) = pairs[l];
-            let (wi, wj) = w[l];
-            out[l] = self.cost_from(wi, wj, lij[l], i, j);
+    }
+
+    /// [`Reducer::row`] for a fixed cost-space size.
+    #[inline(always)]
+    fn row_lanes<const R: usize, const P: usize>(
+        &self,
+        c: usize,
+        from: usize,
+        mode: Row,
+        out: &mut [f64],
+        out_log_dets: &mut [f64],
+    ) {
+        let (ms, cs) = self.strides();
+        let mc = fixed(&self.cmeans[c * ms..(c + 1) * ms]);
+        let sc = fixed(&self.ccovs[c * cs..(c + 1) * cs]);
+        let cols = &self.columns;
+        debug_assert!(cols.entries == R + P);
+        let wc = Lanes::splat(cols.weights[cols.pos[c]]);
+        let wc_ldc = wc * Lanes::splat(cols.log_dets[cols.pos[c]]);
+        for p in (from..cols.len).step_by(LANES) {
+            let block = &cols.block(p / LANES)[..(R + P) * LANES];
+            let load = |e: usize| Lanes::<LANES>(*fixed(&block[e * LANES..]));
+            let wk = Lanes(*fixed(&cols.weights[p..]));
+            let w = wc + wk;
+            let out = fixed_mut::<LANES>(&mut out[p..]);
+            if mode == Row::OwnLogDets {
+                *out =
+                    merged_log_det_lanes::<R, P, LANES>(Lanes::splat(0.0), Lanes::splat(1.0), mc, sc, load, self.delta);
+                continue;
+            }
+            let ld = Lanes(merged_log_det_lanes::<R, P, LANES>(wc / w, wk / w, mc, sc, load, self.delta));
+            *fixed_mut::<LANES>(&mut out_log_dets[p..]) = ld.0;
+            // `B` in the order of the labels, as [`cost_of`] takes it: the first term is
+            // the smaller label's.
+            let wk_ldk = wk * Lanes(*fixed(&cols.log_dets[p..]));
+            let later: [bool; LANES] = std::array::from_fn(|l| cols.label[p + l] > c);
+            let first = Lanes::select(later, wc_ldc, wk_ldk);
+            let second = Lanes::select(later, wk_ldk, wc_ldc);
+            let cost = Lanes::splat(0.5) * ((w * ld - first) - second);
+            *out = cost.0.map(|v| if v.is_nan() { f64::INFINITY } else { v });
         }
     }
 
-    /// `B(i, j)` from the merged `ln det`.
+    /// `B(i, j)`, `i < j`, from the merged `ln det`.
     #[inline(always)]
     fn cost_from(&self, wi: f64, wj: f64, lij: f64, i: usize, j: usize) -> f64 {
-        let c = 0.5 * ((wi + wj) * lij - wi * self.log_dets[i] - wj * self.log_dets[j]);
-        if c.is_nan() { f64::INFINITY } else { c }
+        cost_of(wi, wj, lij, self.log_dets[i], self.log_dets[j])
     }
 
-    #[inline]
-    fn cost_index(i: usize, j: usize) -> usize {
+    #[inline(always)]
+    fn cost_index(&self, i: usize, j: usize) -> usize {
         debug_assert!(i < j);
-        j * (j - 1) / 2 + i
+        i * self.active.len() + j
     }
 
     fn fill_cost_table(&mut self, weights: &[f64]) {
         let n = weights.len();
-        self.costs.resize(n * (n - 1) / 2, 0.0);
-        // Pairs in cost-table order, so the batch output is the table itself.
-        self.pairs.clear();
-        for j in 1..n {
-            for i in 0..j {
-                self.pairs.push((i, j));
-            }
+        self.costs.resize(n * n, f64::NAN);
+        self.pair_log_dets.resize(n * n, f64::NAN);
+        // Row `c` against every position (positions are labels before any merge); the
+        // pairs `(c, k)`, `k > c`, are the table's row `c`.
+        for c in 0..n - 1 {
+            self.row(c, (c + 1) / LANES * LANES, Row::Costs);
+            self.costs[c * n + c + 1..(c + 1) * n].copy_from_slice(&self.row[c + 1..n]);
+            self.pair_log_dets[c * n + c + 1..(c + 1) * n].copy_from_slice(&self.row_log_dets[c + 1..n]);
         }
-        self.batch_costs(weights);
-        self.costs.copy_from_slice(&self.pair_costs);
         self.best_cost.resize(n, f64::INFINITY);
         self.best_j.resize(n, NONE);
         for i in 0..n {
@@ -526,17 +649,16 @@ impl Reducer {
         }
     }
 
-    /// Best partner `j > i` of row `i` among the active components.
+    /// Best partner `j > i` of row `i` among the active components: the cheapest, the
+    /// smallest `j` on ties; merged-away partners hold `NaN` and never win, and an
+    /// infinite cost (a failed factorisation) wins only when nothing finite is left.
     fn rescan_row(&mut self, i: usize) {
         let n = self.active.len();
         let (mut bc, mut bj) = (f64::INFINITY, NONE);
-        for j in i + 1..n {
-            if self.active[j] {
-                let c = self.costs[Self::cost_index(i, j)];
-                if bj == NONE || c < bc {
-                    bc = c;
-                    bj = j;
-                }
+        for (o, &c) in self.costs[i * n + i + 1..(i + 1) * n].iter().enumerate() {
+            if c < bc || (bj == NONE && c == f64::INFINITY) {
+                bc = c;
+                bj = i + 1 + o;
             }
         }
         self.best_cost[i] = bc;
@@ -555,7 +677,17 @@ impl Reducer {
     }
 
     /// Merges `j` into `i` in the full space and the cost space; records the merge.
-    fn apply_merge(&mut self, weights: &mut [f64], means: &mut [f64], covs: &mut [f64], i: usize, j: usize, cost: f64) {
+    /// `log_det` is the merged `ln det` the merge's cost was computed with.
+    fn apply_merge(
+        &mut self,
+        weights: &mut [f64],
+        means: &mut [f64],
+        covs: &mut [f64],
+        i: usize,
+        j: usize,
+        cost: f64,
+        log_det: f64,
+    ) {
         let d = self.d;
         let (wi, wj) = (weights[i], weights[j]);
         {
@@ -565,40 +697,52 @@ impl Reducer {
         }
         means[i * d..(i + 1) * d].copy_from_slice(&self.scratch_m);
         covs[i * d * d..(i + 1) * d * d].copy_from_slice(&self.scratch_c);
-        self.merge_cost_space(wi, wj, i, j);
+        self.merge_cost_space(wi, wj, i, j, log_det);
         weights[i] = wi + wj;
         weights[j] = 0.0;
+        let (r, pr, (ms, cs)) = (self.r, packed_len(self.r), self.strides());
+        self.columns.put(i, weights[i], &self.cmeans[i * ms..i * ms + r], &self.ccovs[i * cs..i * cs + pr]);
+        let pi = self.columns.pos[i];
+        self.columns.log_dets[pi] = self.log_dets[i];
+        self.columns.remove(j);
         self.active[j] = false;
         self.active_count -= 1;
         self.merges.push(Merge { i, j, cost });
     }
 
-    /// The cost-space merge, through the same kernel as [`Reducer::pair_cost`], so the
-    /// cached `ln det` of the merged component is exactly the one its cost used.
-    fn merge_cost_space(&mut self, wi: f64, wj: f64, i: usize, j: usize) {
+    /// The cost-space merge, with the arithmetic of the cost kernel; the merged
+    /// component's cached `ln det` is exactly the one its cost used.
+    fn merge_cost_space(&mut self, wi: f64, wj: f64, i: usize, j: usize, log_det: f64) {
         let (r, pr, (ms, cs)) = (self.r, packed_len(self.r), self.strides());
-        let log_det = self.merged_log_det(wi, wj, i, j);
-        self.ccovs[i * cs..i * cs + pr].copy_from_slice(&self.scratch_p[..pr]);
         let w = wi + wj;
         let (a, b) = (wi / w, wj / w);
+        {
+            let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
+            let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
+            merged_packed(r, a, b, mi, mj, si, sj, &mut self.scratch_p[..pr]);
+        }
+        self.ccovs[i * cs..i * cs + pr].copy_from_slice(&self.scratch_p[..pr]);
         for x in 0..r {
             self.cmeans[i * ms + x] = a * self.cmeans[i * ms + x] + b * self.cmeans[j * ms + x];
         }
         self.log_dets[i] = log_det;
     }
 
-    /// Recomputes the merged component's costs and repairs the best-partner cache.
-    fn update_after_merge(&mut self, weights: &[f64], i: usize, j: usize) {
+    /// Recomputes the merged component's costs (one row over the active positions) and
+    /// repairs the best-partner cache.
+    fn update_after_merge(&mut self, i: usize, j: usize) {
         let n = self.active.len();
-        self.pairs.clear();
-        for k in 0..n {
-            if k != i && self.active[k] {
-                self.pairs.push(if k < i { (k, i) } else { (i, k) });
-            }
+        for k in 0..j {
+            self.costs[k * n + j] = f64::NAN;
         }
-        self.batch_costs(weights);
-        for (&(a, b), &c) in self.pairs.iter().zip(&self.pair_costs) {
-            self.costs[Self::cost_index(a, b)] = c;
+        self.row(i, 0, Row::Costs);
+        for p in 0..self.columns.len {
+            let k = self.columns.label[p];
+            if k != i {
+                let at = if k < i { self.cost_index(k, i) } else { self.cost_index(i, k) };
+                self.costs[at] = self.row[p];
+                self.pair_log_dets[at] = self.row_log_dets[p];
+            }
         }
         for k in 0..n {
             if !self.active[k] {
@@ -608,7 +752,7 @@ impl Reducer {
             if k == i || bj == i || bj == j {
                 self.rescan_row(k);
             } else if k < i {
-                let c = self.costs[Self::cost_index(k, i)];
+                let c = self.costs[self.cost_index(k, i)];
                 if c < self.best_cost[k] || (c == self.best_cost[k] && i < bj) {
                     self.best_cost[k] = c;
                     self.best_j[k] = i;
@@ -663,39 +807,99 @@ impl Reducer {
     }
 }
 
-/// The batched pair costs as a `pulp` operation: `with_simd` and everything it calls
-/// are `inline(always)`, so they compile with the dispatched target features.
-struct BatchOp<'a> {
-    reducer: &'a Reducer,
-    weights: &'a [f64],
-    out: &'a mut [f64],
+/// What a row computes (see [`Reducer::row`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Row {
+    Costs,
+    OwnLogDets,
 }
 
-impl pulp::WithSimd for BatchOp<'_> {
+/// Runnalls' `B(i, j)` from the merged `ln det` and the two own ones, in label order
+/// (`i < j`): the one expression every path evaluates, so all give the same bits. A
+/// `NaN` (from a degenerate pair) becomes `+inf`: such a pair is merged last.
+#[inline(always)]
+fn cost_of(wi: f64, wj: f64, lij: f64, ldi: f64, ldj: f64) -> f64 {
+    let c = 0.5 * ((wi + wj) * lij - wi * ldi - wj * ldj);
+    if c.is_nan() { f64::INFINITY } else { c }
+}
+
+/// One row as a `pulp` operation: `with_simd` and everything it calls are
+/// `inline(always)`, so they compile with the dispatched target features.
+struct RowOp<'a> {
+    reducer: &'a Reducer,
+    c: usize,
+    from: usize,
+    mode: Row,
+    out: &'a mut [f64],
+    out_log_dets: &'a mut [f64],
+}
+
+impl pulp::WithSimd for RowOp<'_> {
     type Output = ();
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        let BatchOp { reducer, weights, out } = self;
-        for (g, chunk) in out.chunks_exact_mut(LANES).enumerate() {
-            reducer.lane_group(weights, g * LANES, chunk);
+        let RowOp { reducer, c, from, mode, out, out_log_dets } = self;
+        macro_rules! run {
+            ($r:literal, $p:literal) => {
+                reducer.row_lanes::<$r, $p>(c, from, mode, out, out_log_dets)
+            };
+        }
+        match reducer.r {
+            1 => run!(1, 1),
+            2 => run!(2, 3),
+            3 => run!(3, 6),
+            4 => run!(4, 10),
+            5 => run!(5, 15),
+            6 => run!(6, 21),
+            7 => run!(7, 28),
+            _ => run!(8, 36),
         }
     }
 }
 
-/// Lanes of the batched cost kernel: eight pair costs computed side by side, so the
-/// dependent chain of each Cholesky (a square root and a division a column) overlaps
-/// with the others'. Lanes are independent and each follows exactly the operations of
-/// a one-lane call, so batching never changes a result bit.
+/// Lanes of the row kernel: eight merges computed side by side, so the dependent chain
+/// of each factorisation (a division a column) overlaps with the others'. Lanes are
+/// independent and each follows exactly the operations of a one-lane call, so batching
+/// never changes a result bit.
 const LANES: usize = 8;
 
 /// A running product of pivots stays inside this range, else the `ln` of each pivot is
 /// summed instead (no overflow, underflow or loss of precision in subnormals).
 const PRODUCT_RANGE: (f64, f64) = (1e-290, 1e290);
 
+/// When every pivot of a lane lies in this range, the product of its at most
+/// [`MAX_FIXED`] pivots lies in [`PRODUCT_RANGE`] and one `ln` of the product is exact
+/// enough; otherwise the `ln`s of the pivots are summed.
+const PIVOT_RANGE: (f64, f64) = (1e-36, 1e36);
+
 /// The largest cost-space dimension served by the fixed-size kernel.
 const MAX_FIXED: usize = 8;
 const MAX_PACKED: usize = MAX_FIXED * (MAX_FIXED + 1) / 2;
+
+/// Runs `$body` once for each value `0..MAX_FIXED` of `$j` below `$n`, written out: with
+/// `$j` a constant in each copy, every inner loop of a kernel has a fixed trip count and
+/// unrolls fully, and the kernel's small arrays live in registers instead of memory.
+macro_rules! unroll {
+    ($j:ident < $n:expr => $body:block) => {
+        unroll!(@each $j, $n, $body, 0 1 2 3 4 5 6 7)
+    };
+    (@each $j:ident, $n:expr, $body:block, $($v:literal)*) => {
+        $(
+            if $v < $n {
+                let $j: usize = $v;
+                $body
+            }
+        )*
+    };
+}
+const _: () = assert!(MAX_FIXED == 8, "unroll! writes out 0..8");
+
+/// A padded storage block as a fixed-length mutable array.
+#[inline(always)]
+fn fixed_mut<const N: usize>(s: &mut [f64]) -> &mut [f64; N] {
+    (&mut s[..N]).try_into().expect("blocks are padded to the fixed size")
+}
 
 /// A padded storage block as a fixed-length array.
 #[inline(always)]
@@ -726,6 +930,7 @@ macro_rules! lanewise {
 lanewise!(Add, add, +=);
 lanewise!(Sub, sub, -=);
 lanewise!(Mul, mul, *=);
+lanewise!(Div, div, /=);
 
 impl<const L: usize> Lanes<L> {
     #[inline(always)]
@@ -734,92 +939,112 @@ impl<const L: usize> Lanes<L> {
     }
 
     #[inline(always)]
-    fn gather<const N: usize>(src: [&[f64; N]; L], idx: usize) -> Self {
-        let mut out = [0.0; L];
-        for l in 0..L {
-            out[l] = src[l][idx];
-        }
-        Lanes(out)
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        Lanes(self.0.map(f))
+    }
+
+    #[inline(always)]
+    fn zip(self, o: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        Lanes(std::array::from_fn(|l| f(self.0[l], o.0[l])))
+    }
+
+    /// `yes` where `mask` is set, else `no`.
+    #[inline(always)]
+    fn select(mask: [bool; L], yes: Self, no: Self) -> Self {
+        Lanes(std::array::from_fn(|l| if mask[l] { yes.0[l] } else { no.0[l] }))
     }
 }
 
-/// `ln det(S + delta I)` for each lane's `S = a S_i + b S_j + a b (m_i - m_j)(m_i - m_j)^T`
-/// (packed inputs); `+inf` for a lane whose factorisation fails.
+/// `ln det(S + delta I)` for each lane's `S = a S_c + b S_k + a b (m_c - m_k)(m_c - m_k)^T`:
+/// component `c` (the same in every lane) against each lane's `k`, whose entry `e`
+/// (mean, then packed covariance) `load(e)` returns. `+inf` for a lane whose
+/// factorisation fails.
+///
+/// The expression is symmetric in `c` and `k` bit for bit (`a S_c + b S_k` is a sum of
+/// the same two products either way, and the outer product of a negated difference is
+/// the same), so a row computes exactly the cost a pair `(i, j)` would.
 #[inline(always)]
 fn merged_log_det_lanes<const R: usize, const P: usize, const L: usize>(
-    a: [f64; L],
-    b: [f64; L],
-    mi: [&[f64; MAX_FIXED]; L],
-    mj: [&[f64; MAX_FIXED]; L],
-    si: [&[f64; MAX_PACKED]; L],
-    sj: [&[f64; MAX_PACKED]; L],
+    a: Lanes<L>,
+    b: Lanes<L>,
+    mc: &[f64; MAX_FIXED],
+    sc: &[f64; MAX_PACKED],
+    load: impl Fn(usize) -> Lanes<L>,
     delta: f64,
 ) -> [f64; L] {
-    let (av, bv) = (Lanes(a), Lanes(b));
-    let ab = av * bv;
+    let ab = a * b;
     let mut d = [Lanes::splat(0.0); R];
-    for x in 0..R {
-        d[x] = Lanes::gather(mi, x) - Lanes::gather(mj, x);
-    }
+    unroll!(x < R => {
+        d[x] = Lanes::splat(mc[x]) - load(x);
+    });
     // The lower triangle of S + delta I, packed into exactly `P = R (R + 1) / 2` entries:
     // every entry is written before it is read, so the compiler drops the zero-fill
     // (with a larger array it kept a memset that cost a quarter of the reduction).
     debug_assert_eq!(P, R * (R + 1) / 2);
     let mut m = [Lanes::splat(0.0); P];
-    for x in 0..R {
+    unroll!(x < R => {
         for y in 0..x + 1 {
             let idx = x * (x + 1) / 2 + y;
-            m[idx] = av * Lanes::gather(si, idx) + bv * Lanes::gather(sj, idx) + ab * d[x] * d[y];
+            m[idx] = a * Lanes::splat(sc[idx]) + b * load(R + idx) + ab * d[x] * d[y];
         }
         m[x * (x + 1) / 2 + x] = m[x * (x + 1) / 2 + x] + Lanes::splat(delta);
-    }
-    let mut pivots = [[0.0; L]; R];
-    let mut failed = [false; L];
-    for j in 0..R {
+    });
+    log_det_lanes::<R, P, L>(m)
+}
+
+/// `ln det` of each lane's packed symmetric matrix by a square-root-free `L D L^T`
+/// factorisation: the determinant is the product of the pivots `D`, so a column costs
+/// one division and no square root (the divider is the kernel's bottleneck). `+inf` for
+/// a lane with a non-positive pivot.
+#[inline(always)]
+fn log_det_lanes<const R: usize, const P: usize, const L: usize>(mut m: [Lanes<L>; P]) -> [f64; L] {
+    // `m` keeps the unscaled column entries `u_ij = L_ij d_j`, `unit` the factor `L_ij`.
+    let mut unit = [Lanes::splat(0.0); P];
+    let mut pivots = [Lanes::splat(1.0); R];
+    // Counted as floats, and the pivots' range tracked by min and max, so the checks
+    // vectorise with the rest; a lane is looked at alone only when one is off.
+    let mut failures = Lanes::splat(0.0);
+    let (mut low, mut high) = (Lanes::splat(1.0), Lanes::splat(1.0));
+    unroll!(j < R => {
         let jj = j * (j + 1) / 2;
         let mut pivot = m[jj + j];
         for k in 0..j {
-            pivot = pivot - m[jj + k] * m[jj + k];
+            pivot = pivot - m[jj + k] * unit[jj + k];
         }
         // A failed lane goes on with a harmless pivot; its result is discarded.
-        let mut ljj = [0.0; L];
-        let mut inv = [0.0; L];
-        for l in 0..L {
-            let p = pivot.0[l];
-            failed[l] |= !(p > 0.0);
-            let p = if p > 0.0 { p } else { 1.0 };
-            pivots[j][l] = p;
-            ljj[l] = p.sqrt();
-            inv[l] = 1.0 / ljj[l];
-        }
-        m[jj + j] = Lanes(ljj);
+        failures = failures + pivot.map(|p| if p > 0.0 { 0.0 } else { 1.0 });
+        let pivot = pivot.map(|p| if p > 0.0 { p } else { 1.0 });
+        (low, high) = (low.zip(pivot, f64::min), high.zip(pivot, f64::max));
+        pivots[j] = pivot;
+        let inv = Lanes::splat(1.0) / pivot;
         for i in j + 1..R {
             let ii = i * (i + 1) / 2;
             let mut s = m[ii + j];
             for k in 0..j {
-                s = s - m[ii + k] * m[jj + k];
+                s = s - m[ii + k] * unit[jj + k];
             }
-            m[ii + j] = s * Lanes(inv);
+            m[ii + j] = s;
+            unit[ii + j] = s * inv;
         }
-    }
-    let mut out = [0.0; L];
-    for l in 0..L {
-        out[l] = if failed[l] { f64::INFINITY } else { log_of_product(&pivots, l) };
-    }
-    out
-}
-
-/// `ln` of the product of lane `l`'s pivots: one `ln` call when the running product
-/// stays in [`PRODUCT_RANGE`], a sum of `ln`s otherwise.
-#[inline(always)]
-fn log_of_product<const R: usize, const L: usize>(pivots: &[[f64; L]; R], l: usize) -> f64 {
-    let mut prod = 1.0;
-    let mut in_range = true;
+    });
+    let mut prod = Lanes::splat(1.0);
     for p in pivots {
-        prod *= p[l];
-        in_range &= prod > PRODUCT_RANGE.0 && prod < PRODUCT_RANGE.1;
+        prod = prod * p;
     }
-    if in_range { prod.ln() } else { pivots.iter().map(|p| p[l].ln()).sum() }
+    let out = prod.map(linalg::ln_normal).0;
+    let plain = |l: usize| failures.0[l] == 0.0 && low.0[l] >= PIVOT_RANGE.0 && high.0[l] <= PIVOT_RANGE.1;
+    if (0..L).all(plain) {
+        return out;
+    }
+    std::array::from_fn(|l| {
+        if failures.0[l] > 0.0 {
+            f64::INFINITY
+        } else if plain(l) {
+            out[l]
+        } else {
+            pivots.iter().map(|p| p.0[l].ln()).sum()
+        }
+    })
 }
 
 /// The packed merged covariance `a S_i + b S_j + a b (m_i - m_j)(m_i - m_j)^T`, with

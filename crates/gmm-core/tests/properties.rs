@@ -120,6 +120,18 @@ proptest! {
     }
 
     #[test]
+    fn cached_reducer_matches_brute_force_in_6d_over_several_lane_blocks((w, c) in components(17..34, 6), target in 1usize..12) {
+        // Rows span several lane blocks and the column layout is compacted after every
+        // merge; the result must still be the brute-force reducer's, bit for bit.
+        let opts = ReduceOptions::new(target);
+        let fast = reduce(&w, &c, &opts).unwrap();
+        let slow = reduce_reference(&w, &c, &opts).unwrap();
+        prop_assert_eq!(fast.merges, slow.merges);
+        prop_assert_eq!(fast.weights, slow.weights);
+        prop_assert_eq!(fast.components, slow.components);
+    }
+
+    #[test]
     fn cached_reducer_matches_brute_force_on_a_subspace((w, c) in components(2..12, 2), target in 1usize..6) {
         // Embed 2-D components in 3-D along a tilted plane: every covariance is singular,
         // so the costs go through the common-range projection.
