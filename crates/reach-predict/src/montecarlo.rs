@@ -16,7 +16,7 @@ use crate::error::PredictError;
 use crate::predict::{Dynamics, HumanModel, PredictConfig};
 use gmm_core::Mixture;
 use hilcps_dynamics::InputBounds;
-use rand::{Rng, RngExt, SeedableRng};
+use rand::{Rng, RngExt, SeedableRng, TryRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -78,40 +78,14 @@ impl Samples {
 
 /// `x' = A x + B u` with the zero entries of `A` and `B` skipped: the paper's `A` has 11
 /// non-zeros of 36 and `B` 2 of 12, and a million samples a step make it worth it.
+/// Each row sums its `A` terms in column order, then its `B` terms, from zero: the
+/// fixed-size loop adds in exactly this order too, so both give the same values.
 #[derive(Debug, Clone)]
 struct SparseStep {
     n: usize,
-    /// `(row, col, value)` of the non-zeros of `A`, then of `B`.
+    /// `(row, col, value)` of the non-zeros of `A`, then of `B`, row-major.
     a: Vec<(usize, usize, f64)>,
     b: Vec<(usize, usize, f64)>,
-    /// `(A, B)` column-major, for the fixed-size paths.
-    dense6: Option<(Vec<f64>, Vec<f64>)>,
-    dense4: Option<(Vec<f64>, Vec<f64>)>,
-}
-
-/// `out = A x + B u` for fixed sizes, each row summed in column order (`A` then `B`):
-/// the sparse path's order of the non-zero terms, and an exact zero term never changes
-/// a sum, so both paths give the same values. The loops run column by column (the
-/// same order within each row) so that the rows vectorise.
-#[inline(always)]
-fn dense_step<const N: usize, const M: usize>(ab: &(Vec<f64>, Vec<f64>), x: &[f64], u: &[f64], out: &mut [f64]) {
-    // `ab` holds A and B column-major: column c is contiguous, so each column's update
-    // of all rows is one vector operation.
-    let (a, b) = (&ab.0[..N * N], &ab.1[..N * M]);
-    let x: &[f64; N] = x[..N].try_into().expect("state of size N");
-    let u: &[f64; M] = u[..M].try_into().expect("input of size M");
-    let mut acc = [0.0; N];
-    for c in 0..N {
-        for r in 0..N {
-            acc[r] += a[c * N + r] * x[c];
-        }
-    }
-    for c in 0..M {
-        for r in 0..N {
-            acc[r] += b[c * N + r] * u[c];
-        }
-    }
-    out[..N].copy_from_slice(&acc);
 }
 
 impl SparseStep {
@@ -119,24 +93,11 @@ impl SparseStep {
         let nz = |mat: &[f64], cols: usize| {
             mat.iter().enumerate().filter(|(_, v)| **v != 0.0).map(|(i, v)| (i / cols, i % cols, *v)).collect()
         };
-        // Column-major copies for the fixed-size paths.
-        let transpose = |m: &[f64], rows: usize, cols: usize| -> Vec<f64> {
-            (0..cols).flat_map(|c| (0..rows).map(move |r| m[r * cols + c])).collect()
-        };
-        let dense =
-            |n: usize| (sys.n == n && sys.m == 2).then(|| (transpose(&sys.a, n, n), transpose(&sys.b, n, sys.m)));
-        SparseStep { n: sys.n, a: nz(&sys.a, sys.n), b: nz(&sys.b, sys.m), dense6: dense(6), dense4: dense(4) }
+        SparseStep { n: sys.n, a: nz(&sys.a, sys.n), b: nz(&sys.b, sys.m) }
     }
 
     #[inline]
     fn apply(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
-        // The paper's size (and the car-like 4 x 2) as dense fixed-size products: the
-        // zero entries cost less than the sparse bookkeeping.
-        match (&self.dense6, &self.dense4) {
-            (Some(d), _) if x.len() == 6 && u.len() == 2 => return dense_step::<6, 2>(d, x, u, out),
-            (_, Some(d)) if x.len() == 4 && u.len() == 2 => return dense_step::<4, 2>(d, x, u, out),
-            _ => {}
-        }
         out[..self.n].fill(0.0);
         for &(r, c, v) in &self.a {
             out[r] += v * x[c];
@@ -195,11 +156,152 @@ fn draw_input<R: Rng>(law: &StepLaw, m: usize, rng: &mut R, z: &mut [f64], u: &m
     }
 }
 
+/// Sample `s`'s random stream: ChaCha8 (`seed`, stream `s`) read a buffer of 32 words at
+/// a time. The `u64`s come out exactly as `ChaCha8Rng::next_u64` gives them (two
+/// consecutive 32-bit words, little-endian, which is what `fill_bytes` writes), but a
+/// draw is a load and an increment instead of the block RNG's bookkeeping. (`next_u32`
+/// takes the low half of the next `u64`; nothing here draws one.)
+struct Stream {
+    rng: ChaCha8Rng,
+    buf: [u8; 8 * STREAM_WORDS],
+    pos: usize,
+}
+
+const STREAM_WORDS: usize = 32;
+
+impl Stream {
+    fn new(seed: u64, stream: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(stream);
+        Stream { rng, buf: [0; 8 * STREAM_WORDS], pos: STREAM_WORDS }
+    }
+
+    #[inline(never)]
+    fn refill(&mut self) {
+        self.rng.fill_bytes(&mut self.buf);
+        self.pos = 0;
+    }
+
+    #[inline(always)]
+    fn next(&mut self) -> u64 {
+        if self.pos >= STREAM_WORDS {
+            self.refill();
+        }
+        let v = u64::from_le_bytes(self.buf.as_chunks::<8>().0[self.pos]);
+        self.pos += 1;
+        v
+    }
+}
+
+impl TryRng for Stream {
+    type Error = std::convert::Infallible;
+
+    #[inline(always)]
+    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
+        Ok(self.next() as u32)
+    }
+
+    #[inline(always)]
+    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+        Ok(self.next())
+    }
+
+    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
+        for chunk in dst.chunks_mut(8) {
+            chunk.copy_from_slice(&self.next().to_le_bytes()[..chunk.len()]);
+        }
+        Ok(())
+    }
+}
+
+/// An input law as the fixed-size loop draws it.
+trait Draw<const M: usize> {
+    /// Draws step `k`'s input into `u`.
+    fn draw(&self, rng: &mut Stream, k: usize, u: &mut [f64; M]);
+}
+
+/// `P(u | t_k)`: [`draw_input`]'s operations on fixed-size arrays.
+struct ModelDraw<'a>(&'a [StepLaw]);
+
+impl<const M: usize> Draw<M> for ModelDraw<'_> {
+    #[inline(always)]
+    fn draw(&self, rng: &mut Stream, k: usize, u: &mut [f64; M]) {
+        let mut z = [0.0; M];
+        draw_input(&self.0[k], M, rng, &mut z, u);
+    }
+}
+
+/// Uniform in the bounds.
+struct UniformDraw<'a>(&'a InputBounds);
+
+impl<const M: usize> Draw<M> for UniformDraw<'_> {
+    #[inline(always)]
+    fn draw(&self, rng: &mut Stream, _k: usize, u: &mut [f64; M]) {
+        self.0.sample_uniform_into(rng, u);
+    }
+}
+
+/// Samples advanced side by side by the fixed-size loop, their states stored
+/// coordinate-major (`x[i][g]`), so that each term of the sparse step is one vector
+/// operation on the whole group and the samples' chains of dependent multiply-adds
+/// overlap. Every sample still performs exactly its own operations in its own order,
+/// so the grouping changes no result.
+const GROUP: usize = 4;
+
+/// Room for the state and the input side by side in the fixed-size loop.
+const STACKED: usize = 8;
+
+/// The fixed-size loop's step: row `r` of `[A B]` as `W` terms (a column of the stacked
+/// `[x; u]`, a value), its non-zeros in [`SparseStep`]'s order and then zero terms. A
+/// zero term adds `0 x = ±0` to a partial sum that is never `-0` (it starts at `+0`,
+/// and round-to-nearest turns an exact cancellation into `+0`), so it changes nothing:
+/// the rows equal [`SparseStep::apply`]'s. Each row sums in registers, where the
+/// sparse loop's read-modify-write of the output waits on the previous store.
+#[derive(Debug, Clone)]
+struct Rows<const N: usize, const W: usize> {
+    col: [[usize; W]; N],
+    value: [[f64; W]; N],
+}
+
+impl<const N: usize, const W: usize> Rows<N, W> {
+    /// `None` when a row has more than `W` non-zeros.
+    fn new(step: &SparseStep) -> Option<Self> {
+        let mut rows = Rows { col: [[0; W]; N], value: [[0.0; W]; N] };
+        let mut len = [0; N];
+        let a = step.a.iter().map(|&(r, c, v)| (r, c, v));
+        let b = step.b.iter().map(|&(r, c, v)| (r, N + c, v));
+        // Per row, `A`'s terms (column order) then `B`'s: the sparse loop's order.
+        for (r, c, v) in a.chain(b) {
+            if len[r] == W || c >= STACKED {
+                return None;
+            }
+            (rows.col[r][len[r]], rows.value[r][len[r]]) = (c, v);
+            len[r] += 1;
+        }
+        Some(rows)
+    }
+
+    /// `x <- A x + B u` on the stacked `xu = [x; u]` of a group.
+    #[inline(always)]
+    fn apply<const G: usize>(&self, xu: &mut [[f64; G]; STACKED]) {
+        let mut next = [[0.0; G]; N];
+        for r in 0..N {
+            let mut acc = [0.0; G];
+            for w in 0..W {
+                let (v, src) = (self.value[r][w], &xu[self.col[r][w] % STACKED]);
+                for g in 0..G {
+                    acc[g] += v * src[g];
+                }
+            }
+            next[r] = acc;
+        }
+        xu[..N].copy_from_slice(&next);
+    }
+}
+
 /// Everything a chunk of samples needs, for the fixed-size loop.
 struct FixedRun<'a> {
     initial: &'a Mixture,
-    law: &'a InputLaw,
-    laws: Option<&'a [StepLaw]>,
     clip: Option<&'a InputBounds>,
     slot: &'a [usize],
     seed: u64,
@@ -207,40 +309,118 @@ struct FixedRun<'a> {
 }
 
 impl FixedRun<'_> {
-    /// Samples `first..first + count` for an `N`-state, `M`-input system whose column-major
-    /// `A` and `B` are `ab`, recording into `outs`.
-    fn run<const N: usize, const M: usize>(&self, ab: &(Vec<f64>, Vec<f64>), outs: &mut [&mut [f64]], count: usize) {
-        let steps = self.slot.len() - 1;
-        for s in 0..count {
-            let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-            rng.set_stream((self.first + s) as u64);
-            let mut x = [0.0; N];
-            let mut zx = [0.0; N];
-            self.initial.sample_into(&mut rng, &mut zx, &mut x);
-            let mut record = |k: usize, x: &[f64; N]| {
-                let r = self.slot[k];
-                if r != usize::MAX {
-                    outs[r][s * N..(s + 1) * N].copy_from_slice(x);
-                }
-            };
-            record(0, &x);
-            let mut u = [0.0; M];
-            let mut z = [0.0; M];
-            for k in 0..steps {
-                match (self.law, self.laws) {
-                    (InputLaw::Model(_), Some(l)) => draw_input(&l[k], M, &mut rng, &mut z, &mut u),
-                    (InputLaw::Uniform(b), _) => b.sample_uniform_into(&mut rng, &mut u),
-                    _ => unreachable!("model laws are built for the model law"),
-                }
-                if let Some(c) = self.clip {
-                    c.clamp(&mut u);
-                }
-                let mut y = [0.0; N];
-                dense_step::<N, M>(ab, &x, &u, &mut y);
-                x = y;
-                record(k + 1, &x);
+    /// Samples `first..first + count` of an `N`-state, `M`-input system, recording into
+    /// `outs`.
+    #[inline(always)]
+    fn run<const N: usize, const M: usize, const W: usize>(
+        &self,
+        rows: &Rows<N, W>,
+        outs: &mut [&mut [f64]],
+        count: usize,
+        law: &impl Draw<M>,
+    ) {
+        let whole = count / GROUP * GROUP;
+        for s in (0..whole).step_by(GROUP) {
+            self.run_group::<N, M, W, GROUP>(rows, outs, s, law);
+        }
+        for s in whole..count {
+            self.run_group::<N, M, W, 1>(rows, outs, s, law);
+        }
+    }
+
+    /// Samples `first + s..first + s + G`, in lockstep.
+    #[inline(always)]
+    fn run_group<const N: usize, const M: usize, const W: usize, const G: usize>(
+        &self,
+        rows: &Rows<N, W>,
+        outs: &mut [&mut [f64]],
+        s: usize,
+        law: &impl Draw<M>,
+    ) {
+        let mut rngs: [Stream; G] = std::array::from_fn(|g| Stream::new(self.seed, (self.first + s + g) as u64));
+        let mut xu = [[0.0; G]; STACKED];
+        for (g, rng) in rngs.iter_mut().enumerate() {
+            let (mut z, mut x0) = ([0.0; N], [0.0; N]);
+            self.initial.sample_into(rng, &mut z, &mut x0);
+            for i in 0..N {
+                xu[i][g] = x0[i];
             }
         }
+        let mut record = |k: usize, xu: &[[f64; G]; STACKED]| {
+            let r = self.slot[k];
+            if r != usize::MAX {
+                for g in 0..G {
+                    for i in 0..N {
+                        outs[r][(s + g) * N + i] = xu[i][g];
+                    }
+                }
+            }
+        };
+        record(0, &xu);
+        for k in 0..self.slot.len() - 1 {
+            for (g, rng) in rngs.iter_mut().enumerate() {
+                let mut ug = [0.0; M];
+                law.draw(rng, k, &mut ug);
+                if let Some(c) = self.clip {
+                    c.clamp(&mut ug);
+                }
+                for c in 0..M {
+                    xu[N + c][g] = ug[c];
+                }
+            }
+            rows.apply(&mut xu);
+            record(k + 1, &xu);
+        }
+    }
+
+    /// [`FixedRun::run`] with the draw of `law` and the narrowest rows that hold `[A B]`,
+    /// under `pulp`'s runtime CPU dispatch (the group's operations compile for AVX2
+    /// where the CPU has it: the same IEEE operations, so the same bits, on every
+    /// path). `false` when no fixed-size loop fits.
+    fn run_law<const N: usize, const M: usize>(
+        &self,
+        step: &SparseStep,
+        outs: &mut [&mut [f64]],
+        count: usize,
+        law: &InputLaw,
+        laws: Option<&[StepLaw]>,
+    ) -> bool {
+        macro_rules! with_width {
+            ($($w:literal)*) => {
+                $(
+                    if let Some(rows) = Rows::<N, $w>::new(step) {
+                        match (law, laws) {
+                            (InputLaw::Model(_), Some(l)) => pulp::Arch::new()
+                                .dispatch(Chunk::<N, M, $w, _> { run: self, rows: &rows, outs, count, law: &ModelDraw(l) }),
+                            (InputLaw::Uniform(b), _) => pulp::Arch::new()
+                                .dispatch(Chunk::<N, M, $w, _> { run: self, rows: &rows, outs, count, law: &UniformDraw(b) }),
+                            _ => unreachable!("model laws are built for the model law"),
+                        }
+                        return true;
+                    }
+                )*
+            };
+        }
+        with_width!(2 3 4 8);
+        false
+    }
+}
+
+/// A chunk of the fixed-size loop as a `pulp` operation.
+struct Chunk<'a, 'b, const N: usize, const M: usize, const W: usize, D> {
+    run: &'a FixedRun<'a>,
+    rows: &'a Rows<N, W>,
+    outs: &'a mut [&'b mut [f64]],
+    count: usize,
+    law: &'a D,
+}
+
+impl<const N: usize, const M: usize, const W: usize, D: Draw<M>> pulp::WithSimd for Chunk<'_, '_, N, M, W, D> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.run.run::<N, M, W>(self.rows, self.outs, self.count, self.law);
     }
 }
 
@@ -253,6 +433,19 @@ pub fn simulate(
     law: &InputLaw,
     mc: &MonteCarlo,
     progress: &(dyn Fn(usize) + Sync),
+) -> Result<Samples, PredictError> {
+    simulate_with(sys, initial, config, law, mc, progress, false)
+}
+
+/// [`simulate`], optionally forcing the general loop (for testing the fixed-size one).
+fn simulate_with(
+    sys: &Dynamics,
+    initial: &Mixture,
+    config: &PredictConfig,
+    law: &InputLaw,
+    mc: &MonteCarlo,
+    progress: &(dyn Fn(usize) + Sync),
+    general: bool,
 ) -> Result<Samples, PredictError> {
     let (n, m) = (sys.n, sys.m);
     if initial.dim() != n {
@@ -291,30 +484,24 @@ pub fn simulate(
     }
     let one_chunk = |first: usize, outs: &mut [&mut [f64]]| {
         let count = outs[0].len() / n;
-        // The paper's size (and 4 x 2) on stack arrays: the same operations in the same
-        // order as the general loop below, a third fewer instructions.
-        let fixed =
-            FixedRun { initial, law, laws: laws.as_deref(), clip: mc.clip.as_ref(), slot: &slot, seed: mc.seed, first };
-        match (&stepper.dense6, &stepper.dense4) {
-            (Some(d), _) => {
-                fixed.run::<6, 2>(d, outs, count);
-                progress(count);
-                return;
-            }
-            (_, Some(d)) => {
-                fixed.run::<4, 2>(d, outs, count);
-                progress(count);
-                return;
-            }
-            _ => {}
+        // The paper's size (and 4 x 2) on stack arrays, a group of samples at a time: the
+        // same operations in the same order as the general loop below.
+        let fixed = FixedRun { initial, clip: mc.clip.as_ref(), slot: &slot, seed: mc.seed, first };
+        let done = match (n, m, general) {
+            (6, 2, false) => fixed.run_law::<6, 2>(&stepper, outs, count, law, laws.as_deref()),
+            (4, 2, false) => fixed.run_law::<4, 2>(&stepper, outs, count, law, laws.as_deref()),
+            _ => false,
+        };
+        if done {
+            progress(count);
+            return;
         }
         let mut x = vec![0.0; n];
         let mut y = vec![0.0; n];
         let mut z = vec![0.0; n.max(m)];
         let mut u = vec![0.0; m];
         for s in 0..count {
-            let mut rng = ChaCha8Rng::seed_from_u64(mc.seed);
-            rng.set_stream((first + s) as u64);
+            let mut rng = Stream::new(mc.seed, (first + s) as u64);
             initial.sample_into(&mut rng, &mut z[..n], &mut x);
             if slot[0] != usize::MAX {
                 outs[slot[0]][s * n..(s + 1) * n].copy_from_slice(&x);
@@ -378,5 +565,35 @@ fn run_chunks(states: &mut [Vec<f64>], n: usize, f: &(dyn Fn(usize, &mut [&mut [
     #[cfg(not(feature = "rayon"))]
     for (first, parts) in jobs.iter_mut() {
         f(*first, parts);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hilcps_dynamics::Scenario;
+
+    /// The fixed-size grouped loop and the general loop give the same bits, for both
+    /// input laws, with clipping, over a chunk with a partial group at its end.
+    #[test]
+    fn the_fixed_size_loop_equals_the_general_loop() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/model_m3.json");
+        let model = Mixture::from_json_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let mut scn = Scenario::paper_default();
+        scn.horizon = 0.6;
+        let (sys, config) = crate::scenario::setup(&scn).unwrap();
+        let record = vec![0, 3, config.steps];
+        let laws = [
+            (InputLaw::Model(HumanModel::new(&model, 0, sys.m).unwrap()), None),
+            (InputLaw::Model(HumanModel::new(&model, 0, sys.m).unwrap()), Some(InputBounds::paper())),
+            (InputLaw::Uniform(InputBounds::paper()), None),
+        ];
+        for (law, clip) in laws {
+            let mc = MonteCarlo { samples: CHUNK + 7, seed: 11, record: record.clone(), clip };
+            let run = |general| simulate_with(&sys, &scn.initial, &config, &law, &mc, &|_| {}, general).unwrap();
+            let (fixed, general) = (run(false), run(true));
+            assert!(fixed.states.iter().flatten().all(|v| v.is_finite()));
+            assert_eq!(fixed, general);
+        }
     }
 }
