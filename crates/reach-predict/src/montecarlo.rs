@@ -231,6 +231,82 @@ impl<const M: usize> Draw<M> for ModelDraw<'_> {
     }
 }
 
+/// The most mixture components of `P(u | t_k)` that [`FixedLaws`] holds.
+const MAX_LAW: usize = 8;
+
+/// `P(u | t_k)` for every step on fixed-size arrays: [`draw_input`]'s operations without
+/// its slicing. The cumulative weights are padded with `+inf`, so counting the ones at or
+/// below the target finds the component `position(|c| target < c)` does (they are
+/// non-decreasing: partial sums of non-negative weights).
+struct FixedLaws<const M: usize> {
+    steps: Vec<FixedLaw<M>>,
+}
+
+#[derive(Clone)]
+struct FixedLaw<const M: usize> {
+    cumulative: [f64; MAX_LAW],
+    total: f64,
+    last: usize,
+    means: [[f64; M]; MAX_LAW],
+    factors: [[[f64; M]; M]; MAX_LAW],
+}
+
+impl<const M: usize> FixedLaws<M> {
+    /// `None` when a step's law has more than [`MAX_LAW`] components.
+    fn new(laws: &[StepLaw]) -> Option<Self> {
+        let fixed = |law: &StepLaw| {
+            let len = law.cumulative.len();
+            if len > MAX_LAW || len == 0 {
+                return None;
+            }
+            let mut f = FixedLaw {
+                cumulative: [f64::INFINITY; MAX_LAW],
+                total: law.cumulative[len - 1],
+                last: len - 1,
+                means: [[0.0; M]; MAX_LAW],
+                factors: [[[0.0; M]; M]; MAX_LAW],
+            };
+            for i in 0..len {
+                f.cumulative[i] = law.cumulative[i];
+                for r in 0..M {
+                    f.means[i][r] = law.means[i * M + r];
+                    for c in 0..M {
+                        f.factors[i][r][c] = law.factors[i * M * M + r * M + c];
+                    }
+                }
+            }
+            Some(f)
+        };
+        Some(FixedLaws { steps: laws.iter().map(fixed).collect::<Option<_>>()? })
+    }
+}
+
+impl<const M: usize> Draw<M> for FixedLaws<M> {
+    #[inline(always)]
+    fn draw(&self, rng: &mut Stream, k: usize, u: &mut [f64; M]) {
+        let law = &self.steps[k];
+        let target: f64 = rng.random::<f64>() * law.total;
+        // Branch-free: the component is random, so a search would mispredict.
+        let mut below = 0;
+        for c in law.cumulative {
+            below += usize::from(c <= target);
+        }
+        let i = below.min(law.last) % MAX_LAW;
+        let mut z = [0.0; M];
+        for zj in &mut z {
+            *zj = StandardNormal.sample(rng);
+        }
+        let (mean, f) = (&law.means[i], &law.factors[i]);
+        for r in 0..M {
+            let mut acc = mean[r];
+            for c in 0..M {
+                acc += f[r][c] * z[c];
+            }
+            u[r] = acc;
+        }
+    }
+}
+
 /// Uniform in the bounds.
 struct UniformDraw<'a>(&'a InputBounds);
 
@@ -246,7 +322,7 @@ impl<const M: usize> Draw<M> for UniformDraw<'_> {
 /// operation on the whole group and the samples' chains of dependent multiply-adds
 /// overlap. Every sample still performs exactly its own operations in its own order,
 /// so the grouping changes no result.
-const GROUP: usize = 4;
+const GROUP: usize = 8;
 
 /// Room for the state and the input side by side in the fixed-size loop.
 const STACKED: usize = 8;
@@ -389,7 +465,10 @@ impl FixedRun<'_> {
             ($($w:literal)*) => {
                 $(
                     if let Some(rows) = Rows::<N, $w>::new(step) {
+                        let fixed_laws = laws.and_then(FixedLaws::<M>::new);
                         match (law, laws) {
+                            (InputLaw::Model(_), Some(_)) if fixed_laws.is_some() => pulp::Arch::new()
+                                .dispatch(Chunk::<N, M, $w, _> { run: self, rows: &rows, outs, count, law: fixed_laws.as_ref().expect("checked") }),
                             (InputLaw::Model(_), Some(l)) => pulp::Arch::new()
                                 .dispatch(Chunk::<N, M, $w, _> { run: self, rows: &rows, outs, count, law: &ModelDraw(l) }),
                             (InputLaw::Uniform(b), _) => pulp::Arch::new()
