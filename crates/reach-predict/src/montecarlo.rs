@@ -232,7 +232,7 @@ impl<const M: usize> Draw<M> for ModelDraw<'_> {
 }
 
 /// The most mixture components of `P(u | t_k)` that [`FixedLaws`] holds.
-const MAX_LAW: usize = 8;
+const MAX_LAW: usize = 4;
 
 /// `P(u | t_k)` for every step on fixed-size arrays: [`draw_input`]'s operations without
 /// its slicing. The cumulative weights are padded with `+inf`, so counting the ones at or
