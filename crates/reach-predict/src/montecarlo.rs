@@ -193,6 +193,84 @@ impl Stream {
     }
 }
 
+/// A stream with words already read put back in front: a lane that misses the fast path
+/// draws its normals through `StandardNormal` from the same words.
+struct Replay<'a> {
+    words: [u64; 2],
+    used: usize,
+    rng: &'a mut Stream,
+}
+
+impl TryRng for Replay<'_> {
+    type Error = std::convert::Infallible;
+
+    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
+        Ok(self.try_next_u64()? as u32)
+    }
+
+    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+        Ok(match self.words.get(self.used) {
+            Some(&w) => {
+                self.used += 1;
+                w
+            }
+            None => self.rng.next(),
+        })
+    }
+
+    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
+        for chunk in dst.chunks_mut(8) {
+            chunk.copy_from_slice(&self.try_next_u64()?.to_le_bytes()[..chunk.len()]);
+        }
+        Ok(())
+    }
+}
+
+/// `rand_distr`'s `StandardNormal` is a 256-layer ziggurat: a word `w` gives the layer
+/// `i = w & 0xff` and `u = 2 (1 + (w >> 12) / 2^52) - 3` in `[-1, 1)`, and
+/// `x = u X[i]` is returned at once when `|x| < X[i + 1]` (about 99 % of draws). That
+/// fast path is written out below for a whole group of samples at a time; any lane that
+/// misses it gives its words back and draws through `StandardNormal` itself, so every
+/// value is `StandardNormal`'s. The table `X` is `rand_distr`'s, read off
+/// `StandardNormal` (its tables are private): a word with layer `i` and `u = 2^-10`
+/// takes the fast path and returns `2^-10 X[i]` exactly. Entries not read that way are
+/// `NaN`, which fails the fast-path test, so those layers always take the full path.
+fn ziggurat_layers() -> &'static [f64; 257] {
+    static LAYERS: std::sync::OnceLock<[f64; 257]> = std::sync::OnceLock::new();
+    LAYERS.get_or_init(|| {
+        /// `(w >> 12)` for `u = 2^-10`: `2 (1 + 2^-1 + 2^-11) - 3`.
+        const HALF_AND_A_BIT: u64 = (1 << 51) | (1 << 41);
+        struct Probe(u64, u32);
+        impl TryRng for Probe {
+            type Error = std::convert::Infallible;
+            fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
+                Ok(self.try_next_u64()? as u32)
+            }
+            fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
+                self.1 += 1;
+                // After the first word (a missed fast path), words the fast path takes.
+                Ok(if self.1 == 1 { self.0 } else { (HALF_AND_A_BIT << 12) | 1 })
+            }
+            fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
+                dst.fill(0);
+                Ok(())
+            }
+        }
+        let mut layers = [f64::NAN; 257];
+        for (i, x) in layers.iter_mut().enumerate().take(255) {
+            let mut probe = Probe((HALF_AND_A_BIT << 12) | i as u64, 0);
+            let v: f64 = StandardNormal.sample(&mut probe);
+            if probe.1 == 1 {
+                *x = v * 1024.0;
+            }
+        }
+        layers
+    })
+}
+
+/// `f64::from_bits(EXPONENT_ONE | m)` is `2 (1 + m / 2^52)`.
+const EXPONENT_ONE: u64 = 1024 << 52;
+
 impl TryRng for Stream {
     type Error = std::convert::Infallible;
 
@@ -218,6 +296,18 @@ impl TryRng for Stream {
 trait Draw<const M: usize> {
     /// Draws step `k`'s input into `u`.
     fn draw(&self, rng: &mut Stream, k: usize, u: &mut [f64; M]);
+
+    /// Draws step `k`'s inputs of a group, sample `g` from `rngs[g]` into `u[..][g]`.
+    #[inline(always)]
+    fn draw_group<const G: usize>(&self, rngs: &mut [Stream; G], k: usize, u: &mut [[f64; G]; M]) {
+        for (g, rng) in rngs.iter_mut().enumerate() {
+            let mut ug = [0.0; M];
+            self.draw(rng, k, &mut ug);
+            for c in 0..M {
+                u[c][g] = ug[c];
+            }
+        }
+    }
 }
 
 /// `P(u | t_k)`: [`draw_input`]'s operations on fixed-size arrays.
@@ -282,6 +372,68 @@ impl<const M: usize> FixedLaws<M> {
 }
 
 impl<const M: usize> Draw<M> for FixedLaws<M> {
+    /// The group's draws side by side: per sample, the words of a component choice and
+    /// two normals, then the arithmetic of [`FixedLaws::draw`] lane by lane, with the
+    /// normals' fast path as described at [`ziggurat_layers`].
+    #[inline(always)]
+    fn draw_group<const G: usize>(&self, rngs: &mut [Stream; G], k: usize, u: &mut [[f64; G]; M]) {
+        if M != 2 {
+            for (g, rng) in rngs.iter_mut().enumerate() {
+                let mut ug = [0.0; M];
+                self.draw(rng, k, &mut ug);
+                for c in 0..M {
+                    u[c][g] = ug[c];
+                }
+            }
+            return;
+        }
+        let (law, layers) = (&self.steps[k], ziggurat_layers());
+        let mut words = [[0u64; G]; 3];
+        for (g, rng) in rngs.iter_mut().enumerate() {
+            for w in &mut words {
+                w[g] = rng.next();
+            }
+        }
+        // `rng.random::<f64>()`: the top 53 bits times 2^-53.
+        let target: [f64; G] = std::array::from_fn(|g| (1.0 / (1u64 << 53) as f64) * (words[0][g] >> 11) as f64);
+        let target = target.map(|t| t * law.total);
+        let mut below = [0usize; G];
+        for c in law.cumulative {
+            for g in 0..G {
+                below[g] += usize::from(c <= target[g]);
+            }
+        }
+        let mut z = [[0.0; G]; 2];
+        let mut fast = [true; G];
+        for j in 0..2 {
+            for g in 0..G {
+                let w = words[1 + j][g];
+                let i = (w & 0xff) as usize;
+                let x = (f64::from_bits((w >> 12) | EXPONENT_ONE) - 3.0) * layers[i];
+                fast[g] &= x.abs() < layers[i + 1];
+                z[j][g] = x;
+            }
+        }
+        for g in 0..G {
+            if !fast[g] {
+                let mut replay = Replay { words: [words[1][g], words[2][g]], used: 0, rng: &mut rngs[g] };
+                z[0][g] = StandardNormal.sample(&mut replay);
+                z[1][g] = StandardNormal.sample(&mut replay);
+            }
+        }
+        for g in 0..G {
+            let i = below[g].min(law.last) % MAX_LAW;
+            let (mean, f) = (&law.means[i], &law.factors[i]);
+            for r in 0..M {
+                let mut acc = mean[r];
+                for c in 0..M {
+                    acc += f[r][c] * z[c][g];
+                }
+                u[r][g] = acc;
+            }
+        }
+    }
+
     #[inline(always)]
     fn draw(&self, rng: &mut Stream, k: usize, u: &mut [f64; M]) {
         let law = &self.steps[k];
@@ -434,16 +586,18 @@ impl FixedRun<'_> {
         };
         record(0, &xu);
         for k in 0..self.slot.len() - 1 {
-            for (g, rng) in rngs.iter_mut().enumerate() {
-                let mut ug = [0.0; M];
-                law.draw(rng, k, &mut ug);
-                if let Some(c) = self.clip {
+            let mut u = [[0.0; G]; M];
+            law.draw_group(&mut rngs, k, &mut u);
+            if let Some(c) = self.clip {
+                for g in 0..G {
+                    let mut ug: [f64; M] = std::array::from_fn(|r| u[r][g]);
                     c.clamp(&mut ug);
-                }
-                for c in 0..M {
-                    xu[N + c][g] = ug[c];
+                    for r in 0..M {
+                        u[r][g] = ug[r];
+                    }
                 }
             }
+            xu[N..N + M].copy_from_slice(&u);
             rows.apply(&mut xu);
             record(k + 1, &xu);
         }
@@ -651,6 +805,16 @@ fn run_chunks(states: &mut [Vec<f64>], n: usize, f: &(dyn Fn(usize, &mut [&mut [
 mod tests {
     use super::*;
     use hilcps_dynamics::Scenario;
+
+    /// The layers read off `StandardNormal` are a ziggurat's: `X[1]` is Marsaglia and
+    /// Tsang's `r = 3.6541528853610088` for 256 layers, and they fall to the top.
+    #[test]
+    fn the_ziggurat_layers_are_read_off_standard_normal() {
+        let x = ziggurat_layers();
+        assert_eq!(x[1], 3.654152885361008796);
+        assert!(x[..255].windows(2).all(|w| w[0] > w[1] && w[1] > 0.0), "not decreasing");
+        assert!(x[255].is_nan() && x[256].is_nan());
+    }
 
     /// The fixed-size grouped loop and the general loop give the same bits, for both
     /// input laws, with clipping, over a chunk with a partial group at its end.
