@@ -80,7 +80,12 @@ fn print_table(results: &[Value], peers: &[Value]) {
             .filter(|p| p["name"] == name)
             .filter_map(|p| {
                 let pm = p["median_ns"].as_f64()?;
-                Some(format!("{} {} ({:.1}x faster)", p["peer"].as_str().unwrap_or("?"), human(pm), pm / median))
+                let ratio = if pm >= median {
+                    format!("{:.1}x faster", pm / median)
+                } else {
+                    format!("{:.1}x slower", median / pm)
+                };
+                Some(format!("{} {} ({ratio})", p["peer"].as_str().unwrap_or("?"), human(pm)))
             })
             .collect();
         println!(

@@ -19,7 +19,7 @@
 //! others are computed eight at a time, side by side (one component broadcast, the
 //! others read from a lane-blocked copy), with a square-root-free `L D L^T`
 //! factorisation and one `ln` of the product of the pivots. See `docs/decisions.md`
-//! ("small-matrix kernel") for what this buys.
+//! ("Runnalls' cost kernel") for what this buys.
 //!
 //! # Tie-break
 //! The pair with the smallest cost is merged; among exactly equal costs, the pair
