@@ -811,7 +811,7 @@ mod tests {
     #[test]
     fn the_ziggurat_layers_are_read_off_standard_normal() {
         let x = ziggurat_layers();
-        assert_eq!(x[1], 3.654152885361008796);
+        assert_eq!(x[1], 3.654_152_885_361_009);
         assert!(x[..255].windows(2).all(|w| w[0] > w[1] && w[1] > 0.0), "not decreasing");
         assert!(x[255].is_nan() && x[256].is_nan());
     }
