@@ -181,6 +181,9 @@ pub fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &Redu
 
 /// A reusable reduction workspace: after the first use at a given size it allocates
 /// nothing, so a prediction loop can reduce every step without touching the heap.
+///
+/// Memory: two `n x n` tables of `f64` (the pair costs and their merged `ln det`s),
+/// 18 KB each for `n = 48`, 144 MB together for `n = 3000`.
 #[derive(Debug, Clone)]
 pub struct Reducer {
     d: usize,
@@ -254,6 +257,11 @@ impl Columns {
         self.stride = n.div_ceil(LANES) * LANES;
         self.entries = entries;
         self.len = n;
+        // Room for the largest fixed cost space from the start, so that a later
+        // reduction of as many components in a space of higher rank (a propagated point
+        // mass gains rank step by step) does not allocate.
+        let room = entries.max(MAX_FIXED + MAX_PACKED) * self.stride;
+        self.data.reserve(room.saturating_sub(self.data.len()));
         self.data.resize(entries * self.stride, 0.0);
         for v in [&mut self.weights, &mut self.log_dets] {
             v.resize(self.stride, 0.0);
@@ -316,7 +324,7 @@ impl Reducer {
         Reducer {
             d,
             r: d,
-            basis: Vec::new(),
+            basis: Vec::with_capacity(d * d),
             projected: false,
             delta: 0.0,
             cmeans: Vec::new(),
@@ -864,8 +872,9 @@ impl pulp::WithSimd for RowOp<'_> {
 /// never changes a result bit.
 const LANES: usize = 8;
 
-/// A running product of pivots stays inside this range, else the `ln` of each pivot is
-/// summed instead (no overflow, underflow or loss of precision in subnormals).
+/// In cost spaces above [`MAX_FIXED`] dimensions, a running product of pivots that
+/// stays inside this range gives the `ln det` as one `ln`; otherwise the `ln`s of the
+/// pivots are summed (no overflow, underflow or loss of precision in subnormals).
 const PRODUCT_RANGE: (f64, f64) = (1e-290, 1e290);
 
 /// When every pivot of a lane lies in this range, the product of its at most
@@ -1059,8 +1068,10 @@ fn merged_packed(r: usize, a: f64, b: f64, mi: &[f64], mj: &[f64], si: &[f64], s
     }
 }
 
-/// [`merged_log_det_lanes`] for one pair of size above 8, with a caller-owned `r x r`
-/// scratch `m` (same arithmetic, same product rule).
+/// `ln det(S + delta I)` of one merge in a cost space above [`MAX_FIXED`] dimensions,
+/// with a caller-owned `r x r` scratch `m`: the merge of [`merged_log_det_lanes`], then
+/// a Cholesky factorisation with the [`PRODUCT_RANGE`] rule. Every cost of such a
+/// reduction goes through it, so they all compare alike.
 fn merged_log_det_dyn(
     r: usize,
     a: f64,

@@ -234,7 +234,11 @@ impl TryRng for Replay<'_> {
 /// value is `StandardNormal`'s. The table `X` is `rand_distr`'s, read off
 /// `StandardNormal` (its tables are private): a word with layer `i` and `u = 2^-10`
 /// takes the fast path and returns `2^-10 X[i]` exactly. Entries not read that way are
-/// `NaN`, which fails the fast-path test, so those layers always take the full path.
+/// `NaN`, which fails the fast-path test: layer 255 (whose test always fails) and 254
+/// (whose bound is `X[255]`) always take the full path, about 0.4 % of normals. The
+/// table is then checked on 4096 words against `StandardNormal` itself; should a
+/// future `rand_distr` draw differently, the check fails, the table is all `NaN`, and
+/// every normal takes the full path.
 fn ziggurat_layers() -> &'static [f64; 257] {
     static LAYERS: std::sync::OnceLock<[f64; 257]> = std::sync::OnceLock::new();
     LAYERS.get_or_init(|| {
@@ -264,8 +268,25 @@ fn ziggurat_layers() -> &'static [f64; 257] {
                 *x = v * 1024.0;
             }
         }
-        layers
+        let mut words = Stream::new(0, 0);
+        let agrees = (0..4096).all(|_| {
+            let w = words.next();
+            let (x, fast) = fast_normal(&layers, w);
+            let mut probe = Probe(w, 0);
+            let v: f64 = StandardNormal.sample(&mut probe);
+            !fast || (probe.1 == 1 && v.to_bits() == x.to_bits())
+        });
+        if agrees { layers } else { [f64::NAN; 257] }
     })
+}
+
+/// The ziggurat's first test on word `w` (see [`ziggurat_layers`]): the value, and
+/// whether it is `StandardNormal`'s draw from `w`.
+#[inline(always)]
+fn fast_normal(layers: &[f64; 257], w: u64) -> (f64, bool) {
+    let i = (w & 0xff) as usize;
+    let x = (f64::from_bits((w >> 12) | EXPONENT_ONE) - 3.0) * layers[i];
+    (x, x.abs() < layers[i + 1])
 }
 
 /// `f64::from_bits(EXPONENT_ONE | m)` is `2 (1 + m / 2^52)`.
@@ -407,10 +428,8 @@ impl<const M: usize> Draw<M> for FixedLaws<M> {
         let mut fast = [true; G];
         for j in 0..2 {
             for g in 0..G {
-                let w = words[1 + j][g];
-                let i = (w & 0xff) as usize;
-                let x = (f64::from_bits((w >> 12) | EXPONENT_ONE) - 3.0) * layers[i];
-                fast[g] &= x.abs() < layers[i + 1];
+                let (x, ok) = fast_normal(layers, words[1 + j][g]);
+                fast[g] &= ok;
                 z[j][g] = x;
             }
         }
@@ -476,14 +495,18 @@ impl<const M: usize> Draw<M> for UniformDraw<'_> {
 /// so the grouping changes no result.
 const GROUP: usize = 8;
 
-/// Room for the state and the input side by side in the fixed-size loop.
-const STACKED: usize = 8;
+/// Room for the state and the input side by side in the fixed-size loop, and a last
+/// slot that stays zero: the padding terms read it. A power of two, so that the
+/// bounds-check-free index `col % STACKED` is a mask.
+const STACKED: usize = 16;
+const ZERO_SLOT: usize = STACKED - 1;
 
 /// The fixed-size loop's step: row `r` of `[A B]` as `W` terms (a column of the stacked
-/// `[x; u]`, a value), its non-zeros in [`SparseStep`]'s order and then zero terms. A
-/// zero term adds `0 x = ±0` to a partial sum that is never `-0` (it starts at `+0`,
-/// and round-to-nearest turns an exact cancellation into `+0`), so it changes nothing:
-/// the rows equal [`SparseStep::apply`]'s. Each row sums in registers, where the
+/// `[x; u]`, a value), its non-zeros in [`SparseStep`]'s order and then zero terms on
+/// the always-zero slot. A zero term adds `0 x 0 = +0` to a partial sum that is never
+/// `-0` (it starts at `+0`, and round-to-nearest turns an exact cancellation into
+/// `+0`), so it changes nothing, even for a state that overflowed to infinity: the rows
+/// equal [`SparseStep::apply`]'s. Each row sums in registers, where the
 /// sparse loop's read-modify-write of the output waits on the previous store.
 #[derive(Debug, Clone)]
 struct Rows<const N: usize, const W: usize> {
@@ -494,13 +517,13 @@ struct Rows<const N: usize, const W: usize> {
 impl<const N: usize, const W: usize> Rows<N, W> {
     /// `None` when a row has more than `W` non-zeros.
     fn new(step: &SparseStep) -> Option<Self> {
-        let mut rows = Rows { col: [[0; W]; N], value: [[0.0; W]; N] };
+        let mut rows = Rows { col: [[ZERO_SLOT; W]; N], value: [[0.0; W]; N] };
         let mut len = [0; N];
         let a = step.a.iter().map(|&(r, c, v)| (r, c, v));
         let b = step.b.iter().map(|&(r, c, v)| (r, N + c, v));
         // Per row, `A`'s terms (column order) then `B`'s: the sparse loop's order.
         for (r, c, v) in a.chain(b) {
-            if len[r] == W || c >= STACKED {
+            if len[r] == W || c >= ZERO_SLOT {
                 return None;
             }
             (rows.col[r][len[r]], rows.value[r][len[r]]) = (c, v);
@@ -528,6 +551,7 @@ impl<const N: usize, const W: usize> Rows<N, W> {
 }
 
 /// Everything a chunk of samples needs, for the fixed-size loop.
+#[derive(Clone, Copy)]
 struct FixedRun<'a> {
     initial: &'a Mixture,
     clip: Option<&'a InputBounds>,
@@ -625,8 +649,14 @@ impl FixedRun<'_> {
                                 .dispatch(Chunk::<N, M, $w, _> { run: self, rows: &rows, outs, count, law: fixed_laws.as_ref().expect("checked") }),
                             (InputLaw::Model(_), Some(l)) => pulp::Arch::new()
                                 .dispatch(Chunk::<N, M, $w, _> { run: self, rows: &rows, outs, count, law: &ModelDraw(l) }),
-                            (InputLaw::Uniform(b), _) => pulp::Arch::new()
-                                .dispatch(Chunk::<N, M, $w, _> { run: self, rows: &rows, outs, count, law: &UniformDraw(b) }),
+                            // Clipping is for model-drawn inputs; uniform ones are in bounds.
+                            (InputLaw::Uniform(b), _) => pulp::Arch::new().dispatch(Chunk::<N, M, $w, _> {
+                                run: &FixedRun { clip: None, ..*self },
+                                rows: &rows,
+                                outs,
+                                count,
+                                law: &UniformDraw(b),
+                            }),
                             _ => unreachable!("model laws are built for the model law"),
                         }
                         return true;
@@ -830,13 +860,46 @@ mod tests {
             (InputLaw::Model(HumanModel::new(&model, 0, sys.m).unwrap()), None),
             (InputLaw::Model(HumanModel::new(&model, 0, sys.m).unwrap()), Some(InputBounds::paper())),
             (InputLaw::Uniform(InputBounds::paper()), None),
+            (
+                InputLaw::Uniform(InputBounds::paper()),
+                Some(InputBounds::new(vec![-0.01, 0.0], vec![0.01, 1.0]).unwrap()),
+            ),
         ];
         for (law, clip) in laws {
-            let mc = MonteCarlo { samples: CHUNK + 7, seed: 11, record: record.clone(), clip };
+            // The second chunk holds a whole group and a partial one.
+            let mc = MonteCarlo { samples: CHUNK + 13, seed: 11, record: record.clone(), clip };
             let run = |general| simulate_with(&sys, &scn.initial, &config, &law, &mc, &|_| {}, general).unwrap();
             let (fixed, general) = (run(false), run(true));
             assert!(fixed.states.iter().flatten().all(|v| v.is_finite()));
             assert_eq!(fixed, general);
+        }
+    }
+
+    /// The same for a 4-state, 2-input system (the other fixed size).
+    #[test]
+    fn the_fixed_size_loop_equals_the_general_loop_for_four_states() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/model_m3.json");
+        let model = Mixture::from_json_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let a = vec![1.0, 0.04, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.04, 0.0, 0.0, 0.0, 0.95];
+        let b = vec![0.0, 0.0, 0.04, 0.0, 0.0, 0.0, 0.0, 0.04];
+        let sys = Dynamics::new(4, 2, a, b).unwrap();
+        let config = PredictConfig { dt: 0.04, start_time: 0.0, steps: 20, max_components: 8, danger_zone: None };
+        let cov: Vec<f64> = (0..16).map(|i| if i % 5 == 0 { 0.1 } else { 0.0 }).collect();
+        let x0 = Mixture::single(gmm_core::Gaussian::new(vec![0.0, 1.0, 0.0, 0.5], cov).unwrap());
+        let law = InputLaw::Model(HumanModel::new(&model, 0, 2).unwrap());
+        let mc = MonteCarlo { samples: 101, seed: 2, record: vec![0, 20], clip: Some(InputBounds::paper()) };
+        let run = |general| simulate_with(&sys, &x0, &config, &law, &mc, &|_| {}, general).unwrap();
+        assert_eq!(run(false), run(true));
+    }
+
+    /// The buffered reader gives `ChaCha8Rng::next_u64`'s words.
+    #[test]
+    fn the_stream_reader_gives_chacha8_s_words() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        rng.set_stream(4);
+        let mut stream = Stream::new(9, 4);
+        for _ in 0..100 {
+            assert_eq!(stream.next(), rng.next_u64());
         }
     }
 }
