@@ -109,6 +109,22 @@ impl Figure for Fig<'_> {
 
 const SAMPLE_GREY: RGBColor = RGBColor(120, 120, 120);
 
+/// A panel's title names what it draws: HDR contours, the hull, the samples.
+fn panel_title(p: &HdrPanel<'_>) -> String {
+    let mut parts = Vec::new();
+    if !p.levels.is_empty() {
+        parts.push("HDR contours");
+    }
+    if p.hull.len() >= 2 {
+        parts.push("Monte-Carlo hull");
+    } else if !p.samples.is_empty() {
+        parts.push("Monte-Carlo samples");
+    }
+    let n = if p.samples.is_empty() { String::new() } else { format!(" ({} samples)", p.samples.len()) };
+    let what = if parts.is_empty() { "positions".to_string() } else { parts.join(" vs ") };
+    format!("t = {}: {what}{n}", fmt_time(p.t))
+}
+
 impl Fig<'_> {
     fn colour(&self, mass: f64) -> RGBColor {
         let k = self.masses.iter().position(|m| *m == mass).unwrap_or(0);
@@ -139,8 +155,7 @@ impl Fig<'_> {
     fn draw_panel<DB: DrawingBackend>(&self, p: &HdrPanel<'_>, area: &DrawingArea<DB, Shift>) -> Result<()> {
         let e = p.grid.extent;
         let parts = split_panel(area, &e, 20);
-        let n = if p.samples.is_empty() { String::new() } else { format!(" ({} samples)", p.samples.len()) };
-        draw_title(&parts.title, &format!("t = {}: HDR contours vs Monte-Carlo hull{n}", fmt_time(p.t)), 18)?;
+        draw_title(&parts.title, &panel_title(p), 18)?;
         let mut chart = pe(chart_builder(&parts.chart).build_cartesian_2d(e.x[0]..e.x[1], e.y[0]..e.y[1]))?;
         pe(chart
             .configure_mesh()
@@ -176,5 +191,31 @@ impl Fig<'_> {
             pe(chart.draw_series(series))?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plot::scene::Extent;
+
+    #[test]
+    fn a_panel_title_names_only_what_it_draws() {
+        let grid = DensityGrid {
+            extent: Extent { x: [0.0, 1.0], y: [0.0, 1.0] },
+            x: vec![0.5],
+            y: vec![0.5],
+            values: vec![1.0],
+            widened: vec![],
+        };
+        let levels = [HdrLevel { mass: 0.9, threshold: 0.5 }];
+        let samples = [[0.1, 0.2], [0.3, 0.4], [0.2, 0.9]];
+        let panel = |levels, samples, hull| HdrPanel { t: 1.5, grid: &grid, levels, samples, hull };
+        assert_eq!(
+            panel_title(&panel(&levels, &samples, &samples)),
+            "t = 1.5 s: HDR contours vs Monte-Carlo hull (3 samples)"
+        );
+        assert_eq!(panel_title(&panel(&[], &samples, &[])), "t = 1.5 s: Monte-Carlo samples (3 samples)");
+        assert_eq!(panel_title(&panel(&levels, &[], &[])), "t = 1.5 s: HDR contours");
     }
 }
