@@ -321,12 +321,23 @@ trait Draw<const M: usize> {
     /// Draws step `k`'s inputs of a group, sample `g` from `rngs[g]` into `u[..][g]`.
     #[inline(always)]
     fn draw_group<const G: usize>(&self, rngs: &mut [Stream; G], k: usize, u: &mut [[f64; G]; M]) {
-        for (g, rng) in rngs.iter_mut().enumerate() {
-            let mut ug = [0.0; M];
-            self.draw(rng, k, &mut ug);
-            for c in 0..M {
-                u[c][g] = ug[c];
-            }
+        draw_each(self, rngs, k, u);
+    }
+}
+
+/// [`Draw::draw_group`] one sample after the other.
+#[inline(always)]
+fn draw_each<const M: usize, const G: usize, D: Draw<M> + ?Sized>(
+    law: &D,
+    rngs: &mut [Stream; G],
+    k: usize,
+    u: &mut [[f64; G]; M],
+) {
+    for (g, rng) in rngs.iter_mut().enumerate() {
+        let mut ug = [0.0; M];
+        law.draw(rng, k, &mut ug);
+        for c in 0..M {
+            u[c][g] = ug[c];
         }
     }
 }
@@ -360,6 +371,23 @@ struct FixedLaw<const M: usize> {
     last: usize,
     means: [[f64; M]; MAX_LAW],
     factors: [[[f64; M]; M]; MAX_LAW],
+}
+
+impl<const M: usize> FixedLaw<M> {
+    /// `mean + F z` of the component that `below` cumulative weights lie at or under
+    /// the target (the last one when all do): [`draw_input`]'s arithmetic.
+    #[inline(always)]
+    fn input(&self, below: usize, z: [f64; M]) -> [f64; M] {
+        let i = below.min(self.last) % MAX_LAW;
+        let (mean, f) = (&self.means[i], &self.factors[i]);
+        std::array::from_fn(|r| {
+            let mut acc = mean[r];
+            for c in 0..M {
+                acc += f[r][c] * z[c];
+            }
+            acc
+        })
+    }
 }
 
 impl<const M: usize> FixedLaws<M> {
@@ -399,14 +427,7 @@ impl<const M: usize> Draw<M> for FixedLaws<M> {
     #[inline(always)]
     fn draw_group<const G: usize>(&self, rngs: &mut [Stream; G], k: usize, u: &mut [[f64; G]; M]) {
         if M != 2 {
-            for (g, rng) in rngs.iter_mut().enumerate() {
-                let mut ug = [0.0; M];
-                self.draw(rng, k, &mut ug);
-                for c in 0..M {
-                    u[c][g] = ug[c];
-                }
-            }
-            return;
+            return draw_each(self, rngs, k, u);
         }
         let (law, layers) = (&self.steps[k], ziggurat_layers());
         let mut words = [[0u64; G]; 3];
@@ -441,14 +462,9 @@ impl<const M: usize> Draw<M> for FixedLaws<M> {
             }
         }
         for g in 0..G {
-            let i = below[g].min(law.last) % MAX_LAW;
-            let (mean, f) = (&law.means[i], &law.factors[i]);
+            let ug = law.input(below[g], std::array::from_fn(|c| z[c][g]));
             for r in 0..M {
-                let mut acc = mean[r];
-                for c in 0..M {
-                    acc += f[r][c] * z[c][g];
-                }
-                u[r][g] = acc;
+                u[r][g] = ug[r];
             }
         }
     }
@@ -462,19 +478,11 @@ impl<const M: usize> Draw<M> for FixedLaws<M> {
         for c in law.cumulative {
             below += usize::from(c <= target);
         }
-        let i = below.min(law.last) % MAX_LAW;
         let mut z = [0.0; M];
         for zj in &mut z {
             *zj = StandardNormal.sample(rng);
         }
-        let (mean, f) = (&law.means[i], &law.factors[i]);
-        for r in 0..M {
-            let mut acc = mean[r];
-            for c in 0..M {
-                acc += f[r][c] * z[c];
-            }
-            u[r] = acc;
-        }
+        *u = law.input(below, z);
     }
 }
 
