@@ -147,7 +147,7 @@ impl Gaussian {
         }
         linalg::solve_lower_in_place(&self.factor, d, z);
         let maha: f64 = z.iter().map(|v| v * v).sum();
-        -0.5 * (maha + log_det + d as f64 * (2.0 * std::f64::consts::PI).ln())
+        -0.5 * (maha + log_det + d as f64 * linalg::LN_2PI)
     }
 
     /// Density at `x` (may underflow to 0 far in the tails; use [`Gaussian::log_pdf`] there).

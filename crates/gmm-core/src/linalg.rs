@@ -20,6 +20,12 @@ pub(crate) fn packed_len(d: usize) -> usize {
     d * (d + 1) / 2
 }
 
+/// `ln(2 pi)`, the constant of every Gaussian log-density: `(2.0 * PI).ln()` bit for
+/// bit, which is what scikit-learn's `np.log(2 * np.pi)` gives too (one ulp below the
+/// correctly rounded `ln(2 pi)`, since `2.0 * PI` is itself rounded down). One constant
+/// for every crate, so log-densities computed in different places agree to the bit.
+pub const LN_2PI: f64 = f64::from_bits(0x3ffd_67f1_c864_beb4);
+
 /// Relative threshold under which a Cholesky pivot counts as zero: the conditional
 /// variance of a coordinate given the earlier ones is below `1e-13` of its own
 /// variance, i.e. the matrix is singular to within the rounding of its entries.
@@ -74,6 +80,70 @@ pub fn solve_lower_in_place(l: &[f64], d: usize, b: &mut [f64]) {
             s -= l[i * d + k] * b[k];
         }
         b[i] = s / l[i * d + i];
+    }
+}
+
+/// Solves `L^T y = b` in place (back substitution) for lower-triangular `L`: with
+/// [`solve_lower_in_place`], a solve with `L L^T` and no inverse formed.
+#[inline]
+pub fn solve_lower_transpose_in_place(l: &[f64], d: usize, b: &mut [f64]) {
+    for i in (0..d).rev() {
+        let mut s = b[i];
+        for k in i + 1..d {
+            s -= l[k * d + i] * b[k];
+        }
+        b[i] = s / l[i * d + i];
+    }
+}
+
+/// `out = L^-1` for lower-triangular `L` with a non-zero diagonal (column by column
+/// forward substitution; `out` is lower-triangular too, its upper triangle zeroed).
+///
+/// For EM's E-step, which applies `L^-1` to every sample: a matrix-vector product per
+/// sample vectorises across samples, where a substitution per sample would not.
+pub fn invert_lower(l: &[f64], d: usize, out: &mut [f64]) {
+    out[..d * d].iter_mut().for_each(|v| *v = 0.0);
+    for col in 0..d {
+        for i in col..d {
+            let mut s = if i == col { 1.0 } else { 0.0 };
+            for p in col..i {
+                s -= l[i * d + p] * out[p * d + col];
+            }
+            out[i * d + col] = s / l[i * d + i];
+        }
+    }
+}
+
+/// Relative size under which a pivot of [`semidefinite_cholesky`] counts as zero: the
+/// conditional variance of a coordinate given the earlier ones is below `1e-14` of its
+/// own variance.
+pub const SEMIDEFINITE_PIVOT_RTOL: f64 = 1e-14;
+
+/// A lower Cholesky factor `L` (`L L^T = A`) of a symmetric positive *semi*-definite
+/// `a`, written into `l` (`d x d`, every entry set): a pivot at or below
+/// [`SEMIDEFINITE_PIVOT_RTOL`] of its diagonal entry leaves its column zero, so the
+/// coordinate is an exact function of the earlier ones (the form the
+/// quasi-Monte-Carlo box probability needs for a singular covariance). Where
+/// [`cholesky`] would reject the matrix, this still returns a factor of it.
+pub fn semidefinite_cholesky(a: &[f64], d: usize, l: &mut [f64]) {
+    l[..d * d].iter_mut().for_each(|v| *v = 0.0);
+    for j in 0..d {
+        let mut pivot = a[j * d + j];
+        for k in 0..j {
+            pivot -= l[j * d + k] * l[j * d + k];
+        }
+        if !(pivot > SEMIDEFINITE_PIVOT_RTOL * a[j * d + j]) {
+            continue; // column j stays zero
+        }
+        let ljj = pivot.sqrt();
+        l[j * d + j] = ljj;
+        for i in j + 1..d {
+            let mut s = a[i * d + j];
+            for k in 0..j {
+                s -= l[i * d + k] * l[j * d + k];
+            }
+            l[i * d + j] = s / ljj;
+        }
     }
 }
 
@@ -251,6 +321,90 @@ mod tests {
         let mut l = [0.0; 4];
         assert!(!cholesky(&singular, 2, &mut l));
         assert!(!cholesky(&indefinite, 2, &mut l));
+    }
+
+    #[test]
+    fn ln_2pi_is_the_computed_value_bit_for_bit() {
+        assert_eq!(LN_2PI.to_bits(), (2.0 * std::f64::consts::PI).ln().to_bits());
+    }
+
+    /// `L L^T` of a lower factor, row-major.
+    fn gram(l: &[f64], d: usize) -> Vec<f64> {
+        let mut out = vec![0.0; d * d];
+        for i in 0..d {
+            for j in 0..d {
+                out[i * d + j] = (0..d).map(|k| l[i * d + k] * l[j * d + k]).sum();
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn triangular_solves_invert_l_and_l_transpose() {
+        let a = [4.0, 2.0, 0.4, 2.0, 3.0, 0.5, 0.4, 0.5, 2.0];
+        let mut l = [0.0; 9];
+        assert!(cholesky(&a, 3, &mut l));
+        let b = [1.0, -2.0, 0.5];
+        let mut y = b;
+        solve_lower_in_place(&l, 3, &mut y);
+        solve_lower_transpose_in_place(&l, 3, &mut y);
+        // y = A^-1 b, so A y = b.
+        for i in 0..3 {
+            let ay: f64 = (0..3).map(|j| a[i * 3 + j] * y[j]).sum();
+            assert!((ay - b[i]).abs() < 1e-14, "row {i}: {ay} vs {}", b[i]);
+        }
+        // L^T alone: L^T y = b.
+        let mut y = b;
+        solve_lower_transpose_in_place(&l, 3, &mut y);
+        for i in 0..3 {
+            let lty: f64 = (0..3).map(|k| l[k * 3 + i] * y[k]).sum();
+            assert!((lty - b[i]).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn invert_lower_gives_the_inverse_factor() {
+        let a = [4.0, 2.0, 0.4, 2.0, 3.0, 0.5, 0.4, 0.5, 2.0];
+        let mut l = [0.0; 9];
+        assert!(cholesky(&a, 3, &mut l));
+        // Stale values in `out` must not leak into the result.
+        let mut inv = [7.0; 9];
+        invert_lower(&l, 3, &mut inv);
+        for i in 0..3 {
+            for j in 0..3 {
+                let s: f64 = (0..3).map(|p| inv[i * 3 + p] * l[p * 3 + j]).sum();
+                assert!((s - if i == j { 1.0 } else { 0.0 }).abs() < 1e-14, "({i}, {j}): {s}");
+                if j > i {
+                    assert_eq!(inv[i * 3 + j], 0.0);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn semidefinite_cholesky_factors_singular_matrices() {
+        // Definite: a factor that reconstructs the matrix, like `cholesky`'s.
+        let a = [4.0, 2.0, 0.4, 2.0, 3.0, 0.5, 0.4, 0.5, 2.0];
+        let mut l = [9.0; 9];
+        semidefinite_cholesky(&a, 3, &mut l);
+        let mut want = [0.0; 9];
+        assert!(cholesky(&a, 3, &mut want));
+        for (x, y) in l.iter().zip(&want) {
+            assert!((x - y).abs() < 1e-15, "{x} vs {y}");
+        }
+        // Rank 2: the third coordinate is x0 + x1, `cholesky` rejects it; the second
+        // pivot is exactly zero for a duplicated coordinate.
+        let s = [1.0, 0.3, 1.3, 0.3, 2.0, 2.3, 1.3, 2.3, 3.6];
+        assert!(!cholesky(&s, 3, &mut want));
+        semidefinite_cholesky(&s, 3, &mut l);
+        assert_eq!(l[2 * 3 + 2], 0.0, "the dependent coordinate's pivot is zero");
+        for (x, y) in gram(&l, 3).iter().zip(&s) {
+            assert!((x - y).abs() < 1e-14, "{x} vs {y}");
+        }
+        let dup = [1.0, 1.0, 1.0, 1.0];
+        let mut l2 = [5.0; 4];
+        semidefinite_cholesky(&dup, 2, &mut l2);
+        assert_eq!(l2, [1.0, 0.0, 1.0, 0.0]);
     }
 
     #[test]

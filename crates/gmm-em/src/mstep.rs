@@ -2,7 +2,7 @@
 //! re-estimates them from the sufficient statistics of an E-step.
 
 use crate::error::{EmError, Result};
-use gmm_core::linalg::cholesky;
+use gmm_core::linalg::{cholesky, invert_lower};
 
 /// `ln(2 pi)`.
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
@@ -130,40 +130,5 @@ impl Model {
         let total: f64 = weights.iter().sum();
         weights.iter_mut().for_each(|w| *w /= total);
         Model::new(weights, means, covs, d, diag, iteration)
-    }
-}
-
-/// `out = L^-1` for lower-triangular `L` (column by column forward substitution).
-fn invert_lower(l: &[f64], d: usize, out: &mut [f64]) {
-    out.iter_mut().for_each(|v| *v = 0.0);
-    for col in 0..d {
-        for i in col..d {
-            let mut s = if i == col { 1.0 } else { 0.0 };
-            for p in col..i {
-                s -= l[i * d + p] * out[p * d + col];
-            }
-            out[i * d + col] = s / l[i * d + i];
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn inverse_of_cholesky_factor() {
-        let a = [4.0, 2.0, 0.4, 2.0, 3.0, 0.5, 0.4, 0.5, 2.0];
-        let mut l = [0.0; 9];
-        assert!(cholesky(&a, 3, &mut l));
-        let mut inv = [0.0; 9];
-        invert_lower(&l, 3, &mut inv);
-        for i in 0..3 {
-            for j in 0..3 {
-                let s: f64 = (0..3).map(|p| inv[i * 3 + p] * l[p * 3 + j]).sum();
-                assert!((s - if i == j { 1.0 } else { 0.0 }).abs() < 1e-14);
-            }
-        }
-        assert!(!cholesky(&[1.0, 1.0, 1.0, 1.0], 2, &mut l));
     }
 }

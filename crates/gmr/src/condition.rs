@@ -1,7 +1,7 @@
 //! Conditioning a joint mixture on some of its dimensions.
 
 use crate::error::GmrError;
-use gmm_core::linalg::{cholesky, log_det_from_cholesky, solve_lower_in_place};
+use gmm_core::linalg::{LN_2PI, cholesky, log_det_from_cholesky, solve_lower_in_place, solve_lower_transpose_in_place};
 use gmm_core::{Gaussian, Mixture};
 
 /// Batches at least this large are conditioned in parallel (with the `rayon` feature).
@@ -75,7 +75,7 @@ impl Conditioner {
             return Err(GmrError::SingularGiven { component: idx });
         }
         let log_det = log_det_from_cholesky(l, p);
-        self.log_norm.push(w.ln() - 0.5 * (log_det + p as f64 * (2.0 * std::f64::consts::PI).ln()));
+        self.log_norm.push(w.ln() - 0.5 * (log_det + p as f64 * LN_2PI));
         let mu_x: Vec<f64> = self.given.iter().map(|&i| g.mean()[i]).collect();
         // W (p x q), column by column.
         let mut wmat = vec![0.0; p * q];
@@ -94,7 +94,7 @@ impl Conditioner {
             for ig in 0..p {
                 col[ig] = wmat[ig * q + jo];
             }
-            solve_upper_from_lower(l, p, &mut col);
+            solve_lower_transpose_in_place(l, p, &mut col);
             for ig in 0..p {
                 self.a[idx * q * p + jo * p + ig] = col[ig];
             }
@@ -283,17 +283,6 @@ impl Conditioner {
             }
         }
         (mean, cov)
-    }
-}
-
-/// Solves `L^T y = b` in place for lower-triangular `L` (back substitution).
-fn solve_upper_from_lower(l: &[f64], d: usize, b: &mut [f64]) {
-    for i in (0..d).rev() {
-        let mut s = b[i];
-        for k in i + 1..d {
-            s -= l[k * d + i] * b[k];
-        }
-        b[i] = s / l[i * d + i];
     }
 }
 

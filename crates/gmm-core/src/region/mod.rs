@@ -34,6 +34,7 @@ pub use normal::{
 
 use crate::error::{GmmError, Result};
 use crate::gaussian::Gaussian;
+use crate::linalg;
 use crate::mixture::Mixture;
 
 /// Lattice points a shift of the quasi-Monte-Carlo estimate (d >= 3).
@@ -161,7 +162,8 @@ pub fn box_probability_raw(mean: &[f64], cov: &[f64], d: usize, region: &BoxRegi
             let lo: Vec<f64> = region.lower.iter().zip(dims).map(|(l, &i)| l - mean[i]).collect();
             let hi: Vec<f64> = region.upper.iter().zip(dims).map(|(u, &i)| u - mean[i]).collect();
             let sub: Vec<f64> = dims.iter().flat_map(|&i| dims.iter().map(move |&j| cov[i * d + j])).collect();
-            let l = semidefinite_cholesky(&sub, p);
+            let mut l = vec![0.0; p * p];
+            linalg::semidefinite_cholesky(&sub, p, &mut l);
             let (est, err) = mvn_rect_qmc(&lo, &hi, &l, QMC_POINTS, QMC_SHIFTS, QMC_SEED);
             BoxProbability { probability: est.clamp(0.0, 1.0), error_estimate: Some(err) }
         }
@@ -214,31 +216,6 @@ fn rectangle(lo: &[f64], hi: &[f64], s: &[f64]) -> f64 {
     let (s1, s2) = (v1.sqrt(), v2.sqrt());
     let rho = (s[1] / (s1 * s2)).clamp(-1.0, 1.0);
     bvn_rect([lo[0] / s1, lo[1] / s2], [hi[0] / s1, hi[1] / s2], rho)
-}
-
-/// Lower Cholesky factor of a semi-definite matrix, with pivots below `1e-14` of the
-/// diagonal entry set to zero (the coordinate is then a function of the earlier ones).
-fn semidefinite_cholesky(a: &[f64], d: usize) -> Vec<f64> {
-    let mut l = vec![0.0; d * d];
-    for j in 0..d {
-        let mut pivot = a[j * d + j];
-        for k in 0..j {
-            pivot -= l[j * d + k] * l[j * d + k];
-        }
-        if !(pivot > 1e-14 * a[j * d + j]) {
-            continue; // column j stays zero
-        }
-        let ljj = pivot.sqrt();
-        l[j * d + j] = ljj;
-        for i in j + 1..d {
-            let mut s = a[i * d + j];
-            for k in 0..j {
-                s -= l[i * d + k] * l[j * d + k];
-            }
-            l[i * d + j] = s / ljj;
-        }
-    }
-    l
 }
 
 #[cfg(test)]
