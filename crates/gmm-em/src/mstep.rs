@@ -2,10 +2,7 @@
 //! re-estimates them from the sufficient statistics of an E-step.
 
 use crate::error::{EmError, Result};
-use gmm_core::linalg::{cholesky, invert_lower};
-
-/// `ln(2 pi)`.
-const LN_2PI: f64 = 1.837_877_066_409_345_5;
+use gmm_core::linalg::{LN_2PI, cholesky, invert_lower};
 
 /// scikit-learn adds `10 * eps` to every component's responsibility sum, so a component
 /// that lost all its samples keeps a finite mean and a covariance of `reg_covar`.
