@@ -59,24 +59,31 @@ pub(crate) fn merge_pair_raw(
 }
 
 /// Merges a whole set of weighted components into one, preserving the set's total
-/// weight, mean and covariance. Accumulates about the first mean for accuracy.
+/// weight, mean and covariance. Accumulates about the heaviest component's mean for
+/// accuracy.
 pub fn merge_set(weights: &[f64], components: &[Gaussian]) -> Result<(f64, Gaussian)> {
     check_components(weights, components)?;
     let total: f64 = weights.iter().sum();
     if !(total > 0.0) {
         return Err(GmmError::ZeroTotalWeight);
     }
+    let (mean, cov) = set_moments(weights, components, total);
+    Ok((total, Gaussian::from_valid(mean, cov)))
+}
+
+/// The mean of weighted components already checked (non-empty, one dimension, weights
+/// `>= 0`) whose weights sum to `total > 0`: exactly [`merge_set`]'s mean, without a
+/// covariance or its factorisation.
+pub(crate) fn set_mean(weights: &[f64], components: &[Gaussian], total: f64) -> Vec<f64> {
+    let (origin, shift) = origin_and_shift(weights, components, total);
+    origin.iter().zip(&shift).map(|(o, s)| o + s).collect()
+}
+
+/// The mean and covariance (row-major) of checked weighted components summing to
+/// `total > 0`: exactly [`merge_set`]'s, without the factorisation a [`Gaussian`] does.
+pub(crate) fn set_moments(weights: &[f64], components: &[Gaussian], total: f64) -> (Vec<f64>, Vec<f64>) {
     let d = components[0].dim();
-    // Centre on the heaviest component's mean so that the outer products are of small
-    // differences rather than of large absolute coordinates (no cancellation).
-    let heaviest = (0..weights.len()).max_by(|&a, &b| weights[a].total_cmp(&weights[b])).unwrap_or(0);
-    let origin = components[heaviest].mean().to_vec();
-    let mut shift = vec![0.0; d];
-    for (w, g) in weights.iter().zip(components) {
-        for r in 0..d {
-            shift[r] += w / total * (g.mean()[r] - origin[r]);
-        }
-    }
+    let (origin, shift) = origin_and_shift(weights, components, total);
     let mut cov = vec![0.0; d * d];
     for (w, g) in weights.iter().zip(components) {
         let p = w / total;
@@ -95,5 +102,22 @@ pub fn merge_set(weights: &[f64], components: &[Gaussian]) -> Result<(f64, Gauss
         }
     }
     let mean = origin.iter().zip(&shift).map(|(o, s)| o + s).collect();
-    Ok((total, Gaussian::from_valid(mean, cov)))
+    (mean, cov)
+}
+
+/// The heaviest component's mean (the origin) and the set's mean relative to it.
+///
+/// Centring on the heaviest mean makes the covariance's outer products ones of small
+/// differences rather than of large absolute coordinates (no cancellation).
+fn origin_and_shift(weights: &[f64], components: &[Gaussian], total: f64) -> (Vec<f64>, Vec<f64>) {
+    let d = components[0].dim();
+    let heaviest = (0..weights.len()).max_by(|&a, &b| weights[a].total_cmp(&weights[b])).unwrap_or(0);
+    let origin = components[heaviest].mean().to_vec();
+    let mut shift = vec![0.0; d];
+    for (w, g) in weights.iter().zip(components) {
+        for r in 0..d {
+            shift[r] += w / total * (g.mean()[r] - origin[r]);
+        }
+    }
+    (origin, shift)
 }

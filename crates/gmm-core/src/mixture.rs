@@ -3,6 +3,7 @@
 use crate::error::{GmmError, Result};
 use crate::gaussian::{Gaussian, check_affine, check_dims, check_point};
 use crate::linalg::log_sum_exp;
+use crate::merge;
 use crate::reduce::{ReduceOptions, Reduction, reduce};
 use rand::Rng;
 
@@ -240,23 +241,29 @@ impl Mixture {
         Ok(Mixture::from_valid(weights, comps))
     }
 
-    /// The mixture's mean `sum_k w_k mu_k`.
+    /// The mixture's mean `sum_k w_k mu_k` (accumulated about the heaviest component's
+    /// mean, as [`merge_set`](crate::merge_set) does, with the same bits).
     pub fn mean(&self) -> Vec<f64> {
-        crate::merge::merge_set(&self.weights, &self.components).map(|(_, g)| g.mean().to_vec()).unwrap_or_default()
+        merge::set_mean(&self.weights, &self.components, self.total_weight())
     }
 
     /// The mixture's covariance (law of total covariance), row-major `d x d`.
     pub fn covariance(&self) -> Vec<f64> {
-        crate::merge::merge_set(&self.weights, &self.components)
-            .map(|(_, g)| g.covariance().to_vec())
-            .unwrap_or_default()
+        merge::set_moments(&self.weights, &self.components, self.total_weight()).1
     }
 
     /// The mixture's overall mean and covariance as one Gaussian (moment matching).
     pub fn moment_match(&self) -> Gaussian {
-        crate::merge::merge_set(&self.weights, &self.components)
-            .map(|(_, g)| g)
-            .expect("a validated mixture has positive total weight")
+        let (mean, cov) = merge::set_moments(&self.weights, &self.components, self.total_weight());
+        Gaussian::from_valid(mean, cov)
+    }
+
+    /// The sum of the weights: positive, since a mixture's weights are non-negative
+    /// and sum to 1 (within [`WEIGHT_SUM_TOL`]) or were rescaled to, and every
+    /// operation that builds a mixture keeps its total. The moments divide by it, so
+    /// they need no error path.
+    fn total_weight(&self) -> f64 {
+        self.weights.iter().sum()
     }
 
     /// Runnalls' greedy reduction to at most `max_components` (see [`mod@crate::reduce`]).
@@ -295,4 +302,30 @@ pub(crate) fn check_components(weights: &[f64], components: &[Gaussian]) -> Resu
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moments_are_merge_sets_bit_for_bit_and_need_no_factor() {
+        // A point mass and a singular component: their covariances have no Cholesky
+        // factor, and the moments must not care.
+        let a = Gaussian::point_mass(vec![1e6, -3.0]).unwrap();
+        let b = Gaussian::new(vec![1e6 + 2.0, 1.0], vec![1.0, 1.0, 1.0, 1.0]).unwrap();
+        let c = Gaussian::new(vec![1e6 - 1.0, 0.5], vec![0.5, 0.1, 0.1, 0.3]).unwrap();
+        let mix = Mixture::new(vec![0.2, 0.5, 0.3], vec![a, b, c]).unwrap();
+        let (total, merged) = crate::merge_set(mix.weights(), mix.components()).unwrap();
+        assert_eq!(total, 1.0);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&mix.mean()), bits(merged.mean()));
+        assert_eq!(bits(&mix.covariance()), bits(merged.covariance()));
+        assert_eq!(mix.moment_match(), merged);
+        // The mean is the weighted sum of the means.
+        let want = [0.2 * 1e6 + 0.5 * (1e6 + 2.0) + 0.3 * (1e6 - 1.0), 0.2 * -3.0 + 0.5 * 1.0 + 0.3 * 0.5];
+        for (x, y) in mix.mean().iter().zip(want) {
+            assert!((x - y).abs() <= 1e-15 * y.abs().max(1.0), "{x} vs {y}");
+        }
+    }
 }
