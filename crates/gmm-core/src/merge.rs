@@ -23,24 +23,33 @@ pub fn merge_pair(wi: f64, gi: &Gaussian, wj: f64, gj: &Gaussian) -> Result<(f64
     let d = gi.dim();
     let mut mean = vec![0.0; d];
     let mut cov = vec![0.0; d * d];
-    merge_pair_raw(d, wi, gi.mean(), gi.covariance(), wj, gj.mean(), gj.covariance(), &mut mean, &mut cov);
+    merge_pair_raw(d, RawComponent::of(wi, gi), RawComponent::of(wj, gj), &mut mean, &mut cov);
     Ok((w, Gaussian::from_valid(mean, cov)))
+}
+
+/// A weighted component's raw parts, borrowed: what the flat merge kernels read.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RawComponent<'a> {
+    /// The weight (any non-negative value; the pair's total must be positive).
+    pub weight: f64,
+    /// The mean, length `d`.
+    pub mean: &'a [f64],
+    /// The covariance, row-major `d x d`.
+    pub cov: &'a [f64],
+}
+
+impl<'a> RawComponent<'a> {
+    /// The parts of `g` with weight `weight`.
+    fn of(weight: f64, g: &'a Gaussian) -> Self {
+        RawComponent { weight, mean: g.mean(), cov: g.covariance() }
+    }
 }
 
 /// The arithmetic of [`merge_pair`] on raw row-major slices, writing into `mean`/`cov`
 /// (which may not alias the inputs). The covariance is symmetric by construction.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn merge_pair_raw(
-    d: usize,
-    wi: f64,
-    mi: &[f64],
-    si: &[f64],
-    wj: f64,
-    mj: &[f64],
-    sj: &[f64],
-    mean: &mut [f64],
-    cov: &mut [f64],
-) {
+pub(crate) fn merge_pair_raw(d: usize, ci: RawComponent<'_>, cj: RawComponent<'_>, mean: &mut [f64], cov: &mut [f64]) {
+    let RawComponent { weight: wi, mean: mi, cov: si } = ci;
+    let RawComponent { weight: wj, mean: mj, cov: sj } = cj;
     let w = wi + wj;
     let (a, b) = (wi / w, wj / w);
     let ab = a * b;

@@ -47,7 +47,7 @@
 use crate::error::{GmmError, Result};
 use crate::gaussian::Gaussian;
 use crate::linalg::{self, packed_index, packed_len};
-use crate::merge::merge_pair_raw;
+use crate::merge::{RawComponent, merge_pair_raw};
 use crate::mixture::{Mixture, check_components};
 
 /// Eigenvalues below this fraction of the largest are the null space (see module docs).
@@ -174,7 +174,7 @@ pub fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &Redu
             break;
         }
         let log_det = r.merged_log_det(w[i], w[j], i, j);
-        r.apply_merge(&mut w, &mut means, &mut covs, i, j, cost, log_det);
+        r.apply_merge(&mut w, &mut means, &mut covs, Merge { i, j, cost }, log_det);
     }
     Ok(r.finish(w, &means, &covs))
 }
@@ -391,7 +391,7 @@ impl Reducer {
                 break;
             }
             let log_det = self.pair_log_dets[self.cost_index(i, j)];
-            self.apply_merge(weights, means, covs, i, j, cost, log_det);
+            self.apply_merge(weights, means, covs, Merge { i, j, cost }, log_det);
             self.update_after_merge(i, j);
         }
         self.compact(weights, means, covs);
@@ -539,7 +539,7 @@ impl Reducer {
             6 => one!(6, 21),
             7 => one!(7, 28),
             8 => one!(8, 36),
-            _ => merged_log_det_dyn(r, a, b, mi, mj, si, sj, delta, &mut self.scratch_c),
+            _ => merged_log_det_dyn(PackedPair { r, a, b, mi, mj, si, sj }, delta, &mut self.scratch_c),
         }
     }
 
@@ -576,7 +576,8 @@ impl Reducer {
             };
             let (mc, mk) = (&self.cmeans[c * ms..(c + 1) * ms], &self.cmeans[k * ms..(k + 1) * ms]);
             let (sc, sk) = (&self.ccovs[c * cs..(c + 1) * cs], &self.ccovs[k * cs..(k + 1) * cs]);
-            let ld = merged_log_det_dyn(r, a, b, mc, mk, sc, sk, self.delta, &mut self.scratch_c);
+            let pair = PackedPair { r, a, b, mi: mc, mj: mk, si: sc, sj: sk };
+            let ld = merged_log_det_dyn(pair, self.delta, &mut self.scratch_c);
             self.row_log_dets[p] = ld;
             self.row[p] = match mode {
                 Row::OwnLogDets => ld,
@@ -684,24 +685,18 @@ impl Reducer {
         best
     }
 
-    /// Merges `j` into `i` in the full space and the cost space; records the merge.
+    /// Makes `merge` (`j` into `i`) in the full space and the cost space and records it.
     /// `log_det` is the merged `ln det` the merge's cost was computed with.
-    fn apply_merge(
-        &mut self,
-        weights: &mut [f64],
-        means: &mut [f64],
-        covs: &mut [f64],
-        i: usize,
-        j: usize,
-        cost: f64,
-        log_det: f64,
-    ) {
-        let d = self.d;
+    fn apply_merge(&mut self, weights: &mut [f64], means: &mut [f64], covs: &mut [f64], merge: Merge, log_det: f64) {
+        let (d, Merge { i, j, .. }) = (self.d, merge);
         let (wi, wj) = (weights[i], weights[j]);
         {
-            let (mi, mj) = (&means[i * d..(i + 1) * d], &means[j * d..(j + 1) * d]);
-            let (si, sj) = (&covs[i * d * d..(i + 1) * d * d], &covs[j * d * d..(j + 1) * d * d]);
-            merge_pair_raw(d, wi, mi, si, wj, mj, sj, &mut self.scratch_m, &mut self.scratch_c);
+            let part = |k: usize| RawComponent {
+                weight: weights[k],
+                mean: &means[k * d..(k + 1) * d],
+                cov: &covs[k * d * d..(k + 1) * d * d],
+            };
+            merge_pair_raw(d, part(i), part(j), &mut self.scratch_m, &mut self.scratch_c);
         }
         means[i * d..(i + 1) * d].copy_from_slice(&self.scratch_m);
         covs[i * d * d..(i + 1) * d * d].copy_from_slice(&self.scratch_c);
@@ -715,7 +710,7 @@ impl Reducer {
         self.columns.remove(j);
         self.active[j] = false;
         self.active_count -= 1;
-        self.merges.push(Merge { i, j, cost });
+        self.merges.push(merge);
     }
 
     /// The cost-space merge, with the arithmetic of the cost kernel; the merged
@@ -727,7 +722,7 @@ impl Reducer {
         {
             let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
             let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
-            merged_packed(r, a, b, mi, mj, si, sj, &mut self.scratch_p[..pr]);
+            merged_packed(PackedPair { r, a, b, mi, mj, si, sj }, &mut self.scratch_p[..pr]);
         }
         self.ccovs[i * cs..i * cs + pr].copy_from_slice(&self.scratch_p[..pr]);
         for x in 0..r {
@@ -1056,9 +1051,23 @@ fn log_det_lanes<const R: usize, const P: usize, const L: usize>(mut m: [Lanes<L
     })
 }
 
+/// Two cost-space components in a merge's proportions `a = w_i / w`, `b = w_j / w`:
+/// means (length `r`) and packed covariances (length `r (r + 1) / 2`).
+#[derive(Clone, Copy)]
+struct PackedPair<'a> {
+    r: usize,
+    a: f64,
+    b: f64,
+    mi: &'a [f64],
+    mj: &'a [f64],
+    si: &'a [f64],
+    sj: &'a [f64],
+}
+
 /// The packed merged covariance `a S_i + b S_j + a b (m_i - m_j)(m_i - m_j)^T`, with
 /// the arithmetic of [`merged_log_det_lanes`].
-fn merged_packed(r: usize, a: f64, b: f64, mi: &[f64], mj: &[f64], si: &[f64], sj: &[f64], out: &mut [f64]) {
+fn merged_packed(pair: PackedPair<'_>, out: &mut [f64]) {
+    let PackedPair { r, a, b, mi, mj, si, sj } = pair;
     let mut idx = 0;
     for x in 0..r {
         for y in 0..=x {
@@ -1072,17 +1081,8 @@ fn merged_packed(r: usize, a: f64, b: f64, mi: &[f64], mj: &[f64], si: &[f64], s
 /// with a caller-owned `r x r` scratch `m`: the merge of [`merged_log_det_lanes`], then
 /// a Cholesky factorisation with the [`PRODUCT_RANGE`] rule. Every cost of such a
 /// reduction goes through it, so they all compare alike.
-fn merged_log_det_dyn(
-    r: usize,
-    a: f64,
-    b: f64,
-    mi: &[f64],
-    mj: &[f64],
-    si: &[f64],
-    sj: &[f64],
-    delta: f64,
-    m: &mut [f64],
-) -> f64 {
+fn merged_log_det_dyn(pair: PackedPair<'_>, delta: f64, m: &mut [f64]) -> f64 {
+    let PackedPair { r, a, b, mi, mj, si, sj } = pair;
     let mut idx = 0;
     for x in 0..r {
         for y in 0..=x {
