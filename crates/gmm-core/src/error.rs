@@ -22,6 +22,16 @@ pub enum GmmError {
         /// The size that was given.
         found: usize,
     },
+    /// A flat buffer of points whose length is not a whole number of points.
+    #[error("{what} has {found} entries, not a multiple of the dimension {dim}")]
+    NotWholePoints {
+        /// Which buffer.
+        what: &'static str,
+        /// The dimension of a point.
+        dim: usize,
+        /// The number of entries given.
+        found: usize,
+    },
     /// A NaN or infinite number where a finite one is required.
     #[error("non-finite value in {what}")]
     NonFinite {

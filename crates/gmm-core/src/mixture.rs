@@ -50,8 +50,19 @@ impl Mixture {
         if d == 0 {
             return Err(GmmError::ZeroDimension);
         }
-        if means.len() != k * d || covariances.len() != k * d * d {
-            return Err(GmmError::DimensionMismatch { what: "flat means".into(), expected: k * d, found: means.len() });
+        if means.len() != k * d {
+            return Err(GmmError::DimensionMismatch {
+                what: "flat means (one mean per weight)".into(),
+                expected: k * d,
+                found: means.len(),
+            });
+        }
+        if covariances.len() != k * d * d {
+            return Err(GmmError::DimensionMismatch {
+                what: "flat covariances (one d x d matrix per weight)".into(),
+                expected: k * d * d,
+                found: covariances.len(),
+            });
         }
         let comps = (0..k)
             .map(|c| {
@@ -150,11 +161,7 @@ impl Mixture {
     pub fn log_pdf_many(&self, points: &[f64]) -> Result<Vec<f64>> {
         let d = self.dim();
         if !points.len().is_multiple_of(d) {
-            return Err(GmmError::DimensionMismatch {
-                what: "points (entries, a multiple of the dimension)".into(),
-                expected: d * (points.len() / d + 1),
-                found: points.len(),
-            });
+            return Err(GmmError::NotWholePoints { what: "points", dim: d, found: points.len() });
         }
         if points.iter().any(|v| !v.is_finite()) {
             return Err(GmmError::NonFinite { what: "points".into() });
@@ -327,5 +334,23 @@ mod tests {
         for (x, y) in mix.mean().iter().zip(want) {
             assert!((x - y).abs() <= 1e-15 * y.abs().max(1.0), "{x} vs {y}");
         }
+    }
+
+    #[test]
+    fn flat_and_batch_shape_errors_name_the_buffer() {
+        let e = Mixture::from_flat(2, &[1.0], &[0.0; 3], &[1.0, 0.0, 0.0, 1.0]).unwrap_err();
+        assert!(matches!(e, GmmError::DimensionMismatch { expected: 2, found: 3, .. }), "{e:?}");
+        assert_eq!(e.to_string(), "dimension mismatch in flat means (one mean per weight): expected 2, found 3");
+        // Means right, covariances short: the covariances are named, with their own sizes.
+        let e = Mixture::from_flat(2, &[1.0], &[0.0; 2], &[1.0, 0.0, 0.0]).unwrap_err();
+        assert!(matches!(e, GmmError::DimensionMismatch { expected: 4, found: 3, .. }), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "dimension mismatch in flat covariances (one d x d matrix per weight): expected 4, found 3"
+        );
+        let mix = Mixture::from_flat(2, &[1.0], &[0.0; 2], &[1.0, 0.0, 0.0, 1.0]).unwrap();
+        let e = mix.log_pdf_many(&[0.0; 5]).unwrap_err();
+        assert_eq!(e, GmmError::NotWholePoints { what: "points", dim: 2, found: 5 });
+        assert_eq!(e.to_string(), "points has 5 entries, not a multiple of the dimension 2");
     }
 }

@@ -371,11 +371,18 @@ impl Reducer {
     ) -> Result<()> {
         options.validate()?;
         let (d, n) = (self.d, weights.len());
-        if means.len() != n * d || covs.len() != n * d * d {
+        if means.len() != n * d {
             return Err(GmmError::DimensionMismatch {
-                what: "flat components".into(),
+                what: "flat means (one mean per weight)".into(),
                 expected: n * d,
                 found: means.len(),
+            });
+        }
+        if covs.len() != n * d * d {
+            return Err(GmmError::DimensionMismatch {
+                what: "flat covariances (one d x d matrix per weight)".into(),
+                expected: n * d * d,
+                found: covs.len(),
             });
         }
         self.merges.clear();
@@ -1117,4 +1124,27 @@ fn merged_log_det_dyn(pair: PackedPair<'_>, delta: f64, m: &mut [f64]) -> f64 {
         }
     }
     if in_range { prod.ln() } else { log_sum }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reduce_flat_names_the_buffer_of_the_wrong_length() {
+        let mut r = Reducer::new(2);
+        let opts = ReduceOptions::new(1);
+        let e = r.reduce_flat(&mut vec![0.5, 0.5], &mut vec![0.0; 3], &mut vec![1.0; 8], &opts).unwrap_err();
+        assert!(matches!(e, GmmError::DimensionMismatch { expected: 4, found: 3, .. }), "{e:?}");
+        assert_eq!(e.to_string(), "dimension mismatch in flat means (one mean per weight): expected 4, found 3");
+        // Means right, covariances short: the covariances' own sizes, not the means'.
+        let e = r.reduce_flat(&mut vec![0.5, 0.5], &mut vec![0.0; 4], &mut vec![1.0; 7], &opts).unwrap_err();
+        assert!(matches!(e, GmmError::DimensionMismatch { expected: 8, found: 7, .. }), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "dimension mismatch in flat covariances (one d x d matrix per weight): expected 8, found 7"
+        );
+        let e = r.reduce_flat(&mut vec![1.0], &mut vec![0.0; 2], &mut vec![1.0; 4], &ReduceOptions::new(0));
+        assert!(matches!(e, Err(GmmError::InvalidArgument(m)) if m == "max_components must be at least 1"));
+    }
 }
