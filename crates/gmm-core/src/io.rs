@@ -253,6 +253,7 @@ mod tests {
         let syntax = "{\"weights\": [1.0],\n \"means\": [[0]] \"covariances\": [[[1]]]}";
         let e = Mixture::from_json_str(syntax).unwrap_err().to_string();
         assert!(e.contains("line 2"), "{e}");
-        assert!(Mixture::from_postcard(&[1, 2, 3]).is_err());
+        let e = Mixture::from_postcard(&[1, 2, 3]).unwrap_err();
+        assert!(matches!(e, GmmError::Parse { format: "postcard", .. }), "{e:?}");
     }
 }

@@ -291,9 +291,15 @@ mod tests {
 
     #[test]
     fn bad_boxes_are_errors() {
-        assert!(BoxRegion::new(vec![0], vec![1.0], vec![0.0]).is_err());
-        assert!(BoxRegion::new(vec![0, 0], vec![0.0; 2], vec![1.0; 2]).is_err());
-        assert!(BoxRegion::new(vec![0], vec![f64::NAN], vec![1.0]).is_err());
+        let e = BoxRegion::new(vec![0], vec![1.0], vec![0.0]).unwrap_err();
+        assert_eq!(e, GmmError::InvalidArgument("lower bound 1 exceeds upper bound 0 in dimension 0".into()));
+        let e = BoxRegion::new(vec![0, 0], vec![0.0; 2], vec![1.0; 2]).unwrap_err();
+        assert_eq!(e, GmmError::InvalidArgument("dimension 0 given twice".into()));
+        let e = BoxRegion::new(vec![0], vec![f64::NAN], vec![1.0]).unwrap_err();
+        assert_eq!(e, GmmError::NonFinite { what: "lower bounds (NaN)".into() });
+        let e = BoxRegion::new(vec![0, 1], vec![0.0], vec![1.0; 2]).unwrap_err();
+        assert!(matches!(e, GmmError::DimensionMismatch { expected: 2, found: 1, .. }), "{e:?}");
+        assert!(matches!(BoxRegion::new(vec![], vec![], vec![]), Err(GmmError::InvalidArgument(_))));
         let g = g2([0.0, 0.0], [1.0, 0.0, 0.0, 1.0]);
         let b = BoxRegion::new(vec![2], vec![0.0], vec![1.0]).unwrap();
         assert!(matches!(g.box_probability(&b), Err(GmmError::IndexOutOfRange { .. })));

@@ -58,9 +58,9 @@ const ZERO_PIVOT: f64 = 1e-14;
 /// Monte Carlo; the error estimate remains valid.
 ///
 /// **Invalid input** (lengths inconsistent with `d`): callers are expected to
-/// validate; this is `debug_assert!`ed and in release builds returns
-/// `(0.0, f64::INFINITY)`. An empty box returns `(0.0, 0.0)`, `d = 0`
-/// returns `(1.0, 0.0)`.
+/// validate; such input returns `(0.0, f64::INFINITY)`, an estimate flagged as
+/// worthless, in every build (the same answer in tests as in release). An empty box
+/// returns `(0.0, 0.0)`, `d = 0` returns `(1.0, 0.0)`.
 pub fn mvn_rect_qmc(
     lower: &[f64],
     upper: &[f64],
@@ -70,9 +70,7 @@ pub fn mvn_rect_qmc(
     seed: u64,
 ) -> (f64, f64) {
     let d = lower.len();
-    let valid = upper.len() == d && chol_lower.len() == d * d;
-    debug_assert!(valid, "mvn_rect_qmc: inconsistent lengths");
-    if !valid {
+    if upper.len() != d || chol_lower.len() != d * d {
         return (0.0, f64::INFINITY);
     }
     if d == 0 {
@@ -248,7 +246,14 @@ mod tests {
         let r = 0.4_f64;
         let c = [[1.0, r, 1.0], [r, 1.0, r], [1.0, r, 1.0]];
         let l = [1.0, 0.0, 0.0, r, (1.0 - r * r).sqrt(), 0.0, 1.0, 0.0, 0.0];
-        let _ = c;
+        // `l` is a factor of `c` with a zero third pivot: the case under test.
+        for i in 0..3 {
+            for j in 0..3 {
+                let s: f64 = (0..3).map(|k| l[i * 3 + k] * l[j * 3 + k]).sum();
+                assert!((s - c[i][j]).abs() < 1e-15, "({i}, {j}): {s} vs {}", c[i][j]);
+            }
+        }
+        assert_eq!(l[8], 0.0);
         let exact = 0.25 + r.asin() / (2.0 * PI);
         let (p, e) = mvn_rect_qmc(&[0.0; 3], &[f64::INFINITY; 3], &l, 4000, 10, 1);
         assert!(e.is_finite() && (p - exact).abs() <= e.max(1e-12), "p={p} exact={exact} e={e}");
@@ -265,11 +270,15 @@ mod tests {
     }
 
     #[test]
-    fn bad_input_is_flagged_not_panicking_in_release() {
-        if cfg!(debug_assertions) {
-            return;
-        }
-        let (p, e) = mvn_rect_qmc(&[0.0; 3], &[1.0; 2], &[1.0; 9], 10, 2, 0);
-        assert_eq!((p, e), (0.0, f64::INFINITY));
+    fn inconsistent_lengths_are_flagged_not_panicking() {
+        let l = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        // Upper bounds too short, too long; a factor of the wrong size.
+        assert_eq!(mvn_rect_qmc(&[0.0; 3], &[1.0; 2], &l, 10, 2, 0), (0.0, f64::INFINITY));
+        assert_eq!(mvn_rect_qmc(&[0.0; 3], &[1.0; 4], &l, 10, 2, 0), (0.0, f64::INFINITY));
+        assert_eq!(mvn_rect_qmc(&[0.0; 3], &[1.0; 3], &l[..8], 10, 2, 0), (0.0, f64::INFINITY));
+        // The same box with consistent lengths is a real estimate (with L = I, exact).
+        let (p, e) = mvn_rect_qmc(&[0.0; 3], &[1.0; 3], &l, 10, 2, 0);
+        let want = norm_interval(0.0, 1.0).powi(3);
+        assert!((p - want).abs() < 1e-15 * want && e.is_finite(), "{p} vs {want} (+- {e})");
     }
 }
