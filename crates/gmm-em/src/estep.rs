@@ -128,15 +128,14 @@ impl WithSimd for ChunkOp<'_> {
 
     #[inline(always)]
     fn with_simd<S: Simd>(self, _simd: S) -> Vec<f64> {
-        let ChunkOp { cols, n, start, end, tf, model, n_stats, sc } = self;
         // Small dimensions get a kernel with `d` known at compile time (fully unrolled,
         // everything for one sample in registers); the rest a generic one.
-        match model.d {
-            1 => chunk::<1>(cols, n, start, end, tf, model, n_stats, sc),
-            2 => chunk::<2>(cols, n, start, end, tf, model, n_stats, sc),
-            3 => chunk::<3>(cols, n, start, end, tf, model, n_stats, sc),
-            4 => chunk::<4>(cols, n, start, end, tf, model, n_stats, sc),
-            _ => chunk::<0>(cols, n, start, end, tf, model, n_stats, sc),
+        match self.model.d {
+            1 => chunk::<1>(self),
+            2 => chunk::<2>(self),
+            3 => chunk::<3>(self),
+            4 => chunk::<4>(self),
+            _ => chunk::<0>(self),
         }
     }
 }
@@ -305,19 +304,11 @@ fn stats_fixed<const D: usize>(
     }
 }
 
-/// Rows `start..end`: returns the chunk's statistics followed by its log-likelihood sum.
-/// `D` is the dimension when known at compile time, 0 otherwise.
+/// Rows `start..end` of `op`: returns the chunk's statistics followed by its
+/// log-likelihood sum. `D` is the dimension when known at compile time, 0 otherwise.
 #[inline(always)]
-fn chunk<const D: usize>(
-    cols: &[f64],
-    n: usize,
-    start: usize,
-    end: usize,
-    tf: &Transform,
-    model: &Model,
-    n_stats: usize,
-    sc: &mut Scratch,
-) -> Vec<f64> {
+fn chunk<const D: usize>(op: ChunkOp<'_>) -> Vec<f64> {
+    let ChunkOp { cols, n, start, end, tf, model, n_stats, sc } = op;
     let (k, d, diag) = (model.k, model.d, model.diag);
     let per = stats_per_component(d, diag);
     sc.acc.iter_mut().for_each(|a| *a = [0.0; ACC]);
@@ -487,8 +478,9 @@ mod tests {
             let model = Model::new(vec![0.4, 0.6], vec![0.2, 0.1, 0.0, 0.7, 0.6, 0.5], covs, d, diag, 0).unwrap();
             let n_stats = 2 * stats_per_component(d, diag);
             let mut sc = Scratch::new(2, d, n_stats);
-            let fixed = chunk::<3>(data.raw(), n, 0, n, &tf, &model, n_stats, &mut sc);
-            let generic = chunk::<0>(data.raw(), n, 0, n, &tf, &model, n_stats, &mut sc);
+            let (cols, tf, model) = (data.raw(), &tf, &model);
+            let fixed = chunk::<3>(ChunkOp { cols, n, start: 0, end: n, tf, model, n_stats, sc: &mut sc });
+            let generic = chunk::<0>(ChunkOp { cols, n, start: 0, end: n, tf, model, n_stats, sc: &mut sc });
             for (a, b) in fixed.iter().zip(&generic) {
                 assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "{a} vs {b}");
             }
