@@ -5,8 +5,8 @@ use crate::error::{EmError, Result};
 use crate::estep::{Transform, e_step};
 use crate::init::{Working, kmeans_plus_plus, lloyd, model_from_labels, model_from_mixture, random_from_data};
 use crate::mstep::Model;
-use crate::params::{CovarianceType, GmmParams, Init, RegCovar, Scaling};
-use crate::report::{FitReport, n_parameters};
+use crate::params::{CovarianceType, GmmParams, Init, RegCovar, Scaling, ValidGmmParams};
+use crate::report::{FitReport, FitReportParts, n_parameters};
 use gmm_core::{Gaussian, Mixture};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -65,7 +65,8 @@ struct Run {
     last_change: f64,
 }
 
-pub(crate) fn fit(p: &GmmParams, data: &Dataset) -> Result<FittedGmm> {
+pub(crate) fn fit(params: &ValidGmmParams, data: &Dataset) -> Result<FittedGmm> {
+    let p = params.params();
     let (n, d, k) = (data.n_samples(), data.dim(), p.n_components);
     if n < k {
         return Err(EmError::TooFewSamples { n_samples: n, n_components: k });
@@ -76,15 +77,15 @@ pub(crate) fn fit(p: &GmmParams, data: &Dataset) -> Result<FittedGmm> {
         return Err(EmError::InvalidInit(format!("dimension {} given, the data has {d} columns", m.dim())));
     }
     let diag = p.covariance_type == CovarianceType::Diagonal;
-    let Setup { tf, reg, log_jacobian } = setup(p, data);
-    let working = Working { data, tf: &tf };
+    let setup = setup(p, data);
+    let working = Working { data, tf: &setup.tf };
     let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
     let n_runs = if matches!(p.init, Init::Params(_)) { 1 } else { p.n_init };
     let mut labels = vec![0usize; n];
     let mut runs: Vec<Run> = Vec::with_capacity(n_runs);
     for _ in 0..n_runs {
         let start = match &p.init {
-            Init::Params(m) => model_from_mixture(m, &tf, k, diag)?,
+            Init::Params(m) => model_from_mixture(m, &setup.tf, k, diag)?,
             Init::KMeansPlusPlus | Init::RandomFromData => {
                 let seeds = if p.init == Init::KMeansPlusPlus {
                     kmeans_plus_plus(&working, k, &mut rng)
@@ -92,19 +93,20 @@ pub(crate) fn fit(p: &GmmParams, data: &Dataset) -> Result<FittedGmm> {
                     random_from_data(&working, k, &mut rng)
                 };
                 working.labels_into(&seeds, &mut labels);
-                model_from_labels(&working, &labels, k, diag, &reg)?
+                model_from_labels(&working, &labels, k, diag, &setup.reg)?
             }
             Init::KMeans => {
                 let seeds = kmeans_plus_plus(&working, k, &mut rng);
                 lloyd(&working, seeds, &mut labels);
-                model_from_labels(&working, &labels, k, diag, &reg)?
+                model_from_labels(&working, &labels, k, diag, &setup.reg)?
             }
         };
-        runs.push(run_em(start, data, &tf, &reg, p, log_jacobian)?);
+        let em = Em { data, setup: setup.clone(), model: start, iteration: 0 };
+        runs.push(em.run(p.tol, p.max_iter)?);
     }
     // The best final log-likelihood; the first run wins a tie.
     let best = (0..runs.len()).fold(0, |b, i| if runs[i].score > runs[b].score { i } else { b });
-    let init_scores: Vec<f64> = runs.iter().map(|r| r.score).collect();
+    let init_log_likelihoods: Vec<f64> = runs.iter().map(|r| r.score).collect();
     let mut warnings = Vec::new();
     let kept = &runs[best];
     if !kept.converged {
@@ -119,14 +121,23 @@ pub(crate) fn fit(p: &GmmParams, data: &Dataset) -> Result<FittedGmm> {
         warnings.push(format!("{others} of the {} other initialisations did not converge", runs.len() - 1));
     }
     let run = runs.swap_remove(best);
-    let mixture = to_mixture(&run.model, &tf)?;
-    let n_params = n_parameters(k, d, p.covariance_type);
-    let report =
-        FitReport::new(run.score, n, n_params, run.n_iter, run.converged, run.history, best, init_scores, warnings);
+    let mixture = to_mixture(&run.model, &setup.tf)?;
+    let report = FitReport::new(FitReportParts {
+        log_likelihood: run.score,
+        n_samples: n,
+        n_parameters: n_parameters(k, d, p.covariance_type),
+        n_iter: run.n_iter,
+        converged: run.converged,
+        history: run.history,
+        best_init: best,
+        init_log_likelihoods,
+        warnings,
+    });
     Ok(FittedGmm { mixture, covariance_type: p.covariance_type, report })
 }
 
 /// The working coordinates, the regularisation in them, and the log-Jacobian.
+#[derive(Debug, Clone)]
 struct Setup {
     tf: Transform,
     reg: Vec<f64>,
@@ -161,14 +172,16 @@ fn setup(p: &GmmParams, data: &Dataset) -> Setup {
 }
 
 /// EM one iteration at a time, from given parameters: for benchmarks, experiments, or
-/// a custom stopping rule. [`GmmParams::fit`] is the usual entry point.
+/// a custom stopping rule. [`GmmParams::fit`] is the usual entry point; it runs the
+/// same iteration ([`Em::step`]) until convergence.
 ///
 /// ```
 /// use gmm_em::{Dataset, Em, GmmParams};
 /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// let data = Dataset::from_rows(&[0.0, 0.1, 0.2, 5.0, 5.1, 5.3], 1)?;
-/// let fit = GmmParams::new(2).n_init(1).max_iter(1).fit(&data)?;
-/// let mut em = Em::new(&GmmParams::new(2), &data, fit.mixture())?;
+/// let params = GmmParams::new(2).n_init(1).max_iter(1).check()?;
+/// let fit = params.fit(&data)?;
+/// let mut em = Em::new(&params, &data, fit.mixture())?;
 /// let before = em.step()?; // mean log-likelihood of the parameters going in
 /// let after = em.score();
 /// assert!(after >= before - 1e-12);
@@ -178,18 +191,20 @@ fn setup(p: &GmmParams, data: &Dataset) -> Setup {
 #[derive(Debug, Clone)]
 pub struct Em<'a> {
     data: &'a Dataset,
-    tf: Transform,
-    reg: Vec<f64>,
-    log_jacobian: f64,
+    setup: Setup,
     model: Model,
+    /// M-steps made so far (the iteration an error names).
     iteration: usize,
 }
 
 impl<'a> Em<'a> {
-    /// EM on `data` with the settings of `params` (covariance type, scaling,
+    /// EM on `data` with the checked settings `params` (covariance type, scaling,
     /// regularisation; initialisation, restarts and stopping are ignored), from `start`.
-    pub fn new(params: &GmmParams, data: &'a Dataset, start: &Mixture) -> Result<Self> {
-        params.check()?;
+    ///
+    /// Errors: `start` of another dimension than the data, or with a covariance that is
+    /// not positive definite in the working coordinates.
+    pub fn new(params: &ValidGmmParams, data: &'a Dataset, start: &Mixture) -> Result<Self> {
+        let p = params.params();
         if start.dim() != data.dim() {
             return Err(EmError::InvalidInit(format!(
                 "dimension {} given, the data has {} columns",
@@ -197,57 +212,61 @@ impl<'a> Em<'a> {
                 data.dim()
             )));
         }
-        let Setup { tf, reg, log_jacobian } = setup(params, data);
-        let diag = params.covariance_type == CovarianceType::Diagonal;
-        let model = model_from_mixture(start, &tf, start.len(), diag)?;
-        Ok(Em { data, tf, reg, log_jacobian, model, iteration: 0 })
+        let setup = setup(p, data);
+        let diag = p.covariance_type == CovarianceType::Diagonal;
+        let model = model_from_mixture(start, &setup.tf, start.len(), diag)?;
+        Ok(Em { data, setup, model, iteration: 0 })
     }
 
     /// One E-step and M-step; returns the mean log-likelihood of the parameters before it.
     pub fn step(&mut self) -> Result<f64> {
+        Ok(self.advance()? + self.setup.log_jacobian)
+    }
+
+    /// [`Em::step`] with the mean log-likelihood in the working coordinates, which the
+    /// convergence test compares (the log-Jacobian is a constant, and adding it first
+    /// would round the change differently).
+    fn advance(&mut self) -> Result<f64> {
         self.iteration += 1;
-        let pass = e_step(self.data, &self.tf, &self.model, true);
-        self.model = self.model.m_step(&pass.stats, &self.reg, self.iteration)?;
-        Ok(pass.sum_log_lik / self.data.n_samples() as f64 + self.log_jacobian)
+        let pass = e_step(self.data, &self.setup.tf, &self.model, true);
+        self.model = self.model.m_step(&pass.stats, &self.setup.reg, self.iteration)?;
+        Ok(pass.sum_log_lik / self.data.n_samples() as f64)
     }
 
     /// Mean log-likelihood of the current parameters.
     pub fn score(&self) -> f64 {
-        e_step(self.data, &self.tf, &self.model, false).sum_log_lik / self.data.n_samples() as f64 + self.log_jacobian
+        let pass = e_step(self.data, &self.setup.tf, &self.model, false);
+        pass.sum_log_lik / self.data.n_samples() as f64 + self.setup.log_jacobian
     }
 
     /// The current parameters, in the data's coordinates.
     pub fn mixture(&self) -> Result<Mixture> {
-        to_mixture(&self.model, &self.tf)
+        to_mixture(&self.model, &self.setup.tf)
     }
-}
 
-/// EM from `model` until the mean log-likelihood changes by less than `tol`.
-fn run_em(mut model: Model, data: &Dataset, tf: &Transform, reg: &[f64], p: &GmmParams, log_jac: f64) -> Result<Run> {
-    let n = data.n_samples() as f64;
-    let mut prev = f64::NEG_INFINITY;
-    let mut history = Vec::new();
-    let mut converged = false;
-    let mut last_change = f64::INFINITY;
-    let mut n_iter = 0;
-    for it in 1..=p.max_iter {
-        // As scikit-learn: the log-likelihood of the parameters going into this M-step.
-        let pass = e_step(data, tf, &model, true);
-        model = model.m_step(&pass.stats, reg, it)?;
-        let ll = pass.sum_log_lik / n;
-        history.push(ll + log_jac);
-        last_change = ll - prev;
-        n_iter = it;
-        if last_change.abs() < p.tol {
-            converged = true;
-            break;
+    /// Iterates until the mean log-likelihood changes by less than `tol`, at most
+    /// `max_iter` times.
+    fn run(mut self, tol: f64, max_iter: usize) -> Result<Run> {
+        let mut prev = f64::NEG_INFINITY;
+        let mut history = Vec::new();
+        let mut converged = false;
+        let mut last_change = f64::INFINITY;
+        for _ in 0..max_iter {
+            // As scikit-learn: the log-likelihood of the parameters going into this M-step.
+            let ll = self.advance()?;
+            history.push(ll + self.setup.log_jacobian);
+            last_change = ll - prev;
+            if last_change.abs() < tol {
+                converged = true;
+                break;
+            }
+            prev = ll;
         }
-        prev = ll;
+        // The score of the parameters actually returned (scikit-learn's `score(X)`, not
+        // its `lower_bound_`, which belongs to the parameters before the last M-step).
+        let score = self.score();
+        Ok(Run { model: self.model, score, n_iter: self.iteration, converged, history, last_change })
     }
-    // The score of the parameters actually returned (scikit-learn's `score(X)`, not its
-    // `lower_bound_`, which belongs to the parameters before the last M-step).
-    let score = e_step(data, tf, &model, false).sum_log_lik / n + log_jac;
-    Ok(Run { model, score, n_iter, converged, history, last_change })
 }
 
 /// The working-coordinate model mapped back to the data's coordinates.

@@ -237,6 +237,6 @@ impl ValidGmmParams {
     /// Errors: fewer samples than components, initial parameters that do not match the
     /// data, a covariance that regularisation cannot make positive definite.
     pub fn fit(&self, data: &Dataset) -> Result<FittedGmm> {
-        fit(&self.0, data)
+        fit(self, data)
     }
 }

@@ -36,18 +36,35 @@ pub struct FitReport {
     pub warnings: Vec<String>,
 }
 
+/// What a fit measured: a [`FitReport`] without the information criteria, which
+/// [`FitReport::new`] derives from it so that they always agree with the score.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct FitReportParts {
+    pub log_likelihood: f64,
+    pub n_samples: usize,
+    pub n_parameters: usize,
+    pub n_iter: usize,
+    pub converged: bool,
+    pub history: Vec<f64>,
+    pub best_init: usize,
+    pub init_log_likelihoods: Vec<f64>,
+    pub warnings: Vec<String>,
+}
+
 impl FitReport {
-    pub(crate) fn new(
-        log_likelihood: f64,
-        n_samples: usize,
-        n_parameters: usize,
-        n_iter: usize,
-        converged: bool,
-        history: Vec<f64>,
-        best_init: usize,
-        init_log_likelihoods: Vec<f64>,
-        warnings: Vec<String>,
-    ) -> Self {
+    /// The report of `parts`, with its BIC and AIC.
+    pub(crate) fn new(parts: FitReportParts) -> Self {
+        let FitReportParts {
+            log_likelihood,
+            n_samples,
+            n_parameters,
+            n_iter,
+            converged,
+            history,
+            best_init,
+            init_log_likelihoods,
+            warnings,
+        } = parts;
         FitReport {
             log_likelihood,
             n_samples,

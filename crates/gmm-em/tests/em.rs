@@ -2,7 +2,7 @@
 
 mod common;
 
-use gmm_em::{CovarianceType, Dataset, EmError, GmmParams, Init, RegCovar, Scaling, n_parameters, select_by_bic};
+use gmm_em::{CovarianceType, Dataset, Em, EmError, GmmParams, Init, RegCovar, Scaling, n_parameters, select_by_bic};
 
 fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(f)
@@ -117,6 +117,26 @@ fn degenerate_data_stays_finite() {
     let data = Dataset::from_rows(&rows, 2).unwrap();
     let fit = GmmParams::new(3).n_init(3).fit(&data).unwrap();
     assert!(fit.report().log_likelihood.is_finite());
+}
+
+#[test]
+fn em_steps_are_the_fits_iterations() {
+    // `fit` and `Em::step` run one implementation: from the same start, m steps give the
+    // fit's history and parameters bit for bit.
+    let truth = common::random_mixture(3, 3, 2);
+    let data = Dataset::from_rows(&common::sample(&truth, 3_000, 6), 3).unwrap();
+    for cov in [CovarianceType::Full, CovarianceType::Diagonal] {
+        let params = GmmParams::new(3).covariance_type(cov).init(Init::Params(truth.clone())).tol(0.0).max_iter(5);
+        let fit = params.fit(&data).unwrap();
+        let mut em = Em::new(&params.check().unwrap(), &data, &truth).unwrap();
+        let history: Vec<f64> = (0..5).map(|_| em.step().unwrap()).collect();
+        assert_eq!(history, fit.report().history, "{cov:?}");
+        assert_eq!(&em.mixture().unwrap(), fit.mixture(), "{cov:?}");
+        assert_eq!(em.score(), fit.report().log_likelihood, "{cov:?}");
+    }
+    let wrong_dim = gmm_core::Mixture::single(gmm_core::Gaussian::new(vec![0.0], vec![1.0]).unwrap());
+    let e = Em::new(&GmmParams::new(1).check().unwrap(), &data, &wrong_dim).unwrap_err();
+    assert_eq!(e, EmError::InvalidInit("dimension 1 given, the data has 3 columns".into()));
 }
 
 #[test]

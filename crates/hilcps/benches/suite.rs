@@ -138,7 +138,7 @@ fn em_data(mix: &Mixture, n: usize) -> gmm_em::Dataset {
 fn em_iter_1m_3d(c: &mut Criterion) {
     let mix = Mixture::from_json_str(&fixture("model_m3.json")).expect("valid model");
     let data = em_data(&mix, 1_000_000);
-    let params = gmm_em::GmmParams::new(3);
+    let params = gmm_em::GmmParams::new(3).check().expect("valid settings");
     pool("em_iter_1m_3d", 1);
     c.bench_function("em_iter_1m_3d", |b| {
         b.iter_batched_ref(
