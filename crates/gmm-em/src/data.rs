@@ -148,9 +148,14 @@ mod tests {
 
     #[test]
     fn shapes_and_summaries() {
-        assert!(Dataset::from_rows(&[1.0, 2.0, 3.0], 2).is_err());
-        assert!(Dataset::from_rows(&[], 2).is_err());
-        assert!(Dataset::from_rows(&[1.0], 0).is_err());
+        let shape = |r: Result<Dataset>| match r {
+            Err(EmError::Shape(m)) => m,
+            other => panic!("expected a shape error, got {other:?}"),
+        };
+        assert_eq!(shape(Dataset::from_rows(&[1.0, 2.0, 3.0], 2)), "3 values are not a whole number of rows of 2");
+        assert_eq!(shape(Dataset::from_rows(&[], 2)), "a data set needs at least one row");
+        assert_eq!(shape(Dataset::from_rows(&[1.0], 0)), "a data set needs at least one column");
+        assert_eq!(shape(Dataset::from_columns(&[vec![1.0], vec![]])), "column 1 has 0 values, column 0 has 1");
         let ds = Dataset::from_rows(&[1.0, 10.0, 3.0, 10.0], 2).unwrap();
         assert_eq!(ds.n_samples(), 2);
         assert_eq!(ds.column(0), &[1.0, 3.0]);

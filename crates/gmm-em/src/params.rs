@@ -87,7 +87,7 @@ pub const DEFAULT_MAX_ITER: usize = 300;
 /// use gmm_em::{GmmParams, Init};
 /// let params = GmmParams::new(3).n_init(4).init(Init::KMeans).seed(7);
 /// assert!(params.check().is_ok());
-/// assert!(GmmParams::new(0).check().is_err());
+/// assert!(matches!(GmmParams::new(0).check(), Err(gmm_em::EmError::ZeroComponents)));
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct GmmParams {

@@ -79,13 +79,23 @@ fn bad_input() {
     let data = Dataset::from_rows(&[0.0, 1.0, 2.0, 3.0], 2).unwrap();
     assert!(matches!(GmmParams::new(0).fit(&data), Err(EmError::ZeroComponents)));
     assert!(matches!(GmmParams::new(3).fit(&data), Err(EmError::TooFewSamples { n_samples: 2, n_components: 3 })));
-    assert!(matches!(GmmParams::new(1).tol(f64::NAN).fit(&data), Err(EmError::InvalidParam(_))));
-    assert!(matches!(GmmParams::new(1).max_iter(0).fit(&data), Err(EmError::InvalidParam(_))));
-    assert!(matches!(GmmParams::new(1).reg_covar(RegCovar::Absolute(-1.0)).fit(&data), Err(EmError::InvalidParam(_))));
+    // Each message names the field at fault.
+    let invalid = |p: GmmParams| match p.fit(&data) {
+        Err(EmError::InvalidParam(m)) => m,
+        other => panic!("expected InvalidParam, got {other:?}"),
+    };
+    assert_eq!(invalid(GmmParams::new(1).tol(f64::NAN)), "tol must be finite and >= 0, got NaN");
+    assert_eq!(invalid(GmmParams::new(1).max_iter(0)), "max_iter must be at least 1");
+    assert_eq!(invalid(GmmParams::new(1).n_init(0)), "n_init must be at least 1");
+    assert_eq!(
+        invalid(GmmParams::new(1).reg_covar(RegCovar::Absolute(-1.0))),
+        "reg_covar must be finite and >= 0, got -1"
+    );
     let e = Dataset::from_rows(&[0.0, 1.0, f64::NEG_INFINITY, 3.0], 2).unwrap_err();
     assert_eq!(e.to_string(), "non-finite value -inf in row 1, column 0");
     let wrong_dim = gmm_core::Mixture::single(gmm_core::Gaussian::new(vec![0.0], vec![1.0]).unwrap());
-    assert!(matches!(GmmParams::new(1).init(Init::Params(wrong_dim)).fit(&data), Err(EmError::InvalidInit(_))));
+    let e = GmmParams::new(1).init(Init::Params(wrong_dim)).fit(&data).unwrap_err();
+    assert_eq!(e, EmError::InvalidInit("dimension 1 given, the data has 2 columns".into()));
 }
 
 #[test]
