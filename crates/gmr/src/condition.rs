@@ -206,8 +206,8 @@ impl Conditioner {
         if x.len() != p {
             return Err(GmrError::WrongLength { expected: p, found: x.len() });
         }
-        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            return Err(GmrError::NonFinite(i));
+        if let Some(index) = x.iter().position(|v| !v.is_finite()) {
+            return Err(GmrError::NonFinite { index, value: x[index] });
         }
         let xc = |i: usize| match &self.clamp {
             Some((lo, hi)) => x[i].clamp(lo[i], hi[i]),
@@ -246,7 +246,7 @@ impl Conditioner {
     pub fn condition_many(&self, xs: &[f64]) -> Result<Vec<Conditional>, GmrError> {
         let p = self.given.len();
         if !xs.len().is_multiple_of(p) {
-            return Err(GmrError::WrongLength { expected: p * (xs.len() / p + 1), found: xs.len() });
+            return Err(GmrError::BatchLength { given: p, found: xs.len() });
         }
         let one = |x: &[f64]| self.condition_flat(x);
         #[cfg(feature = "rayon")]

@@ -44,9 +44,24 @@ pub enum GmrError {
         /// Entries given.
         found: usize,
     },
-    /// A NaN or infinite conditioning value.
-    #[error("conditioning value {0} is not finite")]
-    NonFinite(usize),
+    /// A batch of conditioning values whose length is not a whole number of values.
+    #[error(
+        "a batch of conditioning values has {found} entries, not a multiple of the {given} conditioning dimensions"
+    )]
+    BatchLength {
+        /// Number of conditioning dimensions (entries per value).
+        given: usize,
+        /// Entries given.
+        found: usize,
+    },
+    /// A NaN or infinite entry of a conditioning value.
+    #[error("entry {index} of the conditioning value is not finite: {value}")]
+    NonFinite {
+        /// Which entry (0-based, in the order of the conditioning dimensions).
+        index: usize,
+        /// The entry.
+        value: f64,
+    },
     /// A clamping range that is not `min <= max` and finite, or of the wrong length.
     #[error("invalid clamping range: {0}")]
     InvalidClamp(String),

@@ -102,8 +102,26 @@ fn errors_for_bad_dimensions_and_values() {
     assert!(matches!(Conditioner::new(&m, &[0, 0]), Err(gmr::GmrError::RepeatedDimension(0))));
     assert!(matches!(Conditioner::new(&m, &[]), Err(gmr::GmrError::NothingGiven)));
     let c = Conditioner::new(&m, &[0]).unwrap();
-    assert!(matches!(c.condition(&[f64::NAN]), Err(gmr::GmrError::NonFinite(0))));
-    assert!(matches!(c.condition(&[1.0, 2.0]), Err(gmr::GmrError::WrongLength { .. })));
+    let e = c.condition(&[f64::NAN]).unwrap_err();
+    assert!(matches!(e, gmr::GmrError::NonFinite { index: 0, value } if value.is_nan()), "{e:?}");
+    assert_eq!(e.to_string(), "entry 0 of the conditioning value is not finite: NaN");
+    let e = c.condition(&[1.0, 2.0]).unwrap_err();
+    assert_eq!(e, gmr::GmrError::WrongLength { expected: 1, found: 2 });
+    assert_eq!(e.to_string(), "conditioning value has 2 entries, expected 1");
+    // The second entry of a two-dimensional value, and its value, are named.
+    let m3 = Mixture::single(Gaussian::new(vec![0.0; 3], vec![1.0, 0.2, 0.1, 0.2, 1.0, 0.3, 0.1, 0.3, 1.0]).unwrap());
+    let c2 = Conditioner::new(&m3, &[2, 0]).unwrap();
+    let e = c2.condition(&[0.5, f64::NEG_INFINITY]).unwrap_err();
+    assert_eq!(e, gmr::GmrError::NonFinite { index: 1, value: f64::NEG_INFINITY });
+    assert_eq!(e.to_string(), "entry 1 of the conditioning value is not finite: -inf");
+    // A batch must be a whole number of values: the constraint, not an invented length.
+    let e = c2.condition_many(&[0.5, 1.0, 2.0]).unwrap_err();
+    assert_eq!(e, gmr::GmrError::BatchLength { given: 2, found: 3 });
+    assert_eq!(
+        e.to_string(),
+        "a batch of conditioning values has 3 entries, not a multiple of the 2 conditioning dimensions"
+    );
+    assert_eq!(c2.condition_many(&[0.5, 1.0, 2.0, 3.0]).unwrap().len(), 2);
     let singular = Mixture::single(Gaussian::new(vec![0.0, 0.0], vec![0.0, 0.0, 0.0, 1.0]).unwrap());
     assert!(matches!(Conditioner::new(&singular, &[0]), Err(gmr::GmrError::SingularGiven { component: 0 })));
 }
@@ -115,7 +133,10 @@ fn clamping_holds_the_value_inside_the_data_range() {
     let far = c.condition(&[100.0]).unwrap();
     let edge = c.condition(&[4.48]).unwrap();
     assert_eq!(far, edge);
-    assert!(Conditioner::new(&m, &[0]).unwrap().with_clamp(&[1.0, 0.0], &[0.0, 1.0]).is_err());
+    let e = Conditioner::new(&m, &[0]).unwrap().with_clamp(&[1.0, 0.0], &[0.0, 1.0]).unwrap_err();
+    assert_eq!(e, gmr::GmrError::InvalidClamp("dimension 0: [1, 0]".into()));
+    let e = Conditioner::new(&m, &[0]).unwrap().with_clamp(&[0.0], &[1.0, 1.0]).unwrap_err();
+    assert_eq!(e, gmr::GmrError::InvalidClamp("expected 2 entries per bound, got 1 and 2".into()));
 }
 
 #[test]
