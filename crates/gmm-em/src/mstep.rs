@@ -36,7 +36,7 @@ pub(crate) fn stats_per_component(d: usize, diag: bool) -> usize {
 impl Model {
     /// A model from weights, means and covariances; fails when a covariance is not
     /// positive definite.
-    pub fn new(
+    pub(crate) fn new(
         weights: Vec<f64>,
         means: Vec<f64>,
         covs: Vec<f64>,
@@ -86,7 +86,7 @@ impl Model {
     /// that was run with `self` (first and second moments are about `self`'s means).
     ///
     /// `reg` (length `d`) is added to every covariance diagonal.
-    pub fn m_step(&self, stats: &[f64], reg: &[f64], iteration: usize) -> Result<Model> {
+    pub(crate) fn m_step(&self, stats: &[f64], reg: &[f64], iteration: usize) -> Result<Model> {
         let (k, d, diag) = (self.k, self.d, self.diag);
         let per = stats_per_component(d, diag);
         let mut weights = vec![0.0; k];
