@@ -1,14 +1,5 @@
-//! Mixture files: JSON with scikit-learn's field names, and postcard bytes.
-//!
-//! JSON: `{"weights": [..], "means": [[..], ..], "covariances": [[[..], ..], ..]}`.
-//! The names `weights_`, `means_` and `covariances_` (a `GaussianMixture` dumped from
-//! scikit-learn) are accepted too, unknown fields are ignored, and covariances may be
-//! given full (`K x d x d`), diagonal (`K x d`) or spherical (`K`), as scikit-learn's
-//! `covariance_type` allows; `tied` is not accepted, since a `d x d` array cannot be told
-//! from a `diag` one when `K == d`. Covariances are always written full.
-//!
-//! Postcard (`.postcard` files): the same structure (weights, means, full covariances)
-//! in postcard's compact binary encoding. See `docs/decisions.md` for why postcard.
+//! Mixture files: JSON with scikit-learn's field names, and postcard bytes (the formats:
+//! the crate docs, "Files").
 
 use crate::error::{GmmError, Result};
 use crate::gaussian::Gaussian;
@@ -185,7 +176,7 @@ impl<'de> Deserialize<'de> for Mixture {
 }
 
 impl Mixture {
-    /// Parses the JSON form (see the module docs). Errors name the line and column of
+    /// Parses the JSON form (see the crate docs, "Files"). Errors name the line and column of
     /// a syntax error, or the component and field of an invalid value.
     pub fn from_json_str(text: &str) -> Result<Mixture> {
         let raw: MixtureJsonIn =

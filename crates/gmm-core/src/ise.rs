@@ -1,10 +1,4 @@
 //! Closed-form integrated squared error between two mixtures.
-//!
-//! For Gaussians, `int N(x; a, A) N(x; b, B) dx = N(a; b, A + B)`, so for mixtures
-//! `f = sum_i w_i N_i` and `g = sum_j v_j M_j`,
-//! `ISE(f, g) = int (f - g)^2 = J(f, f) - 2 J(f, g) + J(g, g)` with
-//! `J(f, g) = sum_ij w_i v_j N(mu_i; nu_j, S_i + T_j)`.
-//! The normalised ISE, `ISE / (J(f, f) + J(g, g))`, lies in `[0, 1]`.
 
 use crate::error::{GmmError, Result};
 use crate::gaussian::Gaussian;
@@ -33,6 +27,12 @@ pub fn overlap(f: &Mixture, g: &Mixture) -> Result<f64> {
 }
 
 /// The integrated squared error `int (f - g)^2`.
+///
+/// For Gaussians, `int N(x; a, A) N(x; b, B) dx = N(a; b, A + B)`, so for mixtures
+/// `f = sum_i w_i N_i` and `g = sum_j v_j M_j`,
+/// `ISE(f, g) = int (f - g)^2 = J(f, f) - 2 J(f, g) + J(g, g)` with
+/// `J(f, g) = sum_ij w_i v_j N(mu_i; nu_j, S_i + T_j)`.
+/// The normalised ISE, `ISE / (J(f, f) + J(g, g))`, lies in `[0, 1]`.
 pub fn ise(f: &Mixture, g: &Mixture) -> Result<f64> {
     let (ff, fg, gg) = (overlap(f, f)?, overlap(f, g)?, overlap(g, g)?);
     Ok((ff - 2.0 * fg + gg).max(0.0))

@@ -34,26 +34,44 @@
 //! # }
 //! ```
 //!
-//! Matrices are row-major `Vec<f64>`; small ones go through an allocation-free kernel
-//! (see `docs/decisions.md`). Weights of a [`Mixture`] sum to 1; merging and reduction
-//! also accept weighted components of any positive total ([`merge_set`], [`reduce()`]).
+//! Matrices are row-major `Vec<f64>`; small ones go through the allocation-free
+//! kernels of [`linalg`] (see `docs/decisions.md`). Weights of a [`Mixture`] sum to 1;
+//! merging and reduction also accept weighted components of any positive total
+//! ([`merge_set`], [`reduce()`]).
+//!
+//! Every item has one path: the types and functions at the crate root, the small
+//! dense kernels in [`linalg`] and the standard-normal box kernels in [`region`], two
+//! namespaces of free functions that would crowd the root.
+//!
+//! # Files
+//!
+//! With the `serde` feature (on by default), [`Mixture::from_json_str`] and friends read
+//! and write JSON: `{"weights": [..], "means": [[..], ..], "covariances": [[[..], ..], ..]}`.
+//! The names `weights_`, `means_` and `covariances_` (a `GaussianMixture` dumped from
+//! scikit-learn) are accepted too, unknown fields are ignored, and covariances may be
+//! given full (`K x d x d`), diagonal (`K x d`) or spherical (`K`), as scikit-learn's
+//! `covariance_type` allows; `tied` is not accepted, since a `d x d` array cannot be told
+//! from a `diag` one when `K == d`. Covariances are always written full.
+//!
+//! Postcard ([`Mixture::to_postcard`], `.postcard` files): the same structure (weights,
+//! means, full covariances) in postcard's compact binary encoding. See
+//! `docs/decisions.md` for why postcard.
 
-pub mod error;
-pub mod gaussian;
+mod error;
+mod gaussian;
 #[cfg(feature = "serde")]
-pub mod io;
-pub mod ise;
+mod io;
+mod ise;
 pub mod linalg;
-pub mod merge;
-pub mod mixture;
-pub mod reduce;
+mod merge;
+mod mixture;
+mod reduce;
 pub mod region;
 
 pub use error::{GmmError, Result};
 pub use gaussian::Gaussian;
-pub use ise::{ise, normalised_ise};
-pub use linalg::log_sum_exp;
+pub use ise::{ise, normalised_ise, overlap};
 pub use merge::{merge_pair, merge_set};
-pub use mixture::Mixture;
-pub use reduce::{Merge, ReduceOptions, Reducer, Reduction, reduce, reduce_reference, runnalls_cost};
-pub use region::{BoxProbability, BoxRegion};
+pub use mixture::{Mixture, WEIGHT_SUM_TOL};
+pub use reduce::{COST_REGULARISATION, Merge, RANGE_RTOL, ReduceOptions, Reducer, Reduction, reduce, runnalls_cost};
+pub use region::boxes::{BoxProbability, BoxRegion};

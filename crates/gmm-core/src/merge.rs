@@ -1,15 +1,15 @@
 //! Moment-preserving merges of weighted Gaussian components.
-//!
-//! Merging replaces components by one Gaussian with the same total weight, mean and
-//! covariance (law of total covariance), so any statistic that depends only on the
-//! first two moments of the mixture is left unchanged. This is the merge of Runnalls
-//! (2007), eq. (17) of the paper.
 
 use crate::error::{GmmError, Result};
 use crate::gaussian::Gaussian;
 use crate::mixture::check_components;
 
 /// Merges `(wi, gi)` and `(wj, gj)` into one component of weight `wi + wj`.
+///
+/// Merging replaces components by one Gaussian with the same total weight, mean and
+/// covariance (law of total covariance), so any statistic that depends only on the
+/// first two moments of the mixture is left unchanged. This is the merge of Runnalls
+/// (2007), eq. (17) of the paper.
 ///
 /// `mu = (wi mu_i + wj mu_j) / w`,
 /// `S = (wi S_i + wj S_j) / w + (wi wj / w^2) (mu_i - mu_j)(mu_i - mu_j)^T`.

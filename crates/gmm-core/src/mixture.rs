@@ -273,7 +273,7 @@ impl Mixture {
         self.weights.iter().sum()
     }
 
-    /// Runnalls' greedy reduction to at most `max_components` (see [`mod@crate::reduce`]).
+    /// Runnalls' greedy reduction to at most `max_components` (the method: [`Reducer`](crate::Reducer)).
     pub fn reduce(&self, max_components: usize) -> Result<Mixture> {
         let r = self.reduce_with(&ReduceOptions::new(max_components))?;
         Ok(r.into_mixture())

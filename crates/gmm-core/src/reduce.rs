@@ -1,48 +1,4 @@
-//! Runnalls' greedy Kullback–Leibler-bound mixture reduction.
-//!
-//! Runnalls (2007) bounds the KL divergence caused by merging components `i` and `j`
-//! (moment-preserving, see [`crate::merge`]) by
-//!
-//! `B(i, j) = 1/2 [ (wi + wj) ln det S_ij - wi ln det S_i - wj ln det S_j ]`
-//!
-//! (eq. 18 of the paper, with the factor 1/2 kept). The greedy reduction repeatedly
-//! merges the pair of least cost until the target count is reached.
-//!
-//! # Cost of the implementation
-//! Pair costs are cached in a table and each row keeps its best partner; after a merge
-//! only the merged component's costs are recomputed (and the rows whose best partner
-//! was one of the merged pair are rescanned). `ln det` of every component is cached. A
-//! reduction of `n` to `m` components thus costs `O(n^2)` cost evaluations for the
-//! initial table plus `O(n)` per merge.
-//!
-//! A cost is one `r x r` merge and `ln det`. The costs of one component against all
-//! others are computed eight at a time, side by side (one component broadcast, the
-//! others read from a lane-blocked copy), with a square-root-free `L D L^T`
-//! factorisation and one `ln` of the product of the pivots. See `docs/decisions.md`
-//! ("Runnalls' cost kernel") for what this buys.
-//!
-//! # Tie-break
-//! The pair with the smallest cost is merged; among exactly equal costs, the pair
-//! `(i, j)`, `i < j`, with the smallest `i`, then the smallest `j`. Indices are
-//! *labels*: input positions, the merged component keeping the smaller label. The
-//! survivors are returned in ascending label order.
-//!
-//! # Singular covariances
-//! A state known exactly and pushed through `x' = A x + B u` has singular covariances
-//! for several steps (rank 2, 4, 5 for the paper's multi-rotor), so `ln det S = -inf`
-//! and the textbook cost is `NaN`. The costs are therefore evaluated in the *common
-//! range* of the components: the span of the mixture's total covariance, which
-//! contains every component's covariance range and every difference of means. When
-//! that covariance is numerically singular, the components are projected onto the
-//! eigenvectors whose eigenvalues exceed `1e-12` of the largest, and the cost uses the
-//! log pseudo-determinant there. This is exact for propagated point masses (the
-//! mixture lives on an affine subspace, and KL divergences are those on the subspace).
-//! Components that are still singular inside that range (a point mass among spread
-//! components) would make the cost infinite or `NaN`, so every `ln det` in the cost is
-//! taken of `S + delta I` with `delta = 1e-12 x` the largest diagonal entry of the
-//! projected total covariance: a relative perturbation of the cost of order `1e-12`
-//! for well-conditioned components, and a large finite cost for merging a point mass
-//! into a spread component. The merges themselves are always exact and in the full space.
+//! Runnalls' greedy Kullback–Leibler-bound mixture reduction (the method: [`Reducer`]).
 
 use crate::error::{GmmError, Result};
 use crate::gaussian::Gaussian;
@@ -50,9 +6,14 @@ use crate::linalg::{self, packed_index, packed_len};
 use crate::merge::{RawComponent, merge_pair_raw};
 use crate::mixture::{Mixture, check_components};
 
-/// Eigenvalues below this fraction of the largest are the null space (see module docs).
+#[cfg(test)]
+mod reference;
+
+/// Eigenvalues below this fraction of the largest are the null space (see [`Reducer`],
+/// "Singular covariances").
 pub const RANGE_RTOL: f64 = 1e-12;
-/// `delta = COST_REGULARISATION x` the largest diagonal entry of the projected total covariance.
+/// `delta = COST_REGULARISATION x` the largest diagonal entry of the projected total
+/// covariance (see [`Reducer`], "Singular covariances").
 pub const COST_REGULARISATION: f64 = 1e-12;
 
 /// Options of a reduction.
@@ -98,7 +59,7 @@ pub struct Merge {
     pub i: usize,
     /// The label merged away.
     pub j: usize,
-    /// Runnalls' cost `B(i, j)` of this merge (as evaluated, see the module docs).
+    /// Runnalls' cost `B(i, j)` of this merge (as evaluated, see [`Reducer`]).
     pub cost: f64,
 }
 
@@ -142,7 +103,8 @@ fn flatten(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) ->
     Ok((weights.to_vec(), means, covs))
 }
 
-/// Greedy Runnalls reduction of weighted components (any positive total weight).
+/// Greedy Runnalls reduction of weighted components (any positive total weight); the
+/// method, its tie-break and its handling of singular covariances: [`Reducer`].
 pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Reduction> {
     let (mut w, mut means, mut covs) = flatten(weights, components, options)?;
     let mut reducer = Reducer::new(components[0].dim());
@@ -150,39 +112,57 @@ pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions)
     Ok(reducer.finish(w, &means, &covs))
 }
 
-/// Reference reduction that recomputes every pair cost before every merge: `O(n^3)`
-/// cost evaluations. Same costs, same tie-break, no cache; for testing [`reduce`].
-pub fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Reduction> {
-    let (mut w, mut means, mut covs) = flatten(weights, components, options)?;
-    let mut r = Reducer::new(components[0].dim());
-    let n = w.len();
-    r.prepare(&w, &means, &covs);
-    while r.active_count > options.max_components {
-        let mut best: Option<(f64, usize, usize)> = None;
-        for i in 0..n {
-            for j in i + 1..n {
-                if r.active[i] && r.active[j] {
-                    let c = r.pair_cost(&w, i, j);
-                    if best.is_none_or(|(bc, _, _)| c < bc) {
-                        best = Some((c, i, j));
-                    }
-                }
-            }
-        }
-        let Some((cost, i, j)) = best else { break };
-        if options.threshold.is_some_and(|t| cost > t) {
-            break;
-        }
-        let log_det = r.merged_log_det(w[i], w[j], i, j);
-        r.apply_merge(&mut w, &mut means, &mut covs, Merge { i, j, cost }, log_det);
-    }
-    Ok(r.finish(w, &means, &covs))
-}
-
-/// A reusable reduction workspace: after the first use at a given size it allocates
-/// nothing, so a prediction loop can reduce every step without touching the heap.
+/// Runnalls' greedy Kullback–Leibler-bound reduction, as a reusable workspace: after
+/// the first use at a given size it allocates nothing, so a prediction loop can reduce
+/// every step without touching the heap. [`reduce()`](crate::reduce()) and
+/// [`Mixture::reduce`] run it on [`Gaussian`]s.
 ///
-/// Memory: two `n x n` tables of `f64` (the pair costs and their merged `ln det`s),
+/// Runnalls (2007) bounds the KL divergence caused by merging components `i` and `j`
+/// (moment-preserving, see [`merge_pair`](crate::merge_pair)) by
+///
+/// `B(i, j) = 1/2 [ (wi + wj) ln det S_ij - wi ln det S_i - wj ln det S_j ]`
+///
+/// (eq. 18 of the paper, with the factor 1/2 kept). The greedy reduction repeatedly
+/// merges the pair of least cost until the target count is reached.
+///
+/// # Cost of the implementation
+/// Pair costs are cached in a table and each row keeps its best partner; after a merge
+/// only the merged component's costs are recomputed (and the rows whose best partner
+/// was one of the merged pair are rescanned). `ln det` of every component is cached. A
+/// reduction of `n` to `m` components thus costs `O(n^2)` cost evaluations for the
+/// initial table plus `O(n)` per merge.
+///
+/// A cost is one `r x r` merge and `ln det`. The costs of one component against all
+/// others are computed eight at a time, side by side (one component broadcast, the
+/// others read from a lane-blocked copy), with a square-root-free `L D L^T`
+/// factorisation and one `ln` of the product of the pivots. See `docs/decisions.md`
+/// ("Runnalls' cost kernel") for what this buys.
+///
+/// # Tie-break
+/// The pair with the smallest cost is merged; among exactly equal costs, the pair
+/// `(i, j)`, `i < j`, with the smallest `i`, then the smallest `j`. Indices are
+/// *labels*: input positions, the merged component keeping the smaller label. The
+/// survivors are returned in ascending label order.
+///
+/// # Singular covariances
+/// A state known exactly and pushed through `x' = A x + B u` has singular covariances
+/// for several steps (rank 2, 4, 5 for the paper's multi-rotor), so `ln det S = -inf`
+/// and the textbook cost is `NaN`. The costs are therefore evaluated in the *common
+/// range* of the components: the span of the mixture's total covariance, which
+/// contains every component's covariance range and every difference of means. When
+/// that covariance is numerically singular, the components are projected onto the
+/// eigenvectors whose eigenvalues exceed `1e-12` of the largest, and the cost uses the
+/// log pseudo-determinant there. This is exact for propagated point masses (the
+/// mixture lives on an affine subspace, and KL divergences are those on the subspace).
+/// Components that are still singular inside that range (a point mass among spread
+/// components) would make the cost infinite or `NaN`, so every `ln det` in the cost is
+/// taken of `S + delta I` with `delta = 1e-12 x` the largest diagonal entry of the
+/// projected total covariance: a relative perturbation of the cost of order `1e-12`
+/// for well-conditioned components, and a large finite cost for merging a point mass
+/// into a spread component. The merges themselves are always exact and in the full space.
+///
+/// # Memory
+/// Two `n x n` tables of `f64` (the pair costs and their merged `ln det`s),
 /// 18 KB each for `n = 48`, 144 MB together for `n = 3000`.
 #[derive(Debug, Clone)]
 pub struct Reducer {
@@ -515,41 +495,6 @@ impl Reducer {
         }
     }
 
-    /// The cost of merging active components `i < j` in the cost space, one pair at a
-    /// time (the reference reducer's path; the same bits as a lane of a row).
-    fn pair_cost(&mut self, weights: &[f64], i: usize, j: usize) -> f64 {
-        let (wi, wj) = (weights[i], weights[j]);
-        let lij = self.merged_log_det(wi, wj, i, j);
-        self.cost_from(wi, wj, lij, i, j)
-    }
-
-    /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`.
-    fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
-        let (r, (ms, cs)) = (self.r, self.strides());
-        let w = wi + wj;
-        let (a, b) = (wi / w, wj / w);
-        let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
-        let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
-        let delta = self.delta;
-        macro_rules! one {
-            ($r:literal, $p:literal) => {{
-                let load = |e: usize| Lanes([if e < $r { mj[e] } else { sj[e - $r] }]);
-                merged_log_det_lanes::<$r, $p, 1>(Lanes([a]), Lanes([b]), fixed(mi), fixed(si), load, delta)[0]
-            }};
-        }
-        match r {
-            1 => one!(1, 1),
-            2 => one!(2, 3),
-            3 => one!(3, 6),
-            4 => one!(4, 10),
-            5 => one!(5, 15),
-            6 => one!(6, 21),
-            7 => one!(7, 28),
-            8 => one!(8, 36),
-            _ => merged_log_det_dyn(PackedPair { r, a, b, mi, mj, si, sj }, delta, &mut self.scratch_c),
-        }
-    }
-
     /// One row over the active positions `p >= from` (`from` a multiple of [`LANES`]),
     /// into `self.row[p]`: the cost of merging
     /// label `c` with the component at `p` ([`Row::Costs`]), or each position's own
@@ -558,7 +503,8 @@ impl Reducer {
     ///
     /// Rows run [`LANES`] positions at a time under `pulp`'s runtime CPU dispatch (the
     /// lanes compile for AVX2 where the CPU has it; the IEEE operations, and so the
-    /// bits, are those of [`Reducer::pair_cost`] on every path).
+    /// bits, are those of the one-pair path of the test-only reference reducer on every
+    /// path: `reduce/reference.rs`).
     fn row(&mut self, c: usize, from: usize, mode: Row) {
         if self.row.len() < self.columns.stride {
             self.row.resize(self.columns.stride, 0.0);
@@ -633,12 +579,6 @@ impl Reducer {
             let cost = Lanes::splat(0.5) * ((w * ld - first) - second);
             *out = cost.0.map(|v| if v.is_nan() { f64::INFINITY } else { v });
         }
-    }
-
-    /// `B(i, j)`, `i < j`, from the merged `ln det`.
-    #[inline(always)]
-    fn cost_from(&self, wi: f64, wj: f64, lij: f64, i: usize, j: usize) -> f64 {
-        cost_of(wi, wj, lij, self.log_dets[i], self.log_dets[j])
     }
 
     #[inline(always)]

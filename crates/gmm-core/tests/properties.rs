@@ -1,6 +1,7 @@
 //! Property tests of merging and reduction: the identities Runnalls' method rests on.
+//! (The cached reducer against the brute-force one: `src/reduce/reference.rs`.)
 
-use gmm_core::{Gaussian, Mixture, ReduceOptions, merge_pair, merge_set, reduce, reduce_reference, runnalls_cost};
+use gmm_core::{Gaussian, Mixture, ReduceOptions, merge_pair, merge_set, reduce, runnalls_cost};
 use proptest::prelude::*;
 
 /// A random SPD covariance `G G^T / d + eps I` from entries `g` (d x d).
@@ -106,49 +107,6 @@ proptest! {
         let before: f64 = w.iter().zip(&c).map(|(w, g)| w * log_det(g)).sum();
         let want = 0.5 * (after - before);
         prop_assert!((sum - want).abs() <= 1e-8 * want.abs().max(1.0), "{sum} vs {want}");
-    }
-
-    #[test]
-    fn cached_reducer_matches_brute_force((w, c) in components(2..16, 3), target in 1usize..8) {
-        let opts = ReduceOptions::new(target);
-        let fast = reduce(&w, &c, &opts).unwrap();
-        let slow = reduce_reference(&w, &c, &opts).unwrap();
-        prop_assert_eq!(fast.merges, slow.merges);
-        prop_assert_eq!(fast.labels, slow.labels);
-        prop_assert_eq!(fast.weights, slow.weights);
-        prop_assert_eq!(fast.components, slow.components);
-    }
-
-    #[test]
-    fn cached_reducer_matches_brute_force_in_6d_over_several_lane_blocks((w, c) in components(17..34, 6), target in 1usize..12) {
-        // Rows span several lane blocks and the column layout is compacted after every
-        // merge; the result must still be the brute-force reducer's, bit for bit.
-        let opts = ReduceOptions::new(target);
-        let fast = reduce(&w, &c, &opts).unwrap();
-        let slow = reduce_reference(&w, &c, &opts).unwrap();
-        prop_assert_eq!(fast.merges, slow.merges);
-        prop_assert_eq!(fast.weights, slow.weights);
-        prop_assert_eq!(fast.components, slow.components);
-    }
-
-    #[test]
-    fn cached_reducer_matches_brute_force_on_a_subspace((w, c) in components(2..12, 2), target in 1usize..6) {
-        // Embed 2-D components in 3-D along a tilted plane: every covariance is singular,
-        // so the costs go through the common-range projection.
-        let embed = [0.6, 0.0, 0.0, 0.8, 0.8, -0.6];
-        let lifted: Vec<Gaussian> = c.iter().map(|g| g.affine(&embed, &[1.0, 2.0, 3.0]).unwrap()).collect();
-        prop_assert!(lifted.iter().all(Gaussian::is_singular));
-        let opts = ReduceOptions::new(target);
-        let fast = reduce(&w, &lifted, &opts).unwrap();
-        let slow = reduce_reference(&w, &lifted, &opts).unwrap();
-        prop_assert_eq!(&fast.merges, &slow.merges);
-        prop_assert_eq!(&fast.components, &slow.components);
-        // The projected costs equal the exact costs of the 2-D originals (pseudo-determinant).
-        let flat = reduce(&w, &c, &opts).unwrap();
-        prop_assert_eq!(fast.merges.iter().map(|m| (m.i, m.j)).collect::<Vec<_>>(), flat.merges.iter().map(|m| (m.i, m.j)).collect::<Vec<_>>());
-        for (a, b) in fast.merges.iter().zip(&flat.merges) {
-            prop_assert!((a.cost - b.cost).abs() <= 1e-8 * b.cost.abs().max(1.0), "{} vs {}", a.cost, b.cost);
-        }
     }
 
     #[test]

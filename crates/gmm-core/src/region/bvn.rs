@@ -1,35 +1,4 @@
-//! Standard bivariate normal probabilities (unit variances, correlation
-//! `rho`), accurate in relative terms far into the tails.
-//!
-//! Two algorithms:
-//!
-//! * **Fast path**: A. Genz's `BVND` (Genz 2004, "Numerical computation of
-//!   rectangular bivariate and trivariate normal and t probabilities",
-//!   Statistics and Computing 14:251-260), i.e. the Drezner & Wesolowsky
-//!   (1989) integral over the correlation with 6/12/20-point Gauss-Legendre
-//!   rules, plus Genz's asymptotic expansion for `|rho| >= 0.925`. Its
-//!   absolute error is about 1e-16, so a rectangle obtained by four-term
-//!   inclusion-exclusion is accurate in *relative* terms only when it is not
-//!   small. It is used when the result is at least [`FAST_PATH_MIN`].
-//! * **Robust path**: the rectangle as a one-dimensional integral of the
-//!   conditional probability,
-//!   `P = int_{l1}^{u1} phi(x) [Phi((u2 - rho x)/s) - Phi((l2 - rho x)/s)] dx`
-//!   with `s = sqrt(1 - rho^2)`, where the bracket is computed by
-//!   [`log_norm_interval`] (no cancellation in either tail, nor for narrow
-//!   intervals). The integrand is log-concave (it is a marginal of a
-//!   log-concave density restricted to a convex set), so it is integrated in
-//!   log space relative to its maximum: find the mode by golden-section
-//!   search, truncate where the log integrand has dropped by about 50 (a
-//!   relative truncation, valid at any scale of the mass), and apply adaptive
-//!   Gauss-Kronrod (7/15) subdivision to a relative tolerance of 1e-13.
-//!
-//! Exact special cases: `rho = 0` is a product of 1-D intervals and
-//! `rho = ±1` puts all mass on the line `y = ±x`.
-//!
-//! # Inputs
-//! Bounds may be infinite; `rho` is clamped to `[-1, 1]`. An empty box
-//! (`upper <= lower` in any coordinate) has probability 0. Callers validate
-//! that no argument is NaN (checked only by `debug_assert!`).
+//! Standard bivariate normal rectangles (method: the parent module's docs).
 
 // The quadrature tables are published values, kept digit for digit.
 #![allow(clippy::excessive_precision)]
@@ -39,7 +8,7 @@ use super::normal::{TWO_PI, log_norm_interval, log_norm_interval_width, log_norm
 /// Smallest fast-path result accepted without the robust integration. The
 /// four-term inclusion-exclusion carries an absolute error of a few 1e-16,
 /// i.e. at most ~1e-11 relative at this size, well inside the 1e-10 target.
-pub const FAST_PATH_MIN: f64 = 1e-4;
+pub(crate) const FAST_PATH_MIN: f64 = 1e-4;
 
 /// Gauss-Legendre half-rules (weights, positive nodes) on `[-1, 1]` with
 /// 6, 12 and 20 points, as used by Genz's `BVND`.
@@ -229,7 +198,7 @@ pub fn bvn_upper(h: f64, k: f64, rho: f64) -> f64 {
 /// result is at least 1e-300: in the body through Genz's inclusion-exclusion
 /// (about 0.3 us), elsewhere (tails, boxes much narrower than 1, boxes
 /// against a strong correlation) through the robust log-space integral
-/// described in the module docs. Returns 0 for an empty box.
+/// described in the [`crate::region`] docs. Returns 0 for an empty box.
 pub fn bvn_rect(lower: [f64; 2], upper: [f64; 2], rho: f64) -> f64 {
     match classify(lower, upper, rho) {
         Rect::Empty => 0.0,

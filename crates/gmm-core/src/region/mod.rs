@@ -1,41 +1,135 @@
-//! Probability mass of axis-aligned boxes, accurate in relative terms deep in the tails.
+//! Probability mass of axis-aligned boxes, accurate in relative terms deep in the tails:
+//! the standard-normal kernels in one, two and more dimensions, and the raw form of
+//! [`Gaussian::box_probability`](crate::Gaussian::box_probability).
 //!
 //! A collision probability is the predicted mass in a danger-zone rectangle, and users
 //! compare it with thresholds of `1e-6` and below, so it must be right in *relative*
 //! terms. The kernels:
 //!
-//! * [`normal`]: the standard normal in 1-D (`Phi`, `ln Phi`, interval probabilities),
-//!   from W. J. Cody's rational approximations of `erfc`, accurate in both tails and
-//!   for intervals much narrower than one standard deviation.
-//! * [`bvn`]: standard bivariate normal rectangles by Genz's method (Drezner–Wesolowsky
-//!   with Gauss–Legendre; Genz 2004), switching to a log-space integral of
-//!   `phi(x) [Phi(b(x)) - Phi(a(x))]` where the four-term inclusion–exclusion cancels
-//!   (tails, strong correlation across the ridge, tiny boxes). Exact to `1e-15`
-//!   absolute and `1e-10` relative wherever `P >= 1e-300` (checked against 60-digit
-//!   mpmath references in `fixtures/region`).
-//! * [`mvn`]: three and more dimensions by Genz's randomised lattice quasi-Monte-Carlo,
-//!   with an error estimate: **approximate**.
+//! * [`norm_cdf`], [`norm_sf`], [`log_norm_cdf`], [`norm_interval`], ...: the standard
+//!   normal in 1-D (`Phi`, `ln Phi`, interval probabilities), from W. J. Cody's rational
+//!   approximations of `erfc`, accurate in both tails and for intervals much narrower
+//!   than one standard deviation.
+//! * [`bvn_rect`], [`log_bvn_rect`], [`bvn_upper`]: standard bivariate normal
+//!   rectangles by Genz's method (Drezner–Wesolowsky with Gauss–Legendre; Genz 2004),
+//!   switching to a log-space integral of `phi(x) [Phi(b(x)) - Phi(a(x))]` where the
+//!   four-term inclusion–exclusion cancels (tails, strong correlation across the ridge,
+//!   tiny boxes). Exact to `1e-15` absolute and `1e-10` relative wherever
+//!   `P >= 1e-300` (checked against 60-digit mpmath references in `fixtures/region`).
+//! * [`mvn_rect_qmc`]: three and more dimensions by Genz's randomised lattice
+//!   quasi-Monte-Carlo, with an error estimate: **approximate**.
 //!
-//! [`BoxRegion`] names the dimensions and bounds; [`Gaussian::box_probability`] and
-//! [`Mixture::box_probability`] standardise and dispatch. Singular covariances are
+//! [`BoxRegion`](crate::BoxRegion) names the dimensions and bounds; [`Gaussian::box_probability`](crate::Gaussian::box_probability) and
+//! [`Mixture::box_probability`](crate::Mixture::box_probability) standardise and dispatch ([`box_probability_raw`] does
+//! the same on a caller's raw mean and covariance). Singular covariances are
 //! handled exactly in 1-D and 2-D (a coordinate with zero variance is a point: its
 //! constraint is an indicator, with the bounds inclusive), and through zero pivots in
 //! the quasi-Monte-Carlo factor above.
+//!
+//! This module is a namespace for these kernels (its files are private; every item has
+//! one path, `gmm_core::region::...`); [`BoxRegion`](crate::BoxRegion) and [`BoxProbability`](crate::BoxProbability) live at the
+//! crate root.
+//!
+//! # One dimension
+//!
+//! Everything is built on W. J. Cody's rational Chebyshev approximations to
+//! `erf`, `erfc` and the scaled `erfcx(x) = exp(x^2) erfc(x)` (Cody 1969,
+//! "Rational Chebyshev approximations for the error function", Math. Comp.
+//! 23:631-637; the coefficients are those of `CALERF` in ACM TOMS Algorithm
+//! 715, Cody 1993), which are accurate to about 1e-16 relative.
+//!
+//! The key to tail accuracy is never to evaluate `erfc(x / sqrt 2)` directly:
+//! rounding `x / sqrt 2` perturbs the argument by one ulp, which the steep
+//! factor `exp(-x^2/2)` amplifies into a relative error of about `x^2 * 1e-16`
+//! (1.6e-13 at x = 38). Instead the upper tail is factored as
+//! `Q(x) = 0.5 * exp(-x^2/2) * erfcx(x / sqrt 2)`: `erfcx` is flat (relative
+//! condition number about 1), and `exp(-x^2/2)` is evaluated with `x` split
+//! into a short head and a tail so that the large part of the exponent is
+//! exact (the same trick Cody uses with `AINT(16 x) / 16`).
+//!
+//! ## Inputs
+//! These are pure functions on `f64`. Callers are expected to pass non-NaN
+//! arguments (the region code validates its inputs); NaN inputs are not
+//! diagnosed beyond `debug_assert!`, and the outputs for them are unspecified.
+//! Infinite arguments are fully supported.
+//!
+//! # Two dimensions
+//!
+//! Standard bivariate normal probabilities (unit variances, correlation
+//! `rho`), accurate in relative terms far into the tails.
+//!
+//! Two algorithms:
+//!
+//! * **Fast path**: A. Genz's `BVND` (Genz 2004, "Numerical computation of
+//!   rectangular bivariate and trivariate normal and t probabilities",
+//!   Statistics and Computing 14:251-260), i.e. the Drezner & Wesolowsky
+//!   (1989) integral over the correlation with 6/12/20-point Gauss-Legendre
+//!   rules, plus Genz's asymptotic expansion for `|rho| >= 0.925`. Its
+//!   absolute error is about 1e-16, so a rectangle obtained by four-term
+//!   inclusion-exclusion is accurate in *relative* terms only when it is not
+//!   small. It is used when the result is at least `1e-4`.
+//! * **Robust path**: the rectangle as a one-dimensional integral of the
+//!   conditional probability,
+//!   `P = int_{l1}^{u1} phi(x) [Phi((u2 - rho x)/s) - Phi((l2 - rho x)/s)] dx`
+//!   with `s = sqrt(1 - rho^2)`, where the bracket is computed by
+//!   [`log_norm_interval`] (no cancellation in either tail, nor for narrow
+//!   intervals). The integrand is log-concave (it is a marginal of a
+//!   log-concave density restricted to a convex set), so it is integrated in
+//!   log space relative to its maximum: find the mode by golden-section
+//!   search, truncate where the log integrand has dropped by about 50 (a
+//!   relative truncation, valid at any scale of the mass), and apply adaptive
+//!   Gauss-Kronrod (7/15) subdivision to a relative tolerance of 1e-13.
+//!
+//! Exact special cases: `rho = 0` is a product of 1-D intervals and
+//! `rho = ±1` puts all mass on the line `y = ±x`.
+//!
+//! ## Inputs
+//! Bounds may be infinite; `rho` is clamped to `[-1, 1]`. An empty box
+//! (`upper <= lower` in any coordinate) has probability 0. Callers validate
+//! that no argument is NaN (checked only by `debug_assert!`).
+//!
+//! # Three and more dimensions
+//!
+//! Multivariate normal box probabilities (any dimension, meant for `d >= 3`)
+//! by randomised quasi-Monte-Carlo.
+//!
+//! Method: A. Genz's separation-of-variables transformation (Genz 1992,
+//! "Numerical computation of multivariate normal probabilities", J. Comput.
+//! Graph. Stat. 1:141-149). With `X = L Z` (`L` lower Cholesky), the box
+//! probability becomes an integral over the unit cube `[0,1]^{d-1}`:
+//!
+//! ```text
+//! e_i(w) = P(a_i < Z_i < b_i),  a_i = (lower_i - sum_{j<i} L_ij y_j) / L_ii  (b_i likewise)
+//! y_i    = the w_i-quantile of Z_i restricted to (a_i, b_i)
+//! P      = E_w[ prod_i e_i(w) ]
+//! ```
+//!
+//! The expectation is estimated with a Richtmyer (Kronecker) rank-1 rule
+//! `w_k = frac(k sqrt(p_j) + u_j)` (`p_j` the `j`-th prime), periodised by
+//! the baker's (tent) transform with antithetic pairs, and randomised by
+//! `n_shifts` independent uniform shifts `u` drawn from `ChaCha8Rng` — the
+//! scheme of Genz's `QSIMVN`. The shifts give an unbiased estimate and an
+//! honest standard error.
+//!
+//! The per-step probabilities use the tail-accurate [`norm_interval`], and
+//! the conditional quantile is taken in whichever tail the interval lies,
+//! so boxes away from the centre keep their relative accuracy.
+//!
+//! No variable reordering is done (it would need a new Cholesky factor);
+//! callers wanting Genz's variance-reducing reordering should permute the
+//! variables (most constrained first) before factorising.
 
-pub mod bvn;
-pub mod mvn;
-pub mod normal;
+pub(crate) mod boxes;
+mod bvn;
+mod mvn;
+mod normal;
 
+pub use boxes::box_probability_raw;
 pub use bvn::{bvn_rect, bvn_upper, log_bvn_rect};
 pub use mvn::mvn_rect_qmc;
 pub use normal::{
     log_norm_cdf, log_norm_interval, log_norm_pdf, norm_cdf, norm_interval, norm_pdf, norm_quantile, norm_sf,
 };
-
-use crate::error::{GmmError, Result};
-use crate::gaussian::Gaussian;
-use crate::linalg;
-use crate::mixture::Mixture;
 
 /// Lattice points a shift of the quasi-Monte-Carlo estimate (d >= 3).
 pub const QMC_POINTS: usize = 4096;
@@ -44,264 +138,3 @@ pub const QMC_POINTS: usize = 4096;
 pub const QMC_SHIFTS: usize = 16;
 /// Seed of the quasi-Monte-Carlo shifts: results are deterministic.
 pub const QMC_SEED: u64 = 0x5eed_b0c5;
-
-/// An axis-aligned box over chosen dimensions; the other dimensions are free.
-#[derive(Debug, Clone, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize))]
-pub struct BoxRegion {
-    dims: Vec<usize>,
-    lower: Vec<f64>,
-    upper: Vec<f64>,
-}
-
-impl BoxRegion {
-    /// The box `lower[i] <= x[dims[i]] <= upper[i]`; bounds may be infinite, not NaN,
-    /// and `lower <= upper`. Dimensions must be distinct.
-    pub fn new(dims: Vec<usize>, lower: Vec<f64>, upper: Vec<f64>) -> Result<Self> {
-        if dims.is_empty() {
-            return Err(GmmError::InvalidArgument("a box needs at least one dimension".into()));
-        }
-        for (what, v) in [("lower", &lower), ("upper", &upper)] {
-            if v.len() != dims.len() {
-                return Err(GmmError::DimensionMismatch {
-                    what: format!("{what} bounds"),
-                    expected: dims.len(),
-                    found: v.len(),
-                });
-            }
-            if v.iter().any(|x| x.is_nan()) {
-                return Err(GmmError::NonFinite { what: format!("{what} bounds (NaN)") });
-            }
-        }
-        for (k, &d) in dims.iter().enumerate() {
-            if dims[..k].contains(&d) {
-                return Err(GmmError::InvalidArgument(format!("dimension {d} given twice")));
-            }
-            if lower[k] > upper[k] {
-                return Err(GmmError::InvalidArgument(format!(
-                    "lower bound {} exceeds upper bound {} in dimension {d}",
-                    lower[k], upper[k]
-                )));
-            }
-        }
-        Ok(BoxRegion { dims, lower, upper })
-    }
-
-    /// A box on dimensions `[0, 1]` (a position) from `x` and `y` ranges.
-    pub fn xy(x: [f64; 2], y: [f64; 2]) -> Result<Self> {
-        Self::new(vec![0, 1], vec![x[0], y[0]], vec![x[1], y[1]])
-    }
-
-    /// Whether the point `x` lies in the box (bounds included); `false` when `x` is too
-    /// short to have one of the box's dimensions.
-    pub fn contains(&self, x: &[f64]) -> bool {
-        self.dims
-            .iter()
-            .zip(&self.lower)
-            .zip(&self.upper)
-            .all(|((&d, l), h)| x.get(d).is_some_and(|v| l <= v && v <= h))
-    }
-
-    /// The constrained dimensions.
-    pub fn dims(&self) -> &[usize] {
-        &self.dims
-    }
-
-    /// The lower bounds.
-    pub fn lower(&self) -> &[f64] {
-        &self.lower
-    }
-
-    /// The upper bounds.
-    pub fn upper(&self) -> &[f64] {
-        &self.upper
-    }
-
-    /// Checks that every constrained dimension is below `d`.
-    pub fn check_dim(&self, d: usize) -> Result<()> {
-        match self.dims.iter().find(|&&i| i >= d) {
-            Some(&index) => Err(GmmError::IndexOutOfRange { what: "box dimension", index, len: d }),
-            None => Ok(()),
-        }
-    }
-}
-
-/// A box probability, with an error estimate when it is approximate (d >= 3).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BoxProbability {
-    /// The probability.
-    pub probability: f64,
-    /// Three standard errors of the quasi-Monte-Carlo estimate; `None` when exact.
-    pub error_estimate: Option<f64>,
-}
-
-impl Gaussian {
-    /// The probability that `x` lies in `region`.
-    pub fn box_probability(&self, region: &BoxRegion) -> Result<BoxProbability> {
-        region.check_dim(self.dim())?;
-        Ok(box_probability_raw(self.mean(), self.covariance(), self.dim(), region))
-    }
-}
-
-/// [`Gaussian::box_probability`] on a raw mean and row-major covariance of dimension
-/// `d` that the caller has validated, with `region`'s dimensions below `d`. Allocates
-/// nothing for boxes over one or two dimensions, so a prediction loop can call it
-/// every step.
-pub fn box_probability_raw(mean: &[f64], cov: &[f64], d: usize, region: &BoxRegion) -> BoxProbability {
-    let dims = region.dims();
-    let exact = |p: f64| BoxProbability { probability: p.clamp(0.0, 1.0), error_estimate: None };
-    match *dims {
-        [i] => exact(interval(region.lower[0] - mean[i], region.upper[0] - mean[i], cov[i * d + i])),
-        [i, j] => {
-            let lo = [region.lower[0] - mean[i], region.lower[1] - mean[j]];
-            let hi = [region.upper[0] - mean[i], region.upper[1] - mean[j]];
-            exact(rectangle(&lo, &hi, &[cov[i * d + i], cov[i * d + j], cov[j * d + i], cov[j * d + j]]))
-        }
-        _ => {
-            let p = dims.len();
-            let lo: Vec<f64> = region.lower.iter().zip(dims).map(|(l, &i)| l - mean[i]).collect();
-            let hi: Vec<f64> = region.upper.iter().zip(dims).map(|(u, &i)| u - mean[i]).collect();
-            let sub: Vec<f64> = dims.iter().flat_map(|&i| dims.iter().map(move |&j| cov[i * d + j])).collect();
-            let mut l = vec![0.0; p * p];
-            linalg::semidefinite_cholesky(&sub, p, &mut l);
-            let (est, err) = mvn_rect_qmc(&lo, &hi, &l, QMC_POINTS, QMC_SHIFTS, QMC_SEED);
-            BoxProbability { probability: est.clamp(0.0, 1.0), error_estimate: Some(err) }
-        }
-    }
-}
-
-impl Mixture {
-    /// The probability that `x` lies in `region`: the weighted sum of the components'
-    /// (error estimates, when approximate, add up the same way).
-    pub fn box_probability(&self, region: &BoxRegion) -> Result<BoxProbability> {
-        let mut total = 0.0;
-        let mut error: Option<f64> = None;
-        for (w, g) in self.weights().iter().zip(self.components()) {
-            let b = g.box_probability(region)?;
-            total += w * b.probability;
-            if let Some(e) = b.error_estimate {
-                *error.get_or_insert(0.0) += w * e;
-            }
-        }
-        Ok(BoxProbability { probability: total.clamp(0.0, 1.0), error_estimate: error })
-    }
-}
-
-/// Is the point `0` inside `[lo, hi]` (a zero-variance coordinate)?
-fn contains_zero(lo: f64, hi: f64) -> bool {
-    lo <= 0.0 && 0.0 <= hi
-}
-
-/// `P(lo <= X <= hi)` for `X ~ N(0, var)`, `var >= 0`.
-fn interval(lo: f64, hi: f64, var: f64) -> f64 {
-    if var > 0.0 {
-        let sd = var.sqrt();
-        norm_interval(lo / sd, hi / sd)
-    } else if contains_zero(lo, hi) {
-        1.0
-    } else {
-        0.0
-    }
-}
-
-/// `P(lo <= X <= hi)` for `X ~ N(0, S)` in 2-D.
-fn rectangle(lo: &[f64], hi: &[f64], s: &[f64]) -> f64 {
-    let (v1, v2) = (s[0], s[3]);
-    if !(v1 > 0.0) {
-        return if contains_zero(lo[0], hi[0]) { interval(lo[1], hi[1], v2) } else { 0.0 };
-    }
-    if !(v2 > 0.0) {
-        return if contains_zero(lo[1], hi[1]) { interval(lo[0], hi[0], v1) } else { 0.0 };
-    }
-    let (s1, s2) = (v1.sqrt(), v2.sqrt());
-    let rho = (s[1] / (s1 * s2)).clamp(-1.0, 1.0);
-    bvn_rect([lo[0] / s1, lo[1] / s2], [hi[0] / s1, hi[1] / s2], rho)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn g2(mean: [f64; 2], cov: [f64; 4]) -> Gaussian {
-        Gaussian::new(mean.to_vec(), cov.to_vec()).unwrap()
-    }
-
-    #[test]
-    fn independent_box_is_a_product_of_intervals() {
-        let g = g2([0.3, -0.2], [1.0, 0.0, 0.0, 2.0]);
-        let b = BoxRegion::new(vec![0, 1], vec![-0.5, -1.0], vec![1.0, 1.5]).unwrap();
-        let want = norm_interval(-0.8, 0.7) * norm_interval(-0.8 / 2f64.sqrt(), 1.7 / 2f64.sqrt());
-        let got = g.box_probability(&b).unwrap();
-        assert!((got.probability - want).abs() < 1e-15 && got.error_estimate.is_none());
-    }
-
-    #[test]
-    fn orthant_closed_form() {
-        // P(X > 0, Y > 0) = 1/4 + asin(rho) / (2 pi).
-        for rho in [-0.9, -0.3, 0.0, 0.5, 0.99] {
-            let g = g2([0.0, 0.0], [1.0, rho, rho, 1.0]);
-            let b = BoxRegion::new(vec![0, 1], vec![0.0, 0.0], vec![f64::INFINITY; 2]).unwrap();
-            let want = 0.25 + rho.asin() / (2.0 * std::f64::consts::PI);
-            assert!((g.box_probability(&b).unwrap().probability - want).abs() < 1e-15, "rho {rho}");
-        }
-    }
-
-    #[test]
-    fn mixture_is_the_weighted_sum() {
-        let a = g2([0.0, 0.0], [1.0, 0.5, 0.5, 1.0]);
-        let c = g2([3.0, -1.0], [0.5, -0.2, -0.2, 2.0]);
-        let b = BoxRegion::new(vec![1, 0], vec![-1.0, -1.0], vec![1.0, 2.5]).unwrap();
-        let m = Mixture::new(vec![0.3, 0.7], vec![a.clone(), c.clone()]).unwrap();
-        let want = 0.3 * a.box_probability(&b).unwrap().probability + 0.7 * c.box_probability(&b).unwrap().probability;
-        assert!((m.box_probability(&b).unwrap().probability - want).abs() < 1e-16);
-    }
-
-    #[test]
-    fn singular_covariances_are_exact() {
-        // x fixed at 1, y ~ N(0, 4): the box [0, 2] x [-2, 2] holds P(|Y| <= 2).
-        let g = g2([1.0, 0.0], [0.0, 0.0, 0.0, 4.0]);
-        let b = BoxRegion::new(vec![0, 1], vec![0.0, -2.0], vec![2.0, 2.0]).unwrap();
-        assert!((g.box_probability(&b).unwrap().probability - norm_interval(-1.0, 1.0)).abs() < 1e-15);
-        let outside = BoxRegion::new(vec![0, 1], vec![1.5, -2.0], vec![2.0, 2.0]).unwrap();
-        assert_eq!(g.box_probability(&outside).unwrap().probability, 0.0);
-        // Perfectly correlated: all mass on y = x.
-        let line = g2([0.0, 0.0], [1.0, 1.0, 1.0, 1.0]);
-        let b = BoxRegion::new(vec![0, 1], vec![0.0, -10.0], vec![10.0, 0.5]).unwrap();
-        assert!((line.box_probability(&b).unwrap().probability - norm_interval(0.0, 0.5)).abs() < 1e-15);
-        let point = Gaussian::point_mass(vec![0.5]).unwrap();
-        assert_eq!(
-            point.box_probability(&BoxRegion::new(vec![0], vec![0.0], vec![1.0]).unwrap()).unwrap().probability,
-            1.0
-        );
-    }
-
-    #[test]
-    fn three_dimensional_orthant_within_its_error_estimate() {
-        // Equicorrelated trivariate orthant: 1/8 + 3 asin(r) / (4 pi).
-        let r: f64 = 0.4;
-        let cov = vec![1.0, r, r, r, 1.0, r, r, r, 1.0];
-        let g = Gaussian::new(vec![0.0; 3], cov).unwrap();
-        let b = BoxRegion::new(vec![0, 1, 2], vec![0.0; 3], vec![f64::INFINITY; 3]).unwrap();
-        let got = g.box_probability(&b).unwrap();
-        let want = 0.125 + 3.0 * r.asin() / (4.0 * std::f64::consts::PI);
-        let err = got.error_estimate.unwrap();
-        assert!(err > 0.0 && err < 1e-3);
-        assert!((got.probability - want).abs() <= err, "{} vs {want} (+- {err})", got.probability);
-    }
-
-    #[test]
-    fn bad_boxes_are_errors() {
-        let e = BoxRegion::new(vec![0], vec![1.0], vec![0.0]).unwrap_err();
-        assert_eq!(e, GmmError::InvalidArgument("lower bound 1 exceeds upper bound 0 in dimension 0".into()));
-        let e = BoxRegion::new(vec![0, 0], vec![0.0; 2], vec![1.0; 2]).unwrap_err();
-        assert_eq!(e, GmmError::InvalidArgument("dimension 0 given twice".into()));
-        let e = BoxRegion::new(vec![0], vec![f64::NAN], vec![1.0]).unwrap_err();
-        assert_eq!(e, GmmError::NonFinite { what: "lower bounds (NaN)".into() });
-        let e = BoxRegion::new(vec![0, 1], vec![0.0], vec![1.0; 2]).unwrap_err();
-        assert!(matches!(e, GmmError::DimensionMismatch { expected: 2, found: 1, .. }), "{e:?}");
-        assert!(matches!(BoxRegion::new(vec![], vec![], vec![]), Err(GmmError::InvalidArgument(_))));
-        let g = g2([0.0, 0.0], [1.0, 0.0, 0.0, 1.0]);
-        let b = BoxRegion::new(vec![2], vec![0.0], vec![1.0]).unwrap();
-        assert!(matches!(g.box_probability(&b), Err(GmmError::IndexOutOfRange { .. })));
-    }
-}

@@ -1,31 +1,4 @@
-//! Multivariate normal box probabilities (any dimension, meant for `d >= 3`)
-//! by randomised quasi-Monte-Carlo.
-//!
-//! Method: A. Genz's separation-of-variables transformation (Genz 1992,
-//! "Numerical computation of multivariate normal probabilities", J. Comput.
-//! Graph. Stat. 1:141-149). With `X = L Z` (`L` lower Cholesky), the box
-//! probability becomes an integral over the unit cube `[0,1]^{d-1}`:
-//!
-//! ```text
-//! e_i(w) = P(a_i < Z_i < b_i),  a_i = (lower_i - sum_{j<i} L_ij y_j) / L_ii  (b_i likewise)
-//! y_i    = the w_i-quantile of Z_i restricted to (a_i, b_i)
-//! P      = E_w[ prod_i e_i(w) ]
-//! ```
-//!
-//! The expectation is estimated with a Richtmyer (Kronecker) rank-1 rule
-//! `w_k = frac(k sqrt(p_j) + u_j)` (`p_j` the `j`-th prime), periodised by
-//! the baker's (tent) transform with antithetic pairs, and randomised by
-//! `n_shifts` independent uniform shifts `u` drawn from `ChaCha8Rng` — the
-//! scheme of Genz's `QSIMVN`. The shifts give an unbiased estimate and an
-//! honest standard error.
-//!
-//! The per-step probabilities use the tail-accurate [`norm_interval`], and
-//! the conditional quantile is taken in whichever tail the interval lies,
-//! so boxes away from the centre keep their relative accuracy.
-//!
-//! No variable reordering is done (it would need a new Cholesky factor);
-//! callers wanting Genz's variance-reducing reordering should permute the
-//! variables (most constrained first) before factorising.
+//! Multivariate normal boxes by quasi-Monte-Carlo (method: the parent module's docs).
 
 use super::normal::{norm_cdf, norm_interval, norm_quantile, norm_sf};
 use rand::{RngExt, SeedableRng};

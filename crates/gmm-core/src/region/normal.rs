@@ -1,26 +1,4 @@
-//! Standard normal distribution in one dimension, accurate in relative terms
-//! deep in both tails.
-//!
-//! Everything is built on W. J. Cody's rational Chebyshev approximations to
-//! `erf`, `erfc` and the scaled `erfcx(x) = exp(x^2) erfc(x)` (Cody 1969,
-//! "Rational Chebyshev approximations for the error function", Math. Comp.
-//! 23:631-637; the coefficients are those of `CALERF` in ACM TOMS Algorithm
-//! 715, Cody 1993), which are accurate to about 1e-16 relative.
-//!
-//! The key to tail accuracy is never to evaluate `erfc(x / sqrt 2)` directly:
-//! rounding `x / sqrt 2` perturbs the argument by one ulp, which the steep
-//! factor `exp(-x^2/2)` amplifies into a relative error of about `x^2 * 1e-16`
-//! (1.6e-13 at x = 38). Instead the upper tail is factored as
-//! `Q(x) = 0.5 * exp(-x^2/2) * erfcx(x / sqrt 2)`: `erfcx` is flat (relative
-//! condition number about 1), and `exp(-x^2/2)` is evaluated with `x` split
-//! into a short head and a tail so that the large part of the exponent is
-//! exact (the same trick Cody uses with `AINT(16 x) / 16`).
-//!
-//! # Inputs
-//! These are pure functions on `f64`. Callers are expected to pass non-NaN
-//! arguments (the region code validates its inputs); NaN inputs are not
-//! diagnosed beyond `debug_assert!`, and the outputs for them are unspecified.
-//! Infinite arguments are fully supported.
+//! The standard normal in one dimension (method: the parent module's docs).
 
 // Cody's coefficients are kept exactly as published.
 #![allow(clippy::excessive_precision)]
@@ -190,7 +168,7 @@ pub fn norm_sf(x: f64) -> f64 {
 
 /// Standard normal cumulative distribution function `Phi(x) = P(Z < x)`.
 ///
-/// Relative error about 1e-15 in both tails (see the module docs for how
+/// Relative error about 1e-15 in both tails (see the [`crate::region`] docs for how
 /// the steep `exp(-x^2/2)` factor is kept accurate); `Phi(x)` underflows to
 /// 0 below about -38.5, where [`log_norm_cdf`] should be used.
 pub fn norm_cdf(x: f64) -> f64 {

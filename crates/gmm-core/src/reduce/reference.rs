@@ -1,0 +1,156 @@
+//! The brute-force reference reducer and the property tests that hold the cached
+//! reducer to it (compiled for tests only).
+
+use super::*;
+use proptest::prelude::*;
+
+/// Reference reduction that recomputes every pair cost before every merge: `O(n^3)`
+/// cost evaluations. Same costs, same tie-break, no cache: the oracle the cached
+/// [`reduce`] is checked against, bit for bit.
+///
+/// Test-only (`cfg(test)`), not API: it exists to check the cache, and nothing else
+/// needs an `O(n^3)` reducer. The property tests that compare the two live in this
+/// file because an integration test cannot see `cfg(test)` items; no benchmark uses it.
+fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Reduction> {
+    let (mut w, mut means, mut covs) = flatten(weights, components, options)?;
+    let mut r = Reducer::new(components[0].dim());
+    let n = w.len();
+    r.prepare(&w, &means, &covs);
+    while r.active_count > options.max_components {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for i in 0..n {
+            for j in i + 1..n {
+                if r.active[i] && r.active[j] {
+                    let c = r.pair_cost(&w, i, j);
+                    if best.is_none_or(|(bc, _, _)| c < bc) {
+                        best = Some((c, i, j));
+                    }
+                }
+            }
+        }
+        let Some((cost, i, j)) = best else { break };
+        if options.threshold.is_some_and(|t| cost > t) {
+            break;
+        }
+        let log_det = r.merged_log_det(w[i], w[j], i, j);
+        r.apply_merge(&mut w, &mut means, &mut covs, Merge { i, j, cost }, log_det);
+    }
+    Ok(r.finish(w, &means, &covs))
+}
+
+impl Reducer {
+    /// `B(i, j)`, `i < j`, from the merged `ln det`.
+    #[inline(always)]
+    fn cost_from(&self, wi: f64, wj: f64, lij: f64, i: usize, j: usize) -> f64 {
+        cost_of(wi, wj, lij, self.log_dets[i], self.log_dets[j])
+    }
+
+    /// The cost of merging active components `i < j` in the cost space, one pair at a
+    /// time (the reference reducer's path; the same bits as a lane of a row).
+    fn pair_cost(&mut self, weights: &[f64], i: usize, j: usize) -> f64 {
+        let (wi, wj) = (weights[i], weights[j]);
+        let lij = self.merged_log_det(wi, wj, i, j);
+        self.cost_from(wi, wj, lij, i, j)
+    }
+
+    /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`.
+    fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
+        let (r, (ms, cs)) = (self.r, self.strides());
+        let w = wi + wj;
+        let (a, b) = (wi / w, wj / w);
+        let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
+        let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
+        let delta = self.delta;
+        macro_rules! one {
+            ($r:literal, $p:literal) => {{
+                let load = |e: usize| Lanes([if e < $r { mj[e] } else { sj[e - $r] }]);
+                merged_log_det_lanes::<$r, $p, 1>(Lanes([a]), Lanes([b]), fixed(mi), fixed(si), load, delta)[0]
+            }};
+        }
+        match r {
+            1 => one!(1, 1),
+            2 => one!(2, 3),
+            3 => one!(3, 6),
+            4 => one!(4, 10),
+            5 => one!(5, 15),
+            6 => one!(6, 21),
+            7 => one!(7, 28),
+            8 => one!(8, 36),
+            _ => merged_log_det_dyn(PackedPair { r, a, b, mi, mj, si, sj }, delta, &mut self.scratch_c),
+        }
+    }
+}
+
+/// A random SPD covariance `G G^T / d + eps I` from entries `g` (d x d).
+fn spd(g: &[f64], d: usize, eps: f64) -> Vec<f64> {
+    let mut c = vec![0.0; d * d];
+    for i in 0..d {
+        for j in 0..d {
+            c[i * d + j] = (0..d).map(|k| g[i * d + k] * g[j * d + k]).sum::<f64>() / d as f64;
+        }
+        c[i * d + i] += eps;
+    }
+    c
+}
+
+/// Strategy: `n` weighted components of dimension `d` (weights of any positive total).
+fn components(n: std::ops::Range<usize>, d: usize) -> impl Strategy<Value = (Vec<f64>, Vec<Gaussian>)> {
+    n.prop_flat_map(move |n| {
+        (
+            prop::collection::vec(0.05f64..2.0, n),
+            prop::collection::vec(prop::collection::vec(-3.0f64..3.0, d), n),
+            prop::collection::vec(prop::collection::vec(-1.5f64..1.5, d * d), n),
+        )
+    })
+    .prop_map(move |(w, means, gs)| {
+        let comps = means.into_iter().zip(gs).map(|(m, g)| Gaussian::new(m, spd(&g, d, 0.05)).unwrap()).collect();
+        (w, comps)
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
+
+    #[test]
+    fn cached_reducer_matches_brute_force((w, c) in components(2..16, 3), target in 1usize..8) {
+        let opts = ReduceOptions::new(target);
+        let fast = reduce(&w, &c, &opts).unwrap();
+        let slow = reduce_reference(&w, &c, &opts).unwrap();
+        prop_assert_eq!(fast.merges, slow.merges);
+        prop_assert_eq!(fast.labels, slow.labels);
+        prop_assert_eq!(fast.weights, slow.weights);
+        prop_assert_eq!(fast.components, slow.components);
+    }
+
+    #[test]
+    fn cached_reducer_matches_brute_force_in_6d_over_several_lane_blocks((w, c) in components(17..34, 6), target in 1usize..12) {
+        // Rows span several lane blocks and the column layout is compacted after every
+        // merge; the result must still be the brute-force reducer's, bit for bit.
+        let opts = ReduceOptions::new(target);
+        let fast = reduce(&w, &c, &opts).unwrap();
+        let slow = reduce_reference(&w, &c, &opts).unwrap();
+        prop_assert_eq!(fast.merges, slow.merges);
+        prop_assert_eq!(fast.weights, slow.weights);
+        prop_assert_eq!(fast.components, slow.components);
+    }
+
+    #[test]
+    fn cached_reducer_matches_brute_force_on_a_subspace((w, c) in components(2..12, 2), target in 1usize..6) {
+        // Embed 2-D components in 3-D along a tilted plane: every covariance is singular,
+        // so the costs go through the common-range projection.
+        let embed = [0.6, 0.0, 0.0, 0.8, 0.8, -0.6];
+        let lifted: Vec<Gaussian> = c.iter().map(|g| g.affine(&embed, &[1.0, 2.0, 3.0]).unwrap()).collect();
+        prop_assert!(lifted.iter().all(Gaussian::is_singular));
+        let opts = ReduceOptions::new(target);
+        let fast = reduce(&w, &lifted, &opts).unwrap();
+        let slow = reduce_reference(&w, &lifted, &opts).unwrap();
+        prop_assert_eq!(&fast.merges, &slow.merges);
+        prop_assert_eq!(&fast.components, &slow.components);
+        // The projected costs equal the exact costs of the 2-D originals (pseudo-determinant).
+        let flat = reduce(&w, &c, &opts).unwrap();
+        prop_assert_eq!(fast.merges.iter().map(|m| (m.i, m.j)).collect::<Vec<_>>(), flat.merges.iter().map(|m| (m.i, m.j)).collect::<Vec<_>>());
+        for (a, b) in fast.merges.iter().zip(&flat.merges) {
+            prop_assert!((a.cost - b.cost).abs() <= 1e-8 * b.cost.abs().max(1.0), "{} vs {}", a.cost, b.cost);
+        }
+    }
+}
