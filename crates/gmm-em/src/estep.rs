@@ -20,12 +20,22 @@
 //! of one coordinate (the data is column-major), with a branch-free `exp`: such loops
 //! vectorise. The whole chunk runs under `pulp`'s runtime CPU dispatch (re-exported by
 //! faer), so on AVX2 hardware those loops are compiled for AVX2.
+//!
+//! Full covariances from [`GEMM_MIN_D`] dimensions on go through faer's matrix
+//! products instead (`gemm.rs`): the `d^2` work per sample and component is then a
+//! product of blocks, which faer's kernels do faster than the loops across lanes. The
+//! chunks, their order and so the independence of the thread count are the same; the
+//! bits are faer's, which uses fused multiply-adds and picks its kernels for the CPU at
+//! run time, so they may differ between CPUs with different vector units (the lane
+//! kernel's do not).
 
 use crate::data::Dataset;
 use crate::fastmath::exp_nonpositive;
 use crate::mstep::{Model, stats_per_component};
 use faer::traits::pulp::{Arch, Simd, WithSimd};
 use rayon::prelude::*;
+
+mod gemm;
 
 /// Rows per parallel task. Fixed: it defines the summation order.
 pub(crate) const CHUNK: usize = 4096;
@@ -63,6 +73,7 @@ struct Scratch {
     s: Vec<f64>,
     w: Vec<f64>,
     acc: Vec<[f64; ACC]>,
+    gemm: gemm::Buffers,
 }
 
 impl Scratch {
@@ -77,12 +88,43 @@ impl Scratch {
             s: vec![0.0; LANES],
             w: vec![0.0; LANES],
             acc: vec![[0.0; ACC]; n_stats + 1],
+            gemm: gemm::Buffers::default(),
         }
+    }
+}
+
+/// Which kernel computes a chunk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Kernel {
+    /// Blocks of [`LANES`] rows, loops across the rows of a block.
+    Lanes,
+    /// faer's matrix products over blocks of rows (full covariances only).
+    Gemm,
+}
+
+/// Full covariances of at least this dimension go through faer's matrix products
+/// ([`Kernel::Gemm`]); below it, and for diagonal covariances, the lane kernel is
+/// faster. Measured here (one thread, K = 10, an E-step with the M-step's sums): the
+/// lane kernel wins by 6-9 % at d = 10, the products by 0-9 % at 12, 14-17 % at 14,
+/// 25-36 % at 30 and 1.9 times at 64. See `docs/decisions.md` ("EM in higher
+/// dimension: faer's products").
+pub(crate) const GEMM_MIN_D: usize = 14;
+
+impl Kernel {
+    /// The faster kernel for `model`.
+    pub(crate) fn for_model(model: &Model) -> Self {
+        if !model.diag && model.d >= GEMM_MIN_D { Kernel::Gemm } else { Kernel::Lanes }
     }
 }
 
 /// One E-step over all of `data` with `model`; statistics too when `want_stats`.
 pub(crate) fn e_step(data: &Dataset, tf: &Transform, model: &Model, want_stats: bool) -> Pass {
+    e_step_with(data, tf, model, want_stats, Kernel::for_model(model))
+}
+
+/// [`e_step`] with the kernel chosen by the caller.
+pub(crate) fn e_step_with(data: &Dataset, tf: &Transform, model: &Model, want_stats: bool, kernel: Kernel) -> Pass {
+    debug_assert!(kernel == Kernel::Lanes || !model.diag);
     let n = data.n_samples();
     let n_stats = if want_stats { model.k * stats_per_component(model.d, model.diag) } else { 0 };
     let n_chunks = n.div_ceil(CHUNK);
@@ -93,7 +135,7 @@ pub(crate) fn e_step(data: &Dataset, tf: &Transform, model: &Model, want_stats: 
             || Scratch::new(model.k, model.d, n_stats),
             |sc, c| {
                 let (start, end) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-                arch.dispatch(ChunkOp { cols: data.raw(), n, start, end, tf, model, n_stats, sc })
+                arch.dispatch(ChunkOp { cols: data.raw(), n, start, end, tf, model, n_stats, sc, kernel })
             },
         )
         .collect();
@@ -121,6 +163,7 @@ struct ChunkOp<'a> {
     model: &'a Model,
     n_stats: usize,
     sc: &'a mut Scratch,
+    kernel: Kernel,
 }
 
 impl WithSimd for ChunkOp<'_> {
@@ -128,6 +171,9 @@ impl WithSimd for ChunkOp<'_> {
 
     #[inline(always)]
     fn with_simd<S: Simd>(self, _simd: S) -> Vec<f64> {
+        if self.kernel == Kernel::Gemm {
+            return gemm::chunk(self);
+        }
         // Small dimensions get a kernel with `d` known at compile time (fully unrolled,
         // everything for one sample in registers); the rest a generic one.
         match self.model.d {
@@ -308,7 +354,7 @@ fn stats_fixed<const D: usize>(
 /// log-likelihood sum. `D` is the dimension when known at compile time, 0 otherwise.
 #[inline(always)]
 fn chunk<const D: usize>(op: ChunkOp<'_>) -> Vec<f64> {
-    let ChunkOp { cols, n, start, end, tf, model, n_stats, sc } = op;
+    let ChunkOp { cols, n, start, end, tf, model, n_stats, sc, .. } = op;
     let (k, d, diag) = (model.k, model.d, model.diag);
     let per = stats_per_component(d, diag);
     sc.acc.iter_mut().for_each(|a| *a = [0.0; ACC]);
@@ -479,8 +525,28 @@ mod tests {
             let n_stats = 2 * stats_per_component(d, diag);
             let mut sc = Scratch::new(2, d, n_stats);
             let (cols, tf, model) = (data.raw(), &tf, &model);
-            let fixed = chunk::<3>(ChunkOp { cols, n, start: 0, end: n, tf, model, n_stats, sc: &mut sc });
-            let generic = chunk::<0>(ChunkOp { cols, n, start: 0, end: n, tf, model, n_stats, sc: &mut sc });
+            let fixed = chunk::<3>(ChunkOp {
+                cols,
+                n,
+                start: 0,
+                end: n,
+                tf,
+                model,
+                n_stats,
+                sc: &mut sc,
+                kernel: Kernel::Lanes,
+            });
+            let generic = chunk::<0>(ChunkOp {
+                cols,
+                n,
+                start: 0,
+                end: n,
+                tf,
+                model,
+                n_stats,
+                sc: &mut sc,
+                kernel: Kernel::Lanes,
+            });
             for (a, b) in fixed.iter().zip(&generic) {
                 assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "{a} vs {b}");
             }

@@ -21,8 +21,15 @@ fn bits(f: &gmm_em::FittedGmm) -> Vec<u64> {
 
 #[test]
 fn same_bits_for_one_and_two_threads() {
-    // d = 3 takes the fixed-dimension kernel, d = 6 the generic one; 50_000 rows are 13 chunks.
-    for (d, cov) in [(3, CovarianceType::Full), (3, CovarianceType::Diagonal), (6, CovarianceType::Full)] {
+    // d = 3 takes the fixed-dimension kernel, d = 6 and a diagonal d = 20 the generic
+    // one, a full d = 20 faer's matrix products; 50_000 rows are 13 chunks.
+    for (d, cov) in [
+        (3, CovarianceType::Full),
+        (3, CovarianceType::Diagonal),
+        (6, CovarianceType::Full),
+        (20, CovarianceType::Diagonal),
+        (20, CovarianceType::Full),
+    ] {
         let truth = common::random_mixture(4, d, 11);
         let data = Dataset::from_rows(&common::sample(&truth, 50_000, 3), d).unwrap();
         let params = GmmParams::new(4).covariance_type(cov).n_init(2).max_iter(20);
