@@ -21,8 +21,8 @@ use crate::mstep::stats_per_component;
 use faer::linalg::matmul::triangular::{BlockStructure, matmul};
 use faer::{Accum, MatMut, MatRef, Par};
 
-/// Rows per block. 128 measured best of 64..1024 at d = 10..64 (larger blocks lost at
-/// small d, where the products are short); a block's buffers stay in L2.
+/// Rows per block: 128 measured as fast as 64 and faster than 256 and 1024 at
+/// d = 8..64 (longer blocks lost at small d); a block's buffers stay in L2.
 pub(crate) const ROWS: usize = 128;
 
 /// The buffers of the matrix-product path, sized at first use.
