@@ -28,7 +28,7 @@ pub enum DynamicsError {
         /// The field as written.
         field: String,
         /// The accepted names, comma-separated.
-        expected: &'static str,
+        expected: String,
     },
     /// A field of the wrong JSON type (a string where a number belongs, `null`, ...).
     #[error("field `{field}`: {message}")]

@@ -57,16 +57,23 @@
 //! # }
 //! ```
 
-pub mod error;
-pub mod linear;
-pub mod log;
+// Every module is private and re-exported here (one path per item), except
+// `multirotor`, the namespace of the paper model's state and input indices.
+mod error;
+mod linear;
+mod log;
 pub mod multirotor;
-pub mod pilot;
-pub mod scenario;
+mod pilot;
+mod scenario;
+mod time;
 
 pub use error::{DynamicsError, Result};
 pub use linear::{BoxRegion, InputBounds, LinearSystem};
 pub use log::{Fixture, LOG_HEADER, LOG_STEPS, LogRow, parse_log, write_log};
 pub use multirotor::Multirotor;
 pub use pilot::{NoiseLevel, Pilot, PilotConfig, Trial, TrialParams, Uniform};
-pub use scenario::{Scenario, SystemSpec, paper_initial_mixture, step_of};
+pub use scenario::{
+    PAPER_INITIAL_COVARIANCE_DIAG, PAPER_INITIAL_OFFSETS, PAPER_START_STATE, Scenario, SystemSpec,
+    paper_initial_mixture,
+};
+pub use time::{TimeGrid, step_of};

@@ -1,12 +1,5 @@
 //! Pilot logs (CSV) and the committed fixtures `fixtures/pilot_train.csv` and
 //! `fixtures/pilot_heldout.csv`.
-//!
-//! Columns: `trial,t,alpha,thrust,px,py,theta,vx,vy,omega`. Row `k` of a trial holds
-//! `t_k = k dt` (computed, not accumulated; seconds since the obstacle appeared), the
-//! input `u_k = [alpha, thrust]` applied on `[t_k, t_{k+1})` and the state `x_k`, so
-//! consecutive rows satisfy `x_{k+1} = A x_k + B u_k`. Numbers are written in Rust's
-//! shortest round-trip form, so a reader recovers the exact `f64` values and the files
-//! are the same bytes on every platform.
 
 use crate::error::{DynamicsError, Result};
 use crate::pilot::{Pilot, PilotConfig, Trial};
@@ -53,7 +46,15 @@ pub fn write_log(trials: &[Trial], first_id: usize, dt: f64) -> String {
     out
 }
 
-/// Parses a log written by [`write_log`] (the header must match [`LOG_HEADER`]).
+/// Parses a log written by [`write_log`] (the header must match [`LOG_HEADER`]): the
+/// format of `fixtures/pilot_train.csv` and `fixtures/pilot_heldout.csv`.
+///
+/// Columns: `trial,t,alpha,thrust,px,py,theta,vx,vy,omega`. Row `k` of a trial holds
+/// `t_k = k dt` (computed, not accumulated; seconds since the obstacle appeared), the
+/// input `u_k = [alpha, thrust]` applied on `[t_k, t_{k+1})` and the state `x_k`, so
+/// consecutive rows satisfy `x_{k+1} = A x_k + B u_k`. Numbers are written in Rust's
+/// shortest round-trip form, so a reader recovers the exact `f64` values and the files
+/// are the same bytes on every platform.
 pub fn parse_log(text: &str) -> Result<Vec<LogRow>> {
     let mut lines = text.lines();
     let header = lines.next().ok_or(DynamicsError::Log { line: 1, message: "empty file".into() })?;

@@ -1,36 +1,4 @@
 //! A synthetic pilot standing in for the paper's human data (which is not public).
-//!
-//! # The model
-//!
-//! A closed-loop operator flying the multi-rotor down the centre line at a constant
-//! descent speed, who, after a reaction time, makes an evasive sidestep around the
-//! pop-up obstacle. Per trial ([`TrialParams`], drawn by [`Pilot::draw_trial`] from the
-//! uniform distributions of [`PilotConfig`]):
-//!
-//! 1. **Lane keeping** (`t < reaction_time`): lateral feedback on the offset from the
-//!    track line, the lateral velocity and the attitude,
-//!    `alpha = -(kp (px - x_track) + kd vx + ka theta)`, with gentle gains
-//!    ([`Multirotor::lateral_gains`] at `lane_keeping_ratio * recovery_bandwidth`).
-//! 2. **Evasive pulse** (`reaction_time <= t < reaction_time + 4 tau`): a ballistic
-//!    stick movement, `side * strength` for `tau`, `-side * strength` for `2 tau`, then
-//!    `side * strength` for `tau` (the rest-to-rest pattern of a triple integrator, which
-//!    the lateral channel nearly is), through a first-order stick lag. The pilot also
-//!    brakes: the descent-speed target drops by `brake` for `brake_duration`.
-//! 3. **Recovery** (after the pulse): the lateral feedback again, with the poles at
-//!    `-recovery_bandwidth`, holding the offset reached at the end of the pulse.
-//!
-//! Throughout, the thrust is feedback on the descent-speed error,
-//! `T = -k1 m v_ref - descent_gain (vy - v_ref)` (the first term holds `vy = v_ref`, see
-//! [`Multirotor::hold_thrust`]). Both inputs carry AR(1) noise, correlated in time like a
-//! hand on a stick, whose size grows with the command (signal-dependent motor noise):
-//! `alpha = alpha_cmd + (floor + relative |alpha_cmd|) e_k`, likewise for `T` with
-//! `|T_cmd - T_hold|`, where `e_{k+1} = rho e_k + sqrt(1 - rho^2) w_k`, `w_k` uniform
-//! with unit variance. The inputs are then clamped to the bounds. Every random draw is
-//! uniform (no transcendental functions), so the logs are the same bits on every
-//! platform.
-//!
-//! The trial starts at the scenario's start state plus a uniform jitter, with
-//! `vy = -descent_speed` plus a jitter, at the moment the obstacle appears (`t = 0`).
 
 use crate::error::{DynamicsError, Result};
 use crate::linear::{BoxRegion, InputBounds, LinearSystem};
@@ -172,6 +140,38 @@ impl Trial {
 }
 
 /// The synthetic pilot on a scenario's multi-rotor.
+///
+/// # The model
+///
+/// A closed-loop operator flying the multi-rotor down the centre line at a constant
+/// descent speed, who, after a reaction time, makes an evasive sidestep around the
+/// pop-up obstacle. Per trial ([`TrialParams`], drawn by [`Pilot::draw_trial`] from the
+/// uniform distributions of [`PilotConfig`]):
+///
+/// 1. **Lane keeping** (`t < reaction_time`): lateral feedback on the offset from the
+///    track line, the lateral velocity and the attitude,
+///    `alpha = -(kp (px - x_track) + kd vx + ka theta)`, with gentle gains
+///    ([`Multirotor::lateral_gains`] at `lane_keeping_ratio * recovery_bandwidth`).
+/// 2. **Evasive pulse** (`reaction_time <= t < reaction_time + 4 tau`): a ballistic
+///    stick movement, `side * strength` for `tau`, `-side * strength` for `2 tau`, then
+///    `side * strength` for `tau` (the rest-to-rest pattern of a triple integrator, which
+///    the lateral channel nearly is), through a first-order stick lag. The pilot also
+///    brakes: the descent-speed target drops by `brake` for `brake_duration`.
+/// 3. **Recovery** (after the pulse): the lateral feedback again, with the poles at
+///    `-recovery_bandwidth`, holding the offset reached at the end of the pulse.
+///
+/// Throughout, the thrust is feedback on the descent-speed error,
+/// `T = -k1 m v_ref - descent_gain (vy - v_ref)` (the first term holds `vy = v_ref`, see
+/// [`Multirotor::hold_thrust`]). Both inputs carry AR(1) noise, correlated in time like a
+/// hand on a stick, whose size grows with the command (signal-dependent motor noise):
+/// `alpha = alpha_cmd + (floor + relative |alpha_cmd|) e_k`, likewise for `T` with
+/// `|T_cmd - T_hold|`, where `e_{k+1} = rho e_k + sqrt(1 - rho^2) w_k`, `w_k` uniform
+/// with unit variance. The inputs are then clamped to the bounds. Every random draw is
+/// uniform (no transcendental functions), so the logs are the same bits on every
+/// platform.
+///
+/// The trial starts at the scenario's start state plus a uniform jitter, with
+/// `vy = -descent_speed` plus a jitter, at the moment the obstacle appears (`t = 0`).
 #[derive(Debug, Clone)]
 pub struct Pilot {
     config: PilotConfig,

@@ -1,7 +1,7 @@
 //! Scenario JSON: defaults, round trips, minimal files and clear errors for bad ones.
 
-use hilcps_dynamics::scenario::{PAPER_START_STATE, paper_initial_mixture};
 use hilcps_dynamics::{DynamicsError, InputBounds, Multirotor, Scenario, SystemSpec, step_of};
+use hilcps_dynamics::{PAPER_START_STATE, paper_initial_mixture};
 use serde_json::{Value, json};
 
 fn default_value() -> Value {

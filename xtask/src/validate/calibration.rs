@@ -19,7 +19,7 @@ const TIGHT_SD: [f64; 6] = [0.03, 0.03, 0.005, 0.03, 0.03, 0.005];
 pub fn run(root: &Path, trials: usize) -> Result<Value, String> {
     let path = root.join("fixtures/pilot_heldout.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let rows = hilcps_dynamics::log::parse_log(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let rows = hilcps_dynamics::parse_log(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     let model = super::cases::load_model(root)?;
     let base = Scenario::paper_default();
     let times = [1.5, 3.0, 4.0];

@@ -72,7 +72,7 @@ pub fn load_model(root: &Path) -> Result<Mixture, String> {
 fn fit_model(root: &Path, m: usize) -> Result<Mixture, String> {
     let path = root.join("fixtures/pilot_train.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let rows = hilcps_dynamics::log::parse_log(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let rows = hilcps_dynamics::parse_log(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     let data: Vec<f64> = rows.iter().flat_map(|r| [r.t, r.input[0], r.input[1]]).collect();
     let data = gmm_em::Dataset::from_rows(&data, 3).map_err(|e| e.to_string())?;
     let fit = gmm_em::GmmParams::new(m).seed(0).fit(&data).map_err(|e| e.to_string())?;

@@ -3,7 +3,7 @@
 use super::pe;
 use anyhow::Result;
 use gmm_core::{BoxRegion, Mixture};
-use hilcps_dynamics::scenario::Scenario;
+use hilcps_dynamics::Scenario;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
