@@ -297,6 +297,73 @@ pub fn log_sum_exp(v: &[f64]) -> f64 {
     max + s.ln()
 }
 
+/// Solves the symmetric positive-definite block-tridiagonal system `A x = b` in place,
+/// `g` blocks of size `r`: `diag` holds the diagonal blocks `A[i][i]` (`g` row-major
+/// `r x r` blocks), `lower` the blocks below them, `A[i + 1][i]` (`g - 1` blocks);
+/// both are overwritten by the block Cholesky factors. `b` (`g r` entries) becomes `x`.
+///
+/// Block Cholesky costs `O(g r^3)` where a dense solve would cost `O((g r)^3)`: the
+/// normal equations of loadings on a hat-function basis are this shape. Returns
+/// `false` (with `b` unspecified) when a pivot block is not positive definite.
+pub fn solve_block_tridiagonal(diag: &mut [f64], lower: &mut [f64], r: usize, g: usize, b: &mut [f64]) -> bool {
+    debug_assert!(diag.len() >= g * r * r && lower.len() >= g.saturating_sub(1) * r * r && b.len() >= g * r);
+    let rr = r * r;
+    let mut l = vec![0.0; rr];
+    let mut row = vec![0.0; r];
+    for i in 0..g {
+        if i > 0 {
+            // M = A[i][i-1] L_{i-1}^-T, row by row (L_{i-1} m^T = e^T), then
+            // A[i][i] -= M M^T.
+            let (done, rest) = diag.split_at_mut(i * rr);
+            let prev = &done[(i - 1) * rr..];
+            let m = &mut lower[(i - 1) * rr..i * rr];
+            for a in 0..r {
+                row.copy_from_slice(&m[a * r..(a + 1) * r]);
+                solve_lower_in_place(prev, r, &mut row);
+                m[a * r..(a + 1) * r].copy_from_slice(&row);
+            }
+            let d = &mut rest[..rr];
+            for a in 0..r {
+                for c in 0..=a {
+                    let s: f64 = (0..r).map(|k| m[a * r + k] * m[c * r + k]).sum();
+                    d[a * r + c] -= s;
+                    d[c * r + a] = d[a * r + c];
+                }
+            }
+        }
+        let d = &mut diag[i * rr..(i + 1) * rr];
+        if !cholesky(d, r, &mut l) {
+            return false;
+        }
+        d.copy_from_slice(&l);
+    }
+    // Forward: y_i = L_i^-1 (b_i - M_i y_{i-1}).
+    for i in 0..g {
+        if i > 0 {
+            let (done, rest) = b.split_at_mut(i * r);
+            let y = &done[(i - 1) * r..];
+            let m = &lower[(i - 1) * rr..i * rr];
+            for a in 0..r {
+                rest[a] -= (0..r).map(|k| m[a * r + k] * y[k]).sum::<f64>();
+            }
+        }
+        solve_lower_in_place(&diag[i * rr..(i + 1) * rr], r, &mut b[i * r..(i + 1) * r]);
+    }
+    // Backward: x_i = L_i^-T (y_i - M_{i+1}^T x_{i+1}).
+    for i in (0..g).rev() {
+        if i + 1 < g {
+            let (head, tail) = b.split_at_mut((i + 1) * r);
+            let x = &tail[..r];
+            let m = &lower[i * rr..(i + 1) * rr];
+            for c in 0..r {
+                head[i * r + c] -= (0..r).map(|a| m[a * r + c] * x[a]).sum::<f64>();
+            }
+        }
+        solve_lower_transpose_in_place(&diag[i * rr..(i + 1) * rr], r, &mut b[i * r..(i + 1) * r]);
+    }
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -449,5 +516,41 @@ mod tests {
     fn log_sum_exp_is_stable() {
         assert!((log_sum_exp(&[1000.0, 1000.0]) - (1000.0 + 2f64.ln())).abs() < 1e-12);
         assert_eq!(log_sum_exp(&[f64::NEG_INFINITY]), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn block_tridiagonal_solve_matches_the_dense_solve() {
+        // Three 2 x 2 blocks of a diagonally dominant SPD matrix.
+        let (r, g) = (2, 3);
+        let n = r * g;
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            a[i * n + i] = 4.0 + i as f64;
+        }
+        let off = [(0, 2, 0.5), (1, 2, -0.3), (1, 3, 0.7), (2, 4, 0.2), (3, 5, -0.4), (0, 1, 0.1), (4, 5, 0.3)];
+        for &(i, j, v) in &off {
+            a[i * n + j] = v;
+            a[j * n + i] = v;
+        }
+        let want_x: Vec<f64> = (0..n).map(|i| 1.0 - 0.3 * i as f64).collect();
+        let mut b: Vec<f64> = (0..n).map(|i| (0..n).map(|j| a[i * n + j] * want_x[j]).sum()).collect();
+        let mut diag = vec![0.0; g * r * r];
+        let mut lower = vec![0.0; (g - 1) * r * r];
+        for blk in 0..g {
+            for p in 0..r {
+                for q in 0..r {
+                    diag[blk * r * r + p * r + q] = a[(blk * r + p) * n + blk * r + q];
+                    if blk + 1 < g {
+                        lower[blk * r * r + p * r + q] = a[((blk + 1) * r + p) * n + blk * r + q];
+                    }
+                }
+            }
+        }
+        assert!(solve_block_tridiagonal(&mut diag, &mut lower, r, g, &mut b));
+        for (x, y) in b.iter().zip(&want_x) {
+            assert!((x - y).abs() < 1e-13, "{x} vs {y}");
+        }
+        let mut bad = vec![1.0, 2.0, 2.0, 1.0];
+        assert!(!solve_block_tridiagonal(&mut bad, &mut [], 2, 1, &mut [0.0, 0.0]));
     }
 }

@@ -261,13 +261,21 @@ impl Conditioner {
     /// of total covariance.
     pub fn moments(&self, c: &Conditional) -> (Vec<f64>, Vec<f64>) {
         let q = self.out.len();
-        let mut mean = vec![0.0; q];
+        let (mut mean, mut cov) = (vec![0.0; q], vec![0.0; q * q]);
+        self.moments_into(c, &mut mean, &mut cov);
+        (mean, cov)
+    }
+
+    /// [`Conditioner::moments`] into caller-owned buffers (`q` and `q x q`).
+    pub fn moments_into(&self, c: &Conditional, mean: &mut [f64], cov: &mut [f64]) {
+        let q = self.out.len();
+        mean[..q].fill(0.0);
+        cov[..q * q].fill(0.0);
         for (k, w) in c.weights.iter().enumerate() {
             for j in 0..q {
                 mean[j] += w * c.means[k * q + j];
             }
         }
-        let mut cov = vec![0.0; q * q];
         for (k, (w, g)) in c.weights.iter().zip(&self.cond).enumerate() {
             for r in 0..q {
                 let dr = c.means[k * q + r] - mean[r];
@@ -282,7 +290,6 @@ impl Conditioner {
                 cov[s * q + r] = cov[r * q + s];
             }
         }
-        (mean, cov)
     }
 }
 

@@ -65,4 +65,28 @@ pub enum GmrError {
     /// A clamping range that is not `min <= max` and finite, or of the wrong length.
     #[error("invalid clamping range: {0}")]
     InvalidClamp(String),
+    /// An input process whose parts do not fit together or are out of range.
+    #[error("input process, field `{field}`: {reason}")]
+    InvalidProcess {
+        /// The part (`knots`, `loadings`, ...).
+        field: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A trial's rows cannot be used to fit an input process.
+    #[error("trial {trial}, line {line}: {reason}")]
+    BadTrial {
+        /// The trial's label.
+        trial: String,
+        /// The line (or row number) given with the row.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Too little data to fit or choose an input process.
+    #[error("cannot fit an input process: {0}")]
+    TooLittleData(String),
+    /// Invalid settings of the process fit.
+    #[error("invalid process settings: {0}")]
+    InvalidParams(String),
 }

@@ -86,9 +86,9 @@ pub enum DynamicsError {
         /// What was attempted.
         what: &'static str,
     },
-    /// A pilot log (CSV) that cannot be parsed.
-    #[error("log line {line}: {message}")]
-    Log {
+    /// A CSV file (a pilot log, a table of points or samples) that cannot be read.
+    #[error("line {line}: {message}")]
+    Csv {
         /// 1-based line number (the header is line 1).
         line: usize,
         /// What is wrong.

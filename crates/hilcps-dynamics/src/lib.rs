@@ -59,6 +59,7 @@
 
 // Every module is private and re-exported here (one path per item), except
 // `multirotor`, the namespace of the paper model's state and input indices.
+mod csv;
 mod error;
 mod linear;
 mod log;
@@ -67,6 +68,7 @@ mod pilot;
 mod scenario;
 mod time;
 
+pub use csv::CsvTable;
 pub use error::{DynamicsError, Result};
 pub use linear::{BoxRegion, InputBounds, LinearSystem};
 pub use log::{Fixture, LOG_HEADER, LOG_STEPS, LogRow, parse_log, write_log};

@@ -1,6 +1,7 @@
 //! Pilot logs (CSV) and the committed fixtures `fixtures/pilot_train.csv` and
 //! `fixtures/pilot_heldout.csv`.
 
+use crate::csv::CsvTable;
 use crate::error::{DynamicsError, Result};
 use crate::pilot::{Pilot, PilotConfig, Trial};
 use crate::scenario::Scenario;
@@ -56,41 +57,18 @@ pub fn write_log(trials: &[Trial], first_id: usize, dt: f64) -> String {
 /// shortest round-trip form, so a reader recovers the exact `f64` values and the files
 /// are the same bytes on every platform.
 pub fn parse_log(text: &str) -> Result<Vec<LogRow>> {
-    let mut lines = text.lines();
-    let header = lines.next().ok_or(DynamicsError::Log { line: 1, message: "empty file".into() })?;
-    if header.trim_end() != LOG_HEADER {
-        return Err(DynamicsError::Log { line: 1, message: format!("header must be `{LOG_HEADER}`") });
+    let table = CsvTable::parse(text)?;
+    if table.header().join(",") != LOG_HEADER {
+        return Err(DynamicsError::Csv { line: 1, message: format!("header must be `{LOG_HEADER}`") });
     }
-    let mut rows = Vec::new();
-    for (i, line) in lines.enumerate() {
-        let line_no = i + 2;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let cells: Vec<&str> = line.split(',').collect();
-        if cells.len() != 10 {
-            return Err(DynamicsError::Log {
-                line: line_no,
-                message: format!("expected 10 columns, found {}", cells.len()),
-            });
-        }
-        let trial = cells[0]
-            .trim()
-            .parse::<usize>()
-            .map_err(|e| DynamicsError::Log { line: line_no, message: format!("column `trial`: {e}") })?;
-        let mut v = [0.0; 9];
-        for (j, cell) in cells[1..].iter().enumerate() {
-            v[j] = cell.trim().parse::<f64>().map_err(|e| DynamicsError::Log {
-                line: line_no,
-                message: format!("column `{}`: {e}", LOG_HEADER.split(',').nth(j + 1).unwrap_or("?")),
-            })?;
-            if !v[j].is_finite() {
-                return Err(DynamicsError::Log { line: line_no, message: "non-finite value".into() });
-            }
-        }
-        rows.push(LogRow { trial, t: v[0], input: [v[1], v[2]], state: [v[3], v[4], v[5], v[6], v[7], v[8]] });
-    }
-    Ok(rows)
+    let trials = table.counts(0)?;
+    let columns: Vec<Vec<f64>> = (1..10).map(|c| table.numbers(c)).collect::<Result<_>>()?;
+    Ok((0..table.len())
+        .map(|r| {
+            let v = |c: usize| columns[c][r];
+            LogRow { trial: trials[r], t: v(0), input: [v(1), v(2)], state: [v(3), v(4), v(5), v(6), v(7), v(8)] }
+        })
+        .collect())
 }
 
 /// The two committed pilot fixtures.

@@ -78,20 +78,34 @@ fn rect_prob_2d(c: &mut Criterion) {
 /// at every step, model `fixtures/model_m3.json`.
 fn predict_paper_100_steps(c: &mut Criterion) {
     let model = Mixture::from_json_str(&fixture("model_m3.json")).expect("valid model");
+    let human = reach_predict::HumanModel::new(&model, 0, 2).expect("valid model");
     let scn = hilcps_dynamics::Scenario::paper_default();
     pool("predict_paper_100_steps", 1);
-    c.bench_function("predict_paper_100_steps", |b| {
-        b.iter(|| {
-            let mut p = reach_predict::scenario::predictor(&scn, &model, None).expect("valid setup");
-            let mut total = 0.0;
-            p.run(|_, _, _, _, _, prob| {
-                total += prob.unwrap_or(0.0);
-                Ok(())
-            })
-            .expect("prediction runs");
-            std::hint::black_box(total)
-        })
-    });
+    c.bench_function("predict_paper_100_steps", |b| b.iter(|| std::hint::black_box(predict_once(&scn, &human))));
+}
+
+/// One prediction: set up from the scenario, then 100 steps with collision
+/// probabilities.
+fn predict_once(scn: &hilcps_dynamics::Scenario, human: &reach_predict::HumanModel) -> f64 {
+    let mut p = reach_predict::scenario::predictor(scn, human).expect("valid setup");
+    let mut total = 0.0;
+    p.run(|v| {
+        total += v.collision_probability.unwrap_or(0.0);
+        Ok(())
+    })
+    .expect("prediction runs");
+    total
+}
+
+/// The same prediction with the calibrated human model of the training fixture
+/// (`fixtures/model_m3_latent.json`: its fitted input process rides along as latent
+/// state; the eq. 19-20 start).
+fn predict_calibrated_100_steps(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/model_m3_latent.json");
+    let human = hilcps::files::read_model(&path).expect("the latent fixture").human(2).expect("valid model");
+    let scn = hilcps_dynamics::Scenario::paper_default();
+    pool("predict_calibrated_100_steps", 1);
+    c.bench_function("predict_calibrated_100_steps", |b| b.iter(|| std::hint::black_box(predict_once(&scn, &human))));
 }
 
 /// 1e6 model-consistent Monte-Carlo samples over 100 steps, final positions only, on
@@ -99,14 +113,17 @@ fn predict_paper_100_steps(c: &mut Criterion) {
 fn mc_1e6_100_steps(c: &mut Criterion) {
     let model = Mixture::from_json_str(&fixture("model_m3.json")).expect("valid model");
     let scn = hilcps_dynamics::Scenario::paper_default();
-    let (sys, config) = reach_predict::scenario::setup(&scn).expect("valid scenario");
-    let human = reach_predict::HumanModel::new(&model, 0, sys.m).expect("valid model");
+    let sys = scn.linear_system().expect("valid scenario");
+    let human = reach_predict::HumanModel::new(&model, 0, sys.input_dim()).expect("valid model");
     let law = reach_predict::InputLaw::Model(human);
-    let mc = reach_predict::MonteCarlo { samples: 1_000_000, seed: 0, record: vec![config.steps], clip: None };
+    let grid = scn.time_grid();
+    let mc = reach_predict::MonteCarloParams { grid, samples: 1_000_000, seed: 0, record: vec![grid.steps], clip: None }
+        .check()
+        .expect("valid settings");
     let pool = pool("mc_1e6_100_steps", 2).expect("a two-thread pool");
     c.bench_function("mc_1e6_100_steps", |b| {
         b.iter(|| {
-            pool.install(|| reach_predict::simulate(&sys, &scn.initial, &config, &law, &mc, &|_| {}).expect("runs"))
+            pool.install(|| reach_predict::simulate(&sys, &scn.initial, &law, &mc, &|_| {}).expect("runs"))
         })
     });
 }
@@ -176,7 +193,15 @@ fn em_fit_100k_10d(c: &mut Criterion) {
     c.bench_function("em_fit_100k_10d", |b| b.iter(|| std::hint::black_box(params.fit(&data).expect("fit"))));
 }
 
-criterion_group!(benches, reduce_48_to_16_6d, gmr_condition_113, rect_prob_2d, predict_paper_100_steps, em_fit_13k_3d);
+criterion_group!(
+    benches,
+    reduce_48_to_16_6d,
+    gmr_condition_113,
+    rect_prob_2d,
+    predict_paper_100_steps,
+    predict_calibrated_100_steps,
+    em_fit_13k_3d
+);
 criterion_group! {
     name = slow;
     config = Criterion::default().sample_size(10);

@@ -1,6 +1,8 @@
 //! `hilcps demo`: the paper's experiment end to end on the embedded fixtures.
 //!
-//! 1. Fit the human model (M = 3, default EM) to the synthetic training logs.
+//! 1. Fit the human model to the synthetic training logs as `hilcps fit` does: EM
+//!    (M = 3) over `[t, alpha, thrust]`, then the input process chosen from the trials
+//!    by held-out score.
 //! 2. Gaussian mixture regression `P(u | t)` over the 4.48 s of the logs.
 //! 3. Predict 4 s ahead from the first held-out trial's logged start state, with the
 //!    eq. 19-20 uncertainty around it (as the paper does with its validation trial), and
@@ -8,16 +10,19 @@
 //! 4. Monte-Carlo: model-consistent (inputs drawn from the model; checks the mixture) and
 //!    uniform inputs within their bounds (the paper's conventional reachable set).
 //! 5. The conservativeness comparison: 99 % HDR area against the convex hull of the
-//!    uniform-input samples at 1.5, 3 and 4 s.
-//! 6. The paper's figures and a markdown report.
+//!    uniform-input samples at 1.5, 3 and 4 s, on the grid Fig. 5's contours are drawn
+//!    from.
+//! 6. The held-out comparison: how often the true positions of the 60 held-out trials
+//!    fall inside the predicted HDRs from a known start, with the paper's independent
+//!    process and with the fitted one ([`crate::calibration`]).
+//! 7. The paper's figures and a markdown report.
 
+use crate::calibration::{self, Start};
+use crate::figures::DemoFigures;
 use anyhow::{Context, Result};
-use gmm_core::Mixture;
 use hilcps_dynamics::{LogRow, Scenario, parse_log};
-use reach_predict::analysis::{
-    DensityGrid, HDR_LEVELS, convex_hull, fraction_inside, hdr_log_thresholds, polygon_area, positions,
-};
-use reach_predict::{HumanModel, InputLaw, MonteCarlo, PredictedStep, scenario, simulate};
+use reach_predict::analysis::{HDR_LEVELS, HdrRegions, convex_hull, fraction_inside, polygon_area, positions};
+use reach_predict::{InputLaw, MonteCarloParams, PredictedStep, scenario, simulate};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -40,8 +45,11 @@ pub struct DemoConfig {
     pub uniform_samples: usize,
     /// Draws for the Hyndman HDR thresholds.
     pub hdr_draws: usize,
-    /// Cells a side of the HDR-area grid (over the position mean +- 6 sd).
+    /// Cells a side of the grid the HDR areas are counted on and Fig. 5 is contoured
+    /// from (over Fig. 5's window).
     pub grid: usize,
+    /// Draws per held-out prediction for the calibration comparison.
+    pub calibration_draws: usize,
     /// Seed of every random draw.
     pub seed: u64,
 }
@@ -53,7 +61,8 @@ impl Default for DemoConfig {
             model_samples: 20_000,
             uniform_samples: 5000,
             hdr_draws: 100_000,
-            grid: 512,
+            grid: 400,
+            calibration_draws: 4000,
             seed: 0,
         }
     }
@@ -80,11 +89,25 @@ pub struct Comparison {
     pub hull_area: f64,
 }
 
+/// One model's calibration on the held-out trials.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeldOut {
+    /// The model.
+    pub model: String,
+    /// The calibration (every trial and report time).
+    pub calibration: calibration::Calibration,
+}
+
 /// What the demo measured.
 #[derive(Debug, Clone)]
 pub struct DemoSummary {
     /// Mean log-likelihood of the fitted model per sample.
     pub log_likelihood: f64,
+    /// The chosen input process.
+    pub process: String,
+    /// The held-out comparison: the independent and the fitted process, from a known
+    /// start.
+    pub heldout: Vec<HeldOut>,
     /// The comparison at each report time.
     pub comparisons: Vec<Comparison>,
     /// `(stage, seconds)`.
@@ -112,14 +135,22 @@ pub fn run(cfg: &DemoConfig, progress: &dyn Fn(&str)) -> Result<DemoSummary> {
 
     progress("fitting the human model");
     let train = parse_log(TRAIN_CSV).context("embedded training fixture")?;
-    let (model, log_likelihood) = fit_model(&train)?;
+    let model = crate::model::fit_log(&train, 3)?;
+    let selection = &model.process.report;
+    let process = selection.candidates[selection.chosen].name.clone();
     let model_path = cfg.out.join("model.json");
-    crate::files::write_mixture(&model_path, &model)?;
+    let json = crate::model::model_json(
+        &model.mixture,
+        &["t", "alpha", "thrust"],
+        &model.process.process,
+        Some(selection),
+    );
+    crate::files::write_atomic(&model_path, (serde_json::to_string_pretty(&json)? + "\n").as_bytes())?;
     files.push(model_path);
-    stages.lap("fit (EM, M = 3)");
+    stages.lap("fit (EM, M = 3; input process)");
 
     progress("regression");
-    let gmr = gmr::Conditioner::new(&model, &[0]).context("conditioning the model on time")?;
+    let gmr = gmr::Conditioner::new(&model.mixture, &[0]).context("conditioning the model on time")?;
     let times: Vec<f64> = (0..hilcps_dynamics::LOG_STEPS).map(|k| k as f64 * 0.04).collect();
     let bands = gmr::bands(&gmr, &times)?;
     stages.lap("GMR bands");
@@ -130,86 +161,99 @@ pub fn run(cfg: &DemoConfig, progress: &dyn Fn(&str)) -> Result<DemoSummary> {
     let mut scn = Scenario::paper_default();
     scn.start_state = Some(truth[0].state.to_vec());
     scn.initial = hilcps_dynamics::paper_initial_mixture(&truth[0].state);
-    let steps = scenario::predictor(&scn, &model, None)?.predict()?;
+    let human = model.human()?;
+    let steps = scenario::predictor(&scn, &human)?.predict()?;
     stages.lap("prediction (4 s, 100 steps)");
 
     progress("Monte-Carlo");
-    let (sys, config) = scenario::setup(&scn)?;
+    let sys = scn.linear_system()?;
+    let grid = scn.time_grid();
     let record: Vec<usize> = REPORT_TIMES.iter().map(|&t| scn.step_of(t)).collect();
-    let human = HumanModel::new(&model, 0, sys.m)?;
-    let mc = |n: usize| MonteCarlo { samples: n, seed: cfg.seed, record: record.clone(), clip: None };
-    let model_mc = simulate(&sys, &scn.initial, &config, &InputLaw::Model(human), &mc(cfg.model_samples), &|_| {})?;
+    let mc = |samples: usize| MonteCarloParams { grid, samples, seed: cfg.seed, record: record.clone(), clip: None }.check();
+    let model_mc = simulate(&sys, &scn.initial, &InputLaw::Model(human.clone()), &mc(cfg.model_samples)?, &|_| {})?;
     let bounds = scn.input_bounds.clone().context("the scenario has input bounds")?;
-    let uniform_mc =
-        simulate(&sys, &scn.initial, &config, &InputLaw::Uniform(bounds), &mc(cfg.uniform_samples), &|_| {})?;
+    let uniform_mc = simulate(&sys, &scn.initial, &InputLaw::Uniform(bounds), &mc(cfg.uniform_samples)?, &|_| {})?;
     stages.lap("Monte-Carlo (model and uniform)");
 
     progress("HDR and hulls");
-    let comparisons = record
+    let n = scn.initial.dim();
+    let samples: Vec<Vec<[f64; 2]>> =
+        record.iter().map(|&k| positions(uniform_mc.at_step(k).expect("recorded"), n, scn.position_dims)).collect();
+    let reported: Vec<&PredictedStep> = record.iter().map(|&k| &steps[k]).collect();
+    let window = crate::figures::window(&scn, &reported, &samples)?;
+    let regions = reported
         .iter()
-        .map(|&k| {
-            compare(
-                cfg,
-                &scn,
-                &steps[k],
-                model_mc.at_step(k).expect("recorded"),
-                uniform_mc.at_step(k).expect("recorded"),
+        .map(|s| {
+            HdrRegions::of_marginal(
+                &s.mixture,
+                scn.position_dims,
+                &HDR_LEVELS,
+                cfg.hdr_draws,
+                cfg.seed,
+                (window.x, window.y, cfg.grid, cfg.grid),
             )
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let comparisons = (0..record.len())
+        .map(|i| {
+            let k = record[i];
+            compare(&scn, &steps[k], &regions[i], model_mc.at_step(k).expect("recorded"), uniform_mc.at_step(k).expect("recorded"))
         })
         .collect::<Result<Vec<_>>>()?;
     stages.lap("HDR areas and hulls");
 
     progress("figures");
-    files.extend(crate::figures::demo_figures(
-        &cfg.out,
-        &scn,
-        &bands,
-        &train,
-        &steps,
-        &record,
-        &truth,
-        &uniform_mc,
-        cfg.seed,
-    )?);
+    files.extend(crate::figures::demo_figures(&DemoFigures {
+        out: &cfg.out,
+        scn: &scn,
+        bands: &bands,
+        train: &train,
+        steps: &steps,
+        record: &record,
+        truth: &truth,
+        samples: &samples,
+        regions: &regions,
+        window,
+    })?);
     stages.lap("figures");
 
+    progress("held-out comparison");
+    let trials = calibration::trials_of(&heldout);
+    let base = Scenario::paper_default();
+    let heldout = [("independent (the paper's)".to_string(), model.independent()?), (format!("fitted: {process}"), human)]
+        .into_iter()
+        .map(|(name, h)| {
+            let c = calibration::evaluate(&h, &base, &trials, &Start::tight(), &REPORT_TIMES, cfg.calibration_draws, cfg.seed)?;
+            Ok(HeldOut { model: name, calibration: c })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    stages.lap("held-out comparison (60 trials)");
+
     let report = cfg.out.join("report.md");
-    let summary = DemoSummary { log_likelihood, comparisons, timings: stages.0, files };
+    let summary = DemoSummary { log_likelihood: model.log_likelihood, process, heldout, comparisons, timings: stages.0, files };
     crate::files::write_atomic(&report, markdown(cfg, &summary).as_bytes())?;
     let mut summary = summary;
     summary.files.push(report);
     Ok(summary)
 }
 
-/// The default EM fit of `[t, alpha, thrust]`.
-fn fit_model(rows: &[LogRow]) -> Result<(Mixture, f64)> {
-    let flat: Vec<f64> = rows.iter().flat_map(|r| [r.t, r.input[0], r.input[1]]).collect();
-    let data = gmm_em::Dataset::from_rows(&flat, 3)?;
-    let fit = gmm_em::GmmParams::new(3).fit(&data)?;
-    let ll = fit.report().log_likelihood;
-    Ok((fit.into_mixture(), ll))
-}
-
 /// The comparison at one report time.
 fn compare(
-    cfg: &DemoConfig,
     scn: &Scenario,
     step: &PredictedStep,
+    regions: &HdrRegions,
     model_x: &[f64],
     uniform_x: &[f64],
 ) -> Result<Comparison> {
     let n = scn.initial.dim();
-    let dims = scn.position_dims;
-    let pos = step.mixture.marginal(&dims)?;
-    let th = hdr_log_thresholds(&pos, &HDR_LEVELS, cfg.hdr_draws, cfg.seed)?;
-    let grid = DensityGrid::around(&pos, cfg.grid, cfg.grid, 6.0)?;
-    let hull = convex_hull(&positions(uniform_x, n, dims));
+    let hull = convex_hull(&positions(uniform_x, n, scn.position_dims));
     let zone = scn.danger_zone.as_ref();
     let frac = |x: &[f64], r: Option<&gmm_core::BoxRegion>| r.map_or(0.0, |r| fraction_inside(x, n, r));
     let obstacle_probability = match &scn.obstacle {
         Some(o) => step.mixture.box_probability(o)?.probability,
         None => 0.0,
     };
+    let level99 = regions.levels.iter().position(|&l| l == 0.99).context("the 99 % level")?;
     Ok(Comparison {
         t: step.t,
         collision_probability: step.collision_probability.unwrap_or(0.0),
@@ -217,7 +261,7 @@ fn compare(
         collision_fraction_uniform: frac(uniform_x, zone),
         obstacle_probability,
         obstacle_fraction_uniform: frac(uniform_x, scn.obstacle.as_ref()),
-        hdr99_area: grid.area_above(th[3]),
+        hdr99_area: regions.area(level99),
         hull_area: polygon_area(&hull),
     })
 }
@@ -256,11 +300,11 @@ fn markdown(cfg: &DemoConfig, s: &DemoSummary) -> String {
         m,
         "The paper's experiment on the project's synthetic pilot data (the paper's human-subject data is not \
          public; see `fixtures/README.md`). Human model: M = 3, fitted by EM to 121 training trials (mean \
-         log-likelihood {:.4} nats/sample). Prediction from the first held-out trial's start state with the \
-         eq. 19-20 uncertainty, cap 16 components. Monte-Carlo: {} model-consistent samples, {} uniform-input \
-         samples (the paper's count). HDR: Hyndman thresholds from {} draws, areas on a {}x{} grid over the \
-         position mean +- 6 sd.\n",
-        s.log_likelihood, cfg.model_samples, cfg.uniform_samples, cfg.hdr_draws, cfg.grid, cfg.grid
+         log-likelihood {:.4} nats/sample), input process chosen by held-out score across the trials: {}. \
+         Prediction from the first held-out trial's start state with the eq. 19-20 uncertainty, cap 16 \
+         components. Monte-Carlo: {} model-consistent samples, {} uniform-input samples (the paper's count). \
+         HDR: Hyndman thresholds from {} draws, areas on the {}x{} grid Fig. 5 is contoured from.\n",
+        s.log_likelihood, s.process, cfg.model_samples, cfg.uniform_samples, cfg.hdr_draws, cfg.grid, cfg.grid
     );
     let _ = writeln!(
         m,
@@ -280,6 +324,27 @@ fn markdown(cfg: &DemoConfig, s: &DemoSummary) -> String {
             c.hdr99_area,
             c.hull_area,
             c.hdr99_area / c.hull_area
+        );
+    }
+    let _ = writeln!(
+        m,
+        "\n## Held-out trials\n\nThe 60 held-out trials predicted from their logged start (known to ~3 cm): the \
+         fraction whose true position lies inside each HDR, over 1.5, 3 and 4 s together (calibrated: the level \
+         itself), the mean log density at the true position (higher is better) and the mean 90 % HDR area \
+         (smaller is sharper), {} draws a prediction.\n",
+        cfg.calibration_draws
+    );
+    let _ = writeln!(m, "| process | 50 % | 90 % | 95 % | 99 % | log score | HDR-90 area (m^2) |\n|---|---|---|---|---|---|---|");
+    for h in &s.heldout {
+        let c = &h.calibration;
+        let cov: Vec<String> = calibration::LEVELS.iter().map(|&a| format!("{:.2}", c.coverage(None, a))).collect();
+        let _ = writeln!(
+            m,
+            "| {} | {} | {:.3} | {:.2} |",
+            h.model,
+            cov.join(" | "),
+            c.mean(None, |v| v.log_score),
+            c.mean(None, |v| v.hdr90_area)
         );
     }
     let _ = writeln!(m, "\n## Timings\n\n| stage | s |\n|---|---|");

@@ -9,7 +9,7 @@ use crate::plot::{
 use anyhow::Result;
 use hilcps_dynamics::{LogRow, Scenario};
 use reach_predict::PredictedStep;
-use reach_predict::analysis::{HDR_LEVELS, convex_hull, hdr_log_thresholds, positions};
+use reach_predict::analysis::{HdrRegions, convex_hull};
 use std::path::{Path, PathBuf};
 
 /// Cells a side of the figures' density grids.
@@ -26,11 +26,18 @@ pub fn fig3(out: &Path, bands: &[gmr::Band], train: &[LogRow]) -> Result<PathBuf
     Ok(path)
 }
 
-/// The plotted window: the scene, and each step's position marginal to 3 sd.
-fn extent(scene: &SceneOverlay, scn: &Scenario, steps: &[&PredictedStep]) -> Extent {
-    steps.iter().fold(Extent::around_scene(scene), |e, s| {
-        e.include_mixture(&s.mixture.marginal(&scn.position_dims).expect("position dims are valid"), 3.0)
-    })
+/// The plotted window: the scene, each step's position marginal to 3 sd, and the
+/// sample positions.
+pub fn window(scn: &Scenario, steps: &[&PredictedStep], samples: &[Vec<[f64; 2]>]) -> Result<Extent> {
+    let scene = SceneOverlay::from_scenario(scn);
+    let mut e = Extent::around_scene(&scene);
+    for s in steps {
+        e = e.include_mixture(&s.mixture.marginal(&scn.position_dims)?, 3.0);
+    }
+    for p in samples.iter().flatten() {
+        e = e.include_point(*p);
+    }
+    Ok(e)
 }
 
 /// Fig. 4: the predicted position density at each of `steps`, with the scenario's
@@ -43,7 +50,7 @@ pub fn fig4(
     truth_at: &[Option<[f64; 2]>],
 ) -> Result<PathBuf> {
     let scene = SceneOverlay::from_scenario(scn);
-    let window = extent(&scene, scn, steps);
+    let window = window(scn, steps, &[])?;
     let grids = steps
         .iter()
         .map(|s| position_density(&s.mixture, scn.position_dims, window, FIGURE_GRID, FIGURE_GRID))
@@ -64,67 +71,76 @@ pub fn fig4(
     Ok(path)
 }
 
-/// Fig. 5: HDR contours (50/90/95/99 %) of the predicted position density over
-/// Monte-Carlo sample positions and their convex hull, at each of `steps`.
+/// Fig. 5: the HDR contours of each step's position density (`regions`, computed once:
+/// the same grid and thresholds the reported areas come from) over Monte-Carlo sample
+/// positions and their convex hull, in `window`.
 pub fn fig5(
     out: &Path,
     scn: &Scenario,
-    steps: &[&PredictedStep],
+    times: &[f64],
+    regions: &[HdrRegions],
     samples: &[Vec<[f64; 2]>],
-    seed: u64,
+    window: Extent,
 ) -> Result<PathBuf> {
     let scene = SceneOverlay::from_scenario(scn);
-    let mut window = extent(&scene, scn, steps);
-    for p in samples.iter().flatten() {
-        window = window.include_point(*p);
-    }
-    let mut grids = Vec::new();
-    let mut levels = Vec::new();
-    let mut hulls = Vec::new();
-    for (s, pts) in steps.iter().zip(samples) {
-        let pos = s.mixture.marginal(&scn.position_dims)?;
-        let th = hdr_log_thresholds(&pos, &HDR_LEVELS, 100_000, seed)?;
-        levels.push(
-            HDR_LEVELS.iter().zip(&th).map(|(m, t)| HdrLevel { mass: *m, threshold: t.exp() }).collect::<Vec<_>>(),
-        );
-        grids.push(position_density(&s.mixture, scn.position_dims, window, FIGURE_GRID, FIGURE_GRID)?);
-        hulls.push(convex_hull(pts));
-    }
-    let panels: Vec<HdrPanel<'_>> = (0..steps.len())
-        .map(|i| HdrPanel { t: steps[i].t, grid: &grids[i], levels: &levels[i], samples: &samples[i], hull: &hulls[i] })
+    let levels: Vec<Vec<HdrLevel>> = regions
+        .iter()
+        .map(|r| r.levels.iter().zip(&r.log_thresholds).map(|(m, t)| HdrLevel { mass: *m, log_threshold: *t }).collect())
+        .collect();
+    let hulls: Vec<Vec<[f64; 2]>> = samples.iter().map(|p| convex_hull(p)).collect();
+    let panels: Vec<HdrPanel<'_>> = (0..regions.len())
+        .map(|i| HdrPanel {
+            t: times[i],
+            window,
+            grid: Some(&regions[i].grid),
+            levels: &levels[i],
+            samples: &samples[i],
+            hull: &hulls[i],
+        })
         .collect();
     let path = out.join("fig5_hdr_vs_hull.png");
     hdr_vs_hull(&path, &panels, &scene)?;
     Ok(path)
 }
 
+/// What the demo's figures are drawn from.
+#[derive(Debug, Clone, Copy)]
+pub struct DemoFigures<'a> {
+    /// The output directory.
+    pub out: &'a Path,
+    /// The scenario (geometry, position dimensions).
+    pub scn: &'a Scenario,
+    /// The GMR bands over the logs' time.
+    pub bands: &'a [gmr::Band],
+    /// The training logs.
+    pub train: &'a [LogRow],
+    /// Every predicted step.
+    pub steps: &'a [PredictedStep],
+    /// The report steps.
+    pub record: &'a [usize],
+    /// The held-out trial predicted from.
+    pub truth: &'a [LogRow],
+    /// Uniform-input sample positions at each report step.
+    pub samples: &'a [Vec<[f64; 2]>],
+    /// The HDRs at each report step, and the window they were gridded over.
+    pub regions: &'a [HdrRegions],
+    /// The window of Fig. 5.
+    pub window: Extent,
+}
+
 /// All three figures of the demo.
-#[allow(clippy::too_many_arguments)]
-pub fn demo_figures(
-    out: &Path,
-    scn: &Scenario,
-    bands: &[gmr::Band],
-    train: &[LogRow],
-    steps: &[PredictedStep],
-    record: &[usize],
-    truth: &[LogRow],
-    uniform: &reach_predict::Samples,
-    seed: u64,
-) -> Result<Vec<PathBuf>> {
-    let dims = scn.position_dims;
+pub fn demo_figures(f: &DemoFigures<'_>) -> Result<Vec<PathBuf>> {
+    let dims = f.scn.position_dims;
     let xy = |r: &LogRow| [r.state[dims[0]], r.state[dims[1]]];
-    let trajectory: Vec<[f64; 2]> = truth.iter().map(xy).collect();
+    let trajectory: Vec<[f64; 2]> = f.truth.iter().map(xy).collect();
     let mut shown: Vec<usize> = vec![0];
-    shown.extend_from_slice(record);
-    let at: Vec<&PredictedStep> = shown.iter().map(|&k| &steps[k]).collect();
-    let truth_at: Vec<Option<[f64; 2]>> = shown.iter().map(|&k| truth.get(k).map(xy)).collect();
-    let n = uniform.n;
-    let samples: Vec<Vec<[f64; 2]>> =
-        record.iter().map(|&k| positions(uniform.at_step(k).expect("recorded"), n, dims)).collect();
-    let reported: Vec<&PredictedStep> = record.iter().map(|&k| &steps[k]).collect();
+    shown.extend_from_slice(f.record);
+    let at: Vec<&PredictedStep> = shown.iter().map(|&k| &f.steps[k]).collect();
+    let truth_at: Vec<Option<[f64; 2]>> = shown.iter().map(|&k| f.truth.get(k).map(xy)).collect();
+    let times: Vec<f64> = f.record.iter().map(|&k| f.steps[k].t).collect();
     Ok(vec![
-        fig3(out, bands, train)?,
-        fig4(out, scn, &at, &trajectory, &truth_at)?,
-        fig5(out, scn, &reported, &samples, seed)?,
+        fig3(f.out, f.bands, f.train)?,
+        fig4(f.out, f.scn, &at, &trajectory, &truth_at)?,
+        fig5(f.out, f.scn, &times, f.regions, f.samples, f.window)?,
     ])
 }

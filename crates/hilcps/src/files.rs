@@ -2,6 +2,9 @@
 
 use anyhow::{Context, Result};
 use gmm_core::Mixture;
+use gmr::InputProcess;
+use hilcps_dynamics::CsvTable;
+use reach_predict::HumanModel;
 use std::io::Write;
 use std::path::Path;
 
@@ -62,42 +65,57 @@ pub fn emit(path: Option<&Path>, text: &str) -> Result<()> {
 /// Reads a CSV of points, `width` numbers a row, with an optional header row. Errors
 /// name the file and line.
 pub fn read_points_csv(path: &Path, width: usize) -> Result<Vec<f64>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut out = Vec::new();
-    for (n, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() {
-            continue;
-        }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let parsed: std::result::Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
-        match parsed {
-            Ok(v) if v.len() == width => {
-                if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
-                    anyhow::bail!("{}:{}: value {bad} is not finite", path.display(), n + 1);
-                }
-                out.extend(v);
-            }
-            Ok(v) => anyhow::bail!("{}:{}: expected {width} values, found {}", path.display(), n + 1, v.len()),
-            // A non-numeric first line is a header.
-            Err(_) if n == 0 && out.is_empty() => {}
-            Err(e) => anyhow::bail!("{}:{}: {e}", path.display(), n + 1),
-        }
+    let text = read_text(path)?;
+    let at = |e: hilcps_dynamics::DynamicsError| anyhow::anyhow!("{}: {e}", path.display());
+    let (table, _) = CsvTable::parse_optional_header(&text).map_err(at)?;
+    if table.width() != width {
+        let line = table.lines().next().unwrap_or(1);
+        anyhow::bail!("{}: line {line}: expected {width} values, found {}", path.display(), table.width());
     }
-    if out.is_empty() {
+    if table.is_empty() {
         anyhow::bail!("{}: no points", path.display());
     }
-    Ok(out)
+    let columns: Vec<Vec<f64>> = (0..width).map(|c| table.numbers(c)).collect::<Result<_, _>>().map_err(at)?;
+    Ok((0..table.len()).flat_map(|r| columns.iter().map(move |c| c[r])).collect())
 }
 
-/// A fitted model file: the mixture plus, when present, its `"columns"` names (written
-/// by `hilcps fit`). Postcard files carry no column names.
-pub fn read_model(path: &Path) -> Result<(Mixture, Option<Vec<String>>)> {
+/// The text of a file, naming it when it cannot be read.
+pub fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))
+}
+
+/// A fitted model file: the joint mixture over `[t, inputs..]` plus what `hilcps fit`
+/// writes beside it (column names, data range, the input process). Postcard files hold
+/// the mixture alone.
+#[derive(Debug, Clone)]
+pub struct ModelFile {
+    /// The joint mixture.
+    pub mixture: Mixture,
+    /// The columns' names (`"columns"`), when present.
+    pub columns: Option<Vec<String>>,
+    /// The input process (`"input_process"`); a file without one is the paper's
+    /// independent model.
+    pub process: InputProcess,
+}
+
+impl ModelFile {
+    /// The human model for a system with `inputs` inputs: time is the column named
+    /// `t` (dimension 0 without names), the other dimensions the inputs in order.
+    pub fn human(&self, inputs: usize) -> Result<HumanModel> {
+        let time = reach_predict::scenario::time_dimension(self.columns.as_deref());
+        let human = HumanModel::new(&self.mixture, time, inputs)?;
+        Ok(human.with_process(self.process.clone())?)
+    }
+}
+
+/// Reads a model file (JSON with the mixture and optional `"columns"` and
+/// `"input_process"`, or `.postcard`). Errors name the file and the field.
+pub fn read_model(path: &Path) -> Result<ModelFile> {
     let mixture = read_mixture(path)?;
     if path.extension().is_some_and(|e| e == "postcard") {
-        return Ok((mixture, None));
+        return Ok(ModelFile { mixture, columns: None, process: InputProcess::Independent });
     }
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text = read_text(path)?;
     let v: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
     let columns = match v.get("columns") {
@@ -112,7 +130,22 @@ pub fn read_model(path: &Path) -> Result<(Mixture, Option<Vec<String>>)> {
     {
         anyhow::bail!("{}: {} column names for a {}-dimensional model", path.display(), c.len(), mixture.dim());
     }
-    Ok((mixture, columns))
+    let process = match v.get("input_process") {
+        None | Some(serde_json::Value::Null) => InputProcess::Independent,
+        Some(p) => InputProcess::from_json_value(p).with_context(|| format!("{}: \"input_process\"", path.display()))?,
+    };
+    if let Some(p) = process.latent()
+        && p.inputs() + 1 != mixture.dim()
+    {
+        anyhow::bail!(
+            "{}: the input process has {} inputs, the {}-dimensional model {}",
+            path.display(),
+            p.inputs(),
+            mixture.dim(),
+            mixture.dim() - 1
+        );
+    }
+    Ok(ModelFile { mixture, columns, process })
 }
 
 /// Reads a scenario file, or the default scenario when `path` is `None`.
@@ -136,45 +169,19 @@ pub struct CsvColumns {
     pub columns: Vec<Vec<f64>>,
 }
 
-/// Reads the named columns of a CSV file with a header row.
-///
-/// Fields are separated by commas (surrounding spaces ignored); blank lines are skipped.
-/// Errors name the file and, for a bad row, its line number (1-based, the header is
-/// line 1): a wrong number of fields, or a value that is not a finite number in one of
-/// the requested columns. Columns not asked for are not parsed.
+/// Reads the named columns of a CSV file with a header row (see [`parse_csv_columns`]).
 pub fn read_csv_columns(path: &Path, names: &[&str]) -> Result<CsvColumns> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    parse_csv_columns(&text, names).with_context(|| format!("in {}", path.display()))
+    let text = read_text(path)?;
+    parse_csv_columns(&text, names).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
-/// [`read_csv_columns`] on text already read.
+/// The named columns of CSV text with a header row, through the workspace's one CSV
+/// reader ([`CsvTable`]): errors name the line (the header is line 1) and column.
+/// Columns not asked for are not parsed.
 pub fn parse_csv_columns(text: &str, names: &[&str]) -> Result<CsvColumns> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().context("the file is empty (no header row)")?;
-    let header: Vec<&str> = header.split(',').map(str::trim).collect();
-    let mut idx = Vec::with_capacity(names.len());
-    for name in names {
-        let i = header
-            .iter()
-            .position(|h| h == name)
-            .with_context(|| format!("no column named {name:?} (the header has {})", header.join(", ")))?;
-        idx.push(i);
-    }
-    let mut columns = vec![Vec::new(); names.len()];
-    for (n, line) in lines {
-        let line_no = n + 1;
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if fields.len() != header.len() {
-            anyhow::bail!("line {line_no}: {} fields, the header has {}", fields.len(), header.len());
-        }
-        for (c, &i) in idx.iter().enumerate() {
-            let v: f64 = fields[i].parse().ok().filter(|v: &f64| v.is_finite()).with_context(|| {
-                format!("line {line_no}, column {}: {:?} is not a finite number", names[c], fields[i])
-            })?;
-            columns[c].push(v);
-        }
-    }
-    if columns.first().is_none_or(Vec::is_empty) {
+    let table = CsvTable::parse(text)?;
+    let columns = names.iter().map(|n| table.numbers(table.column(n)?)).collect::<Result<Vec<_>, _>>()?;
+    if table.is_empty() {
         anyhow::bail!("no data rows after the header");
     }
     Ok(CsvColumns { names: names.iter().map(|s| s.to_string()).collect(), columns })
@@ -190,12 +197,14 @@ mod tests {
         let c = parse_csv_columns(text, &["alpha", "t"]).unwrap();
         assert_eq!(c.columns, vec![vec![0.5, -0.5], vec![0.0, 0.1]]);
         let e = parse_csv_columns("a,b\n1,2\n3,x\n", &["b"]).unwrap_err();
-        assert_eq!(e.to_string(), "line 3, column b: \"x\" is not a finite number");
+        assert_eq!(e.to_string(), "line 3: column b: \"x\" is not a finite number");
         let e = parse_csv_columns("a,b\n1,2\n3\n", &["a"]).unwrap_err();
         assert_eq!(e.to_string(), "line 3: 1 fields, the header has 2");
         let e = parse_csv_columns("a,b\n1,NaN\n", &["b"]).unwrap_err();
-        assert!(e.to_string().starts_with("line 2"), "{e}");
-        assert!(parse_csv_columns("a,b\n1,2\n", &["c"]).is_err());
-        assert!(parse_csv_columns("a,b\n", &["a"]).is_err());
+        assert_eq!(e.to_string(), "line 2: column b: \"NaN\" is not a finite number");
+        let e = parse_csv_columns("a,b\n1,2\n", &["c"]).unwrap_err();
+        assert_eq!(e.to_string(), "line 1: no column named \"c\" (the header has a, b)");
+        let e = parse_csv_columns("a,b\n", &["a"]).unwrap_err();
+        assert_eq!(e.to_string(), "no data rows after the header");
     }
 }

@@ -10,7 +10,9 @@
 //! hilcps reduce --input mixture.json --max-components 16 --output reduced.json
 //! ```
 
+pub mod calibration;
 pub mod demo;
 pub mod figures;
 pub mod files;
+pub mod model;
 pub mod plot;

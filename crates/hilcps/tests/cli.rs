@@ -259,5 +259,5 @@ fn condition_on_several_dimensions_reads_points_from_a_csv() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("points.csv:2"), "{err}");
+    assert!(!o.status.success() && err.contains("points.csv: line 2"), "{err}");
 }

@@ -11,6 +11,7 @@ fn demo_writes_the_figures_and_a_sane_report() {
         uniform_samples: 5000,
         hdr_draws: 10_000,
         grid: 128,
+        calibration_draws: 1000,
         seed: 1,
     };
     let s = run(&cfg, &|_| {}).unwrap();

@@ -43,7 +43,7 @@ fn fit_reports_the_bad_line() {
     let _ = std::fs::remove_file(&csv);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("line 4, column alpha"), "{err}");
+    assert!(err.contains("line 4: column alpha"), "{err}");
 }
 
 /// The default fit on the training fixture reproduces `fixtures/model_m3.json` and is at

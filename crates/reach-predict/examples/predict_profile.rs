@@ -2,18 +2,20 @@
 
 use gmm_core::Mixture;
 use hilcps_dynamics::Scenario;
+use reach_predict::HumanModel;
 
 fn main() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/model_m3.json");
     let model = Mixture::from_json_str(&std::fs::read_to_string(path).expect("fixture")).expect("valid");
     let scn = Scenario::paper_default();
+    let human = HumanModel::new(&model, 0, 2).expect("valid model");
     let reps: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(20);
+    let mut p = reach_predict::scenario::predictor(&scn, &human).expect("valid setup");
     let start = std::time::Instant::now();
     let mut total = 0.0;
     for _ in 0..reps {
-        let mut p = reach_predict::scenario::predictor(&scn, &model, None).expect("valid setup");
-        p.run(|_, _, _, _, _, c| {
-            total += c.unwrap_or(0.0);
+        p.run(|v| {
+            total += v.collision_probability.unwrap_or(0.0);
             Ok(())
         })
         .expect("runs");

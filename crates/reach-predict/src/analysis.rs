@@ -44,7 +44,16 @@ pub fn hdr_log_thresholds(
         .collect())
 }
 
-/// A regular grid of log-densities over a rectangle (cell centres).
+/// A mixture's log-density at the cell centres of a regular grid over a rectangle: the
+/// one grid the HDR areas are counted on and the figures are drawn from.
+///
+/// **Components without a density.** A component whose 2-D covariance is singular (a
+/// point mass, such as a start state known exactly, or a line) has no density, and one
+/// narrower than a grid cell would fall between the grid points. Such a component
+/// (smallest covariance eigenvalue below the squared smaller cell side) is widened by
+/// adding `diag(dx^2, dy^2)` to its covariance, so it shows as a blob of about one cell
+/// carrying its weight; its mean is listed in [`DensityGrid::widened`]. Other
+/// components are evaluated exactly.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DensityGrid {
     /// `[x_min, x_max]` of the rectangle.
@@ -57,11 +66,13 @@ pub struct DensityGrid {
     pub ny: usize,
     /// Log-density at each cell centre, row-major by y then x.
     pub log_density: Vec<f64>,
+    /// Means of the components that were widened (see above).
+    pub widened: Vec<[f64; 2]>,
 }
 
 impl DensityGrid {
-    /// Evaluates the 2-D `density` on `nx x ny` cells over its mean +- `span` standard
-    /// deviations in each axis.
+    /// The 2-D `density` on `nx x ny` cells (each at least 2) over its mean +- `span`
+    /// standard deviations in each axis.
     pub fn around(density: &Mixture, nx: usize, ny: usize, span: f64) -> Result<Self, PredictError> {
         if density.dim() != 2 {
             return Err(PredictError::Shape(format!("a density grid needs a 2-D mixture, got {}-D", density.dim())));
@@ -71,31 +82,156 @@ impl DensityGrid {
         Self::over(density, [m[0] - span * sx, m[0] + span * sx], [m[1] - span * sy, m[1] + span * sy], nx, ny)
     }
 
-    /// Evaluates the 2-D `density` on `nx x ny` cells over the given rectangle.
+    /// The marginal of `mixture` over `dims` (two of its coordinates, e.g. a scenario's
+    /// `position_dims`) on the grid.
+    pub fn of_marginal(
+        mixture: &Mixture,
+        dims: [usize; 2],
+        x: [f64; 2],
+        y: [f64; 2],
+        nx: usize,
+        ny: usize,
+    ) -> Result<Self, PredictError> {
+        Self::over(&mixture.marginal(&dims)?, x, y, nx, ny)
+    }
+
+    /// The 2-D `density` on `nx x ny` cells (each at least 2) over the rectangle.
     pub fn over(density: &Mixture, x: [f64; 2], y: [f64; 2], nx: usize, ny: usize) -> Result<Self, PredictError> {
-        if nx == 0 || ny == 0 || !(x[1] > x[0]) || !(y[1] > y[0]) {
-            return Err(PredictError::Config(format!("empty density grid: x {x:?}, y {y:?}, {nx} x {ny} cells")));
+        if density.dim() != 2 {
+            return Err(PredictError::Shape(format!("a density grid needs a 2-D mixture, got {}-D", density.dim())));
         }
-        let (dx, dy) = ((x[1] - x[0]) / nx as f64, (y[1] - y[0]) / ny as f64);
-        let mut points = Vec::with_capacity(nx * ny * 2);
-        for j in 0..ny {
-            for i in 0..nx {
-                points.push(x[0] + (i as f64 + 0.5) * dx);
-                points.push(y[0] + (j as f64 + 0.5) * dy);
+        let mut grid = Self::from_fn(x, y, nx, ny, |_, _| 0.0)?;
+        let [dx, dy] = grid.cell();
+        let floor = dx.min(dy).powi(2);
+        let (weights, comps) = density.clone().into_parts();
+        let mut out = Vec::with_capacity(comps.len());
+        for g in comps {
+            let c = g.covariance();
+            let (a, b, d) = (c[0], c[1], c[3]);
+            let min_eig = 0.5 * (a + d) - (0.25 * (a - d).powi(2) + b * b).sqrt();
+            if g.is_singular() || !(min_eig >= floor) {
+                grid.widened.push([g.mean()[0], g.mean()[1]]);
+                out.push(gmm_core::Gaussian::new(g.mean().to_vec(), vec![a + dx * dx, b, b, d + dy * dy])?);
+            } else {
+                out.push(g);
             }
         }
-        let log_density = density.log_pdf_many(&points)?;
-        Ok(DensityGrid { x, y, nx, ny, log_density })
+        let m = Mixture::new(weights, out)?;
+        let mut points = Vec::with_capacity(2 * nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                points.push(grid.centre_x(i));
+                points.push(grid.centre_y(j));
+            }
+        }
+        grid.log_density = m.log_pdf_many(&points)?;
+        Ok(grid)
+    }
+
+    /// A grid of any function's values (the log-density, for a density) at the cell
+    /// centres.
+    pub fn from_fn(
+        x: [f64; 2],
+        y: [f64; 2],
+        nx: usize,
+        ny: usize,
+        mut f: impl FnMut(f64, f64) -> f64,
+    ) -> Result<Self, PredictError> {
+        if nx < 2 || ny < 2 || !(x[1] > x[0]) || !(y[1] > y[0]) || !(x[1] - x[0]).is_finite() || !(y[1] - y[0]).is_finite() {
+            return Err(PredictError::Config(format!(
+                "a density grid needs a finite rectangle and at least 2 x 2 cells: x {x:?}, y {y:?}, {nx} x {ny} cells"
+            )));
+        }
+        let mut grid = DensityGrid { x, y, nx, ny, log_density: Vec::with_capacity(nx * ny), widened: Vec::new() };
+        for j in 0..ny {
+            for i in 0..nx {
+                let v = f(grid.centre_x(i), grid.centre_y(j));
+                grid.log_density.push(v);
+            }
+        }
+        Ok(grid)
+    }
+
+    /// The width and height of a cell.
+    pub fn cell(&self) -> [f64; 2] {
+        [(self.x[1] - self.x[0]) / self.nx as f64, (self.y[1] - self.y[0]) / self.ny as f64]
     }
 
     /// Area of one cell.
     pub fn cell_area(&self) -> f64 {
-        (self.x[1] - self.x[0]) / self.nx as f64 * (self.y[1] - self.y[0]) / self.ny as f64
+        let [dx, dy] = self.cell();
+        dx * dy
+    }
+
+    /// The x of column `i`'s centres.
+    pub fn centre_x(&self, i: usize) -> f64 {
+        self.x[0] + (i as f64 + 0.5) * self.cell()[0]
+    }
+
+    /// The y of row `j`'s centres.
+    pub fn centre_y(&self, j: usize) -> f64 {
+        self.y[0] + (j as f64 + 0.5) * self.cell()[1]
+    }
+
+    /// The log-density at column `i`, row `j`.
+    pub fn at(&self, i: usize, j: usize) -> f64 {
+        self.log_density[j * self.nx + i]
+    }
+
+    /// The density at column `i`, row `j`.
+    pub fn density(&self, i: usize, j: usize) -> f64 {
+        self.at(i, j).exp()
+    }
+
+    /// The largest density on the grid (0 when there is none).
+    pub fn max_density(&self) -> f64 {
+        self.log_density.iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max).exp()
+    }
+
+    /// The grid's Riemann sum: the mass inside the rectangle.
+    pub fn mass(&self) -> f64 {
+        self.log_density.iter().map(|v| v.exp()).filter(|v| v.is_finite()).sum::<f64>() * self.cell_area()
     }
 
     /// Area of `{x : ln f(x) >= log_threshold}` counted on the grid.
     pub fn area_above(&self, log_threshold: f64) -> f64 {
         self.log_density.iter().filter(|&&v| v >= log_threshold).count() as f64 * self.cell_area()
+    }
+}
+
+/// A density's highest-density regions on one grid: the levels, their log-density
+/// thresholds (Hyndman) and the grid the areas and contours come from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HdrRegions {
+    /// The mass levels, each in `(0, 1)`.
+    pub levels: Vec<f64>,
+    /// `ln f_a` for each level.
+    pub log_thresholds: Vec<f64>,
+    /// The grid.
+    pub grid: DensityGrid,
+}
+
+impl HdrRegions {
+    /// The HDRs of the marginal of `mixture` over `dims`: thresholds from `draws`
+    /// samples (`seed`), the grid over the rectangle.
+    pub fn of_marginal(
+        mixture: &Mixture,
+        dims: [usize; 2],
+        levels: &[f64],
+        draws: usize,
+        seed: u64,
+        window: ([f64; 2], [f64; 2], usize, usize),
+    ) -> Result<Self, PredictError> {
+        let marginal = mixture.marginal(&dims)?;
+        let log_thresholds = hdr_log_thresholds(&marginal, levels, draws, seed)?;
+        let (x, y, nx, ny) = window;
+        let grid = DensityGrid::over(&marginal, x, y, nx, ny)?;
+        Ok(HdrRegions { levels: levels.to_vec(), log_thresholds, grid })
+    }
+
+    /// The area of the HDR of level `levels[i]` on the grid.
+    pub fn area(&self, i: usize) -> f64 {
+        self.grid.area_above(self.log_thresholds[i])
     }
 }
 

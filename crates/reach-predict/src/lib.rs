@@ -14,28 +14,39 @@
 //!
 //! ```
 //! use gmm_core::{Gaussian, Mixture};
-//! use reach_predict::{Dynamics, HumanModel, PredictConfig, Predictor};
+//! use hilcps_dynamics::{LinearSystem, TimeGrid};
+//! use reach_predict::{HumanModel, PredictParams, Predictor};
 //!
 //! # fn main() -> Result<(), reach_predict::PredictError> {
 //! // A 1-D integrator x' = x + 0.1 u whose input mean grows with time.
-//! let sys = Dynamics::new(1, 1, vec![1.0], vec![0.1])?;
+//! let sys = LinearSystem::new(1, 1, vec![1.0], vec![0.1])?;
 //! let joint = Mixture::single(Gaussian::new(vec![1.0, 0.0], vec![1.0, 0.5, 0.5, 1.0])?);
 //! let human = HumanModel::new(&joint, 0, 1)?;
-//! let config = PredictConfig { dt: 0.1, start_time: 0.0, steps: 10, max_components: 4, danger_zone: None };
+//! let params = PredictParams { grid: TimeGrid::new(0.0, 0.1, 10)?, max_components: 4, danger_zone: None }.check()?;
 //! let x0 = Mixture::single(Gaussian::point_mass(vec![0.0])?);
-//! let steps = Predictor::new(sys, human, config, &x0)?.predict()?;
+//! let mut predictor = Predictor::new(&sys, &human, &params, &x0)?;
+//! let steps = predictor.predict()?;
 //! assert_eq!(steps.len(), 11);
 //! assert!(steps[10].mixture.covariance()[0] > 0.0);
+//! // Every run starts again from the initial state.
+//! assert_eq!(predictor.predict()?, steps);
 //! # Ok(())
 //! # }
 //! ```
 
+
+// Modules are private and re-exported here (one path per item), except `analysis` and
+// `scenario`, namespaces of free functions.
 pub mod analysis;
 mod error;
-pub mod montecarlo;
+mod human;
+mod montecarlo;
+mod params;
 mod predict;
 pub mod scenario;
 
 pub use error::PredictError;
-pub use montecarlo::{InputLaw, MonteCarlo, Samples, simulate};
-pub use predict::{Dynamics, HumanModel, PredictConfig, PredictedStep, Predictor};
+pub use human::HumanModel;
+pub use montecarlo::{CHUNK, InputLaw, Samples, simulate};
+pub use params::{MonteCarloParams, PredictParams, ValidMonteCarloParams, ValidPredictParams};
+pub use predict::{PredictedStep, Predictor, StepView};

@@ -8,10 +8,11 @@ use hilcps_dynamics::Scenario;
 fn the_step_loop_does_not_allocate_after_warm_up() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/model_m3.json");
     let model = Mixture::from_json_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let mut p = reach_predict::scenario::predictor(&Scenario::paper_default(), &model, None).unwrap();
+    let human = reach_predict::HumanModel::new(&model, 0, 2).unwrap();
+    let mut p = reach_predict::scenario::predictor(&Scenario::paper_default(), &human).unwrap();
     let mut total = 0.0;
-    let mut visit = |_: usize, _: f64, w: &[f64], _: &[f64], _: &[f64], c: Option<f64>| {
-        total += w[0] + c.unwrap_or(0.0);
+    let mut visit = |v: &reach_predict::StepView<'_>| {
+        total += v.weights[0] + v.collision_probability.unwrap_or(0.0);
         Ok(())
     };
     // The counter is live: one allocation is seen.

@@ -2,7 +2,8 @@
 //! written out by hand, and the closed-form moment recursion (exact even with reduction).
 
 use gmm_core::{Gaussian, Mixture};
-use reach_predict::{Dynamics, HumanModel, PredictConfig, Predictor};
+use hilcps_dynamics::{LinearSystem, TimeGrid};
+use reach_predict::{HumanModel, PredictError, PredictParams, Predictor, ValidPredictParams};
 
 /// A joint model over [t, u] with two components.
 fn scalar_model() -> Mixture {
@@ -11,8 +12,8 @@ fn scalar_model() -> Mixture {
     Mixture::new(vec![0.6, 0.4], vec![a, b]).unwrap()
 }
 
-fn config(steps: usize, cap: usize) -> PredictConfig {
-    PredictConfig { dt: 0.5, start_time: 0.1, steps, max_components: cap, danger_zone: None }
+fn config(steps: usize, cap: usize) -> ValidPredictParams {
+    PredictParams { grid: TimeGrid::new(0.1, 0.5, steps).unwrap(), max_components: cap, danger_zone: None }.check().unwrap()
 }
 
 /// The scalar conditional of component (pi, mt, vt, mu, vu, c) at t, by the textbook
@@ -38,9 +39,9 @@ fn two_unreduced_steps_equal_the_hand_written_convolution() {
     let (a, b) = (0.9, 0.3);
     let model = scalar_model();
     let x0 = Mixture::single(Gaussian::new(vec![2.0], vec![0.25]).unwrap());
-    let sys = Dynamics::new(1, 1, vec![a], vec![b]).unwrap();
+    let sys = LinearSystem::new(1, 1, vec![a], vec![b]).unwrap();
     let human = HumanModel::new(&model, 0, 1).unwrap();
-    let steps = Predictor::new(sys, human, config(2, 100), &x0).unwrap().predict().unwrap();
+    let steps = Predictor::new(&sys, &human, &config(2, 100), &x0).unwrap().predict().unwrap();
     // By hand: x1 = a x0 + b u0, x2 = a x1 + b u1; components (i1, (i0)) ordered i1 * 2 + i0.
     let (u0, u1) = (scalar_conditional(&model, 0.1), scalar_conditional(&model, 0.6));
     let mut want = Vec::new();
@@ -63,22 +64,23 @@ fn two_unreduced_steps_equal_the_hand_written_convolution() {
 }
 
 /// A 3-state, 2-input system with a 3-D [t, u1, u2] model, for the moment recursion.
-fn system_3d() -> (Dynamics, Mixture) {
+fn system_3d() -> (LinearSystem, Mixture) {
     let a = vec![1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.0, -0.2, 0.7];
     let b = vec![0.0, 0.0, 0.05, 0.0, 0.0, 0.1];
     let c1 = Gaussian::new(vec![0.5, 0.1, -0.2], vec![0.3, 0.02, 0.01, 0.02, 0.04, 0.005, 0.01, 0.005, 0.09]).unwrap();
     let c2 = Gaussian::new(vec![2.0, -0.3, 0.4], vec![0.5, -0.03, 0.02, -0.03, 0.05, 0.0, 0.02, 0.0, 0.08]).unwrap();
     let c3 = Gaussian::new(vec![3.5, 0.2, 0.0], vec![0.4, 0.0, -0.04, 0.0, 0.02, 0.001, -0.04, 0.001, 0.1]).unwrap();
     let model = Mixture::new(vec![0.3, 0.4, 0.3], vec![c1, c2, c3]).unwrap();
-    (Dynamics::new(3, 2, a, b).unwrap(), model)
+    (LinearSystem::new(3, 2, a, b).unwrap(), model)
 }
 
 fn moment_recursion_holds(x0: Mixture, cap: usize) {
     let (sys, model) = system_3d();
     let human = HumanModel::new(&model, 0, 2).unwrap();
-    let cfg = PredictConfig { dt: 0.04, start_time: 0.0, steps: 60, max_components: cap, danger_zone: None };
+    let grid = TimeGrid::new(0.0, 0.04, 60).unwrap();
+    let cfg = PredictParams { grid, max_components: cap, danger_zone: None }.check().unwrap();
     let gmr = gmr::Conditioner::new(&model, &[0]).unwrap();
-    let steps = Predictor::new(sys.clone(), human, cfg.clone(), &x0).unwrap().predict().unwrap();
+    let steps = Predictor::new(&sys, &human, &cfg, &x0).unwrap().predict().unwrap();
     let (mut mean, mut cov) = (x0.mean(), x0.covariance());
     for (k, step) in steps.iter().enumerate() {
         assert!(step.mixture.len() <= cap.max(x0.len()));
@@ -87,24 +89,24 @@ fn moment_recursion_holds(x0: Mixture, cap: usize) {
             assert!((x - y).abs() < 1e-10 * y.abs().max(1.0), "step {k}: {x} vs {y}");
         }
         // Closed form: mean' = A mean + B E[u], cov' = A cov A^T + B Cov[u] B^T.
-        let cond = gmr.condition_flat(&[cfg.time(k)]).unwrap();
+        let cond = gmr.condition_flat(&[grid.time(k)]).unwrap();
         let (um, uc) = gmr.moments(&cond);
         let (n, mm) = (3, 2);
         let mut nm = vec![0.0; n];
         let mut nc = vec![0.0; n * n];
         for r in 0..n {
-            nm[r] = (0..n).map(|q| sys.a[r * n + q] * mean[q]).sum::<f64>()
-                + (0..mm).map(|q| sys.b[r * mm + q] * um[q]).sum::<f64>();
+            nm[r] = (0..n).map(|q| sys.a()[r * n + q] * mean[q]).sum::<f64>()
+                + (0..mm).map(|q| sys.b()[r * mm + q] * um[q]).sum::<f64>();
             for s in 0..n {
                 let mut acc = 0.0;
                 for p in 0..n {
                     for q in 0..n {
-                        acc += sys.a[r * n + p] * cov[p * n + q] * sys.a[s * n + q];
+                        acc += sys.a()[r * n + p] * cov[p * n + q] * sys.a()[s * n + q];
                     }
                 }
                 for p in 0..mm {
                     for q in 0..mm {
-                        acc += sys.b[r * mm + p] * uc[p * mm + q] * sys.b[s * mm + q];
+                        acc += sys.b()[r * mm + p] * uc[p * mm + q] * sys.b()[s * mm + q];
                     }
                 }
                 nc[r * n + s] = acc;
@@ -133,9 +135,33 @@ fn the_same_input_gives_the_same_bits() {
     let x0 = Mixture::single(Gaussian::point_mass(vec![0.0; 3]).unwrap());
     let run = || {
         let human = HumanModel::new(&model, 0, 2).unwrap();
-        Predictor::new(sys.clone(), human, config(30, 6), &x0).unwrap().predict().unwrap()
+        Predictor::new(&sys, &human, &config(30, 6), &x0).unwrap().predict().unwrap()
     };
     assert_eq!(run(), run());
+}
+
+/// A second run of the same predictor starts again from the initial state: it used to
+/// continue from where the first stopped while reporting k = 0.
+#[test]
+fn every_run_starts_from_the_initial_state() {
+    let (sys, model) = system_3d();
+    let x0 = Mixture::single(Gaussian::point_mass(vec![0.5; 3]).unwrap());
+    let human = HumanModel::new(&model, 0, 2).unwrap();
+    let mut p = Predictor::new(&sys, &human, &config(12, 6), &x0).unwrap();
+    let first = p.predict().unwrap();
+    let mut seen = Vec::new();
+    p.run(|v| {
+        seen.push((v.k, v.weights.to_vec(), v.means.to_vec()));
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(first.len(), seen.len());
+    for (step, (k, w, m)) in first.iter().zip(&seen) {
+        assert_eq!(step.k, *k);
+        assert_eq!(step.mixture.weights(), &w[..]);
+        assert_eq!(step.mixture.flat_means(), *m);
+    }
+    assert_eq!(p.predict().unwrap(), first);
 }
 
 #[test]
@@ -143,10 +169,18 @@ fn mismatched_shapes_are_errors() {
     let (sys, model) = system_3d();
     let x0 = Mixture::single(Gaussian::point_mass(vec![0.0; 2]).unwrap());
     let human = HumanModel::new(&model, 0, 2).unwrap();
-    assert!(Predictor::new(sys.clone(), human.clone(), config(3, 4), &x0).is_err());
-    assert!(HumanModel::new(&model, 0, 3).is_err());
+    let e = Predictor::new(&sys, &human, &config(3, 4), &x0).unwrap_err();
+    assert_eq!(e, PredictError::Shape("the initial state has 2 dimensions, the system 3".into()));
+    let e = HumanModel::new(&model, 0, 3).unwrap_err();
+    assert!(matches!(&e, PredictError::Shape(s) if s.contains("3 inputs (+1 for time expected)")), "{e}");
+    let grid = TimeGrid::new(0.0, 0.5, 3).unwrap();
+    let e = PredictParams { grid, max_components: 0, danger_zone: None }.check().unwrap_err();
+    assert_eq!(e, PredictError::Config("max_components must be at least 1".into()));
+    let bad_grid = PredictParams { grid: TimeGrid { dt: -1.0, ..grid }, max_components: 4, danger_zone: None };
+    assert!(matches!(bad_grid.check(), Err(PredictError::Dynamics(_))));
+    let zone = gmm_core::BoxRegion::new(vec![0, 5], vec![0.0, 0.0], vec![1.0, 1.0]).unwrap();
+    let far = PredictParams { grid, max_components: 4, danger_zone: Some(zone) }.check().unwrap();
     let x0 = Mixture::single(Gaussian::point_mass(vec![0.0; 3]).unwrap());
-    let bad = PredictConfig { max_components: 0, ..config(3, 4) };
-    assert!(Predictor::new(sys, human, bad, &x0).is_err());
-    assert!(Dynamics::new(2, 1, vec![1.0; 3], vec![0.0; 2]).is_err());
+    let e = Predictor::new(&sys, &human, &far, &x0).unwrap_err();
+    assert!(matches!(&e, PredictError::Config(s) if s.starts_with("danger zone")), "{e}");
 }

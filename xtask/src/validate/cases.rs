@@ -1,8 +1,8 @@
 //! The validation scenarios.
 
 use gmm_core::{Gaussian, Mixture};
-use hilcps_dynamics::Scenario;
-use reach_predict::{Dynamics, HumanModel, PredictConfig, PredictError, Predictor, scenario};
+use hilcps_dynamics::{LinearSystem, Scenario};
+use reach_predict::{HumanModel, PredictError, PredictParams, Predictor};
 use std::path::Path;
 
 /// One scenario: a system, a human model, an initial state and the steps to check.
@@ -10,11 +10,10 @@ use std::path::Path;
 pub struct Case {
     pub name: String,
     pub description: String,
-    pub sys: Dynamics,
+    pub sys: LinearSystem,
     pub initial: Mixture,
-    pub config: PredictConfig,
-    pub model: Mixture,
-    pub time_dim: usize,
+    pub params: PredictParams,
+    pub human: HumanModel,
     pub report_steps: Vec<usize>,
     /// A step at which the unreduced mixture is small enough to compare (NISE).
     pub nise_step: Option<usize>,
@@ -24,15 +23,11 @@ pub struct Case {
 
 impl Case {
     pub fn n(&self) -> usize {
-        self.sys.n
-    }
-
-    pub fn human(&self) -> Result<HumanModel, PredictError> {
-        HumanModel::new(&self.model, self.time_dim, self.sys.m)
+        self.sys.state_dim()
     }
 
     pub fn predictor(&self) -> Result<Predictor, PredictError> {
-        Predictor::new(self.sys.clone(), self.human()?, self.config.clone(), &self.initial)
+        Predictor::new(&self.sys, &self.human, &self.params.check()?, &self.initial)
     }
 
     /// A case from a scenario, reporting at `times` s after the start.
@@ -40,19 +35,18 @@ impl Case {
         name: &str,
         description: &str,
         scn: &Scenario,
-        model: &Mixture,
+        human: &HumanModel,
         times: &[f64],
     ) -> Result<Self, String> {
-        let (sys, config) = scenario::setup(scn).map_err(|e| format!("{name}: {e}"))?;
+        let (sys, params) = reach_predict::scenario::setup(scn).map_err(|e| format!("{name}: {e}"))?;
         let report_steps = times.iter().map(|&t| scn.step_of(t)).collect();
         Ok(Case {
             name: name.into(),
             description: description.into(),
             sys,
             initial: scn.initial.clone(),
-            config,
-            model: model.clone(),
-            time_dim: 0,
+            params: params.params().clone(),
+            human: human.clone(),
             report_steps,
             nise_step: None,
             position_dims: scn.position_dims.to_vec(),
@@ -79,6 +73,14 @@ fn fit_model(root: &Path, m: usize) -> Result<Mixture, String> {
     Ok(fit.into_mixture())
 }
 
+/// The calibrated human model: `fixtures/model_m3_latent.json`, what `hilcps fit` writes
+/// for the training fixture (M = 3 and the input process chosen from its trials).
+pub fn load_latent(root: &Path) -> Result<HumanModel, String> {
+    let path = root.join("fixtures/model_m3_latent.json");
+    let model = hilcps::files::read_model(&path).map_err(|e| format!("{e:#}"))?;
+    model.human(2).map_err(|e| format!("{}: {e:#}", path.display()))
+}
+
 /// A car-like lateral/longitudinal model: state `[s, v, y, psi]` (along-track position,
 /// speed, lateral offset, heading error) at 10 m/s, inputs `[steer, accel]`.
 fn car(dt: f64) -> Scenario {
@@ -99,7 +101,8 @@ fn car(dt: f64) -> Scenario {
 
 /// The scenarios: all of them, or the quick subset.
 pub fn all(root: &Path, quick: bool) -> Result<Vec<Case>, String> {
-    let model = load_model(root)?;
+    let model = HumanModel::new(&load_model(root)?, 0, 2).map_err(|e| e.to_string())?;
+    let latent = load_latent(root)?;
     let paper = Scenario::paper_default();
     let times = [1.5, 3.0, 4.0];
     let mut cases = Vec::new();
@@ -114,7 +117,7 @@ pub fn all(root: &Path, quick: bool) -> Result<Vec<Case>, String> {
     cases.push(c);
     let mut exact = paper.clone();
     let x0 = exact.start_state_or_mean();
-    exact.initial = Mixture::single(Gaussian::point_mass(x0).map_err(|e| e.to_string())?);
+    exact.initial = Mixture::single(Gaussian::point_mass(x0.clone()).map_err(|e| e.to_string())?);
     cases.push(Case::from_scenario(
         "point-mass start",
         "start state known exactly (zero covariance)",
@@ -127,9 +130,37 @@ pub fn all(root: &Path, quick: bool) -> Result<Vec<Case>, String> {
     let mut c = Case::from_scenario("cap 4", "component cap 4 instead of 16", &small, &model, &times)?;
     c.nise_step = Some(3);
     cases.push(c);
+    let mut c = Case::from_scenario(
+        "paper, latent process",
+        "eq. 19-20 start with the input process fitted to the training trials (cap 16)",
+        &paper,
+        &latent,
+        &times,
+    )?;
+    c.nise_step = Some(38);
+    cases.push(c);
+    cases.push(Case::from_scenario(
+        "point-mass start, latent",
+        "start known exactly, the fitted input process",
+        &exact,
+        &latent,
+        &times,
+    )?);
     if quick {
         return Ok(cases);
     }
+    let mut tight = paper.clone();
+    tight.initial = hilcps::calibration::Start::tight().mixture(&x0).map_err(|e| e.to_string())?;
+    let mut c = Case::from_scenario(
+        "known start, latent, cap 4",
+        "start known to ~3 cm, the fitted input process, cap 4",
+        &tight,
+        &latent,
+        &times,
+    )?;
+    c.params.max_components = 4;
+    c.nise_step = Some(75);
+    cases.push(c);
     let mut long = paper.clone();
     long.horizon = 40.0;
     cases.push(Case::from_scenario(
@@ -146,12 +177,19 @@ pub fn all(root: &Path, quick: bool) -> Result<Vec<Case>, String> {
         &model,
         &times,
     )?);
-    let m5 = fit_model(root, 5)?;
+    let m5 = HumanModel::new(&fit_model(root, 5)?, 0, 2).map_err(|e| e.to_string())?;
     cases.push(Case::from_scenario(
         "M = 5",
         "a 5-component human model refitted on the training fixture",
         &paper,
         &m5,
+        &times,
+    )?);
+    cases.push(Case::from_scenario(
+        "car-like system, latent",
+        "the 4-state car model with the fitted input process",
+        &car(0.04),
+        &latent,
         &times,
     )?);
     let mut mid = paper.clone();

@@ -22,7 +22,7 @@ mod cases;
 pub mod stats;
 
 use reach_predict::analysis::{HDR_LEVELS, hdr_log_thresholds};
-use reach_predict::{InputLaw, MonteCarlo, PredictedStep, simulate};
+use reach_predict::{InputLaw, MonteCarloParams, PredictedStep, simulate};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -111,7 +111,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         checks.extend(found);
         summaries.push(summary);
     }
-    let calibration = calibration::run(&root, if o.quick { 20 } else { 60 })?;
+    let (calibration, cal_runs) = calibration::run(&root, if o.quick { 20 } else { 60 })?;
     let failed: Vec<&Check> = checks.iter().filter(|c| !c.pass).collect();
     let report = json!({
         "samples": o.samples, "seed": o.seed, "quick": o.quick, "family_alpha": FAMILY_ALPHA,
@@ -126,8 +126,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
     std::fs::write(out_dir.join("report.json"), text).map_err(|e| e.to_string())?;
     let md = markdown(&report, &checks);
     std::fs::write(out_dir.join("validation.md"), &md).map_err(|e| e.to_string())?;
+    reliability_figure(&out_dir.join("calibration_reliability.png"), &cal_runs)?;
     if !o.quick {
         std::fs::write(root.join("docs/validation.md"), &md).map_err(|e| e.to_string())?;
+        reliability_figure(&root.join("docs/calibration_reliability.png"), &cal_runs)?;
     }
     if let Some(dir) = &o.figures {
         figures(dir)?;
@@ -148,9 +150,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
 fn validate_case(case: &cases::Case, o: &Options, alpha: f64) -> Result<(Vec<Check>, Value), String> {
     let err = |e: reach_predict::PredictError| format!("{}: {e}", case.name);
     let steps = case.predictor().map_err(err)?.predict().map_err(err)?;
-    let law = InputLaw::Model(case.human().map_err(err)?);
-    let mc = MonteCarlo { samples: o.samples, seed: o.seed, record: case.report_steps.clone(), clip: None };
-    let samples = simulate(&case.sys, &case.initial, &case.config, &law, &mc, &|_| {}).map_err(err)?;
+    let law = InputLaw::Model(case.human.clone());
+    let grid = case.params.grid;
+    let mc = MonteCarloParams { grid, samples: o.samples, seed: o.seed, record: case.report_steps.clone(), clip: None };
+    let samples = simulate(&case.sys, &case.initial, &law, &mc.check().map_err(err)?, &|_| {}).map_err(err)?;
     let mut checks = Vec::new();
     for &k in &case.report_steps {
         let x = samples.at_step(k).expect("recorded");
@@ -160,25 +163,14 @@ fn validate_case(case: &cases::Case, o: &Options, alpha: f64) -> Result<(Vec<Che
         checks.push(nise_check(case, k, &steps[k])?);
     }
     let summary = json!({
-        "name": case.name, "description": case.description, "steps": case.config.steps,
-        "report_times": case.report_steps.iter().map(|&k| case.config.time(k)).collect::<Vec<_>>(),
+        "name": case.name, "description": case.description, "steps": grid.steps,
+        "input_process": case.human.process().kind(),
+        "report_times": case.report_steps.iter().map(|&k| grid.time(k)).collect::<Vec<_>>(),
         "components": steps.last().map(|s| s.mixture.len()),
     });
     Ok((checks, summary))
 }
 
-fn check(
-    case: &cases::Case,
-    t: f64,
-    kind: &'static str,
-    strict: bool,
-    value: f64,
-    bound: f64,
-    pass: bool,
-    note: String,
-) -> Check {
-    Check { scenario: case.name.clone(), t, kind, strict, value, bound, pass, note }
-}
 
 /// The checks at one reported step.
 fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) -> Vec<Check> {
@@ -200,27 +192,9 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
         gmm_core::linalg::solve_lower_in_place(&l, r, &mut z);
         let stat = nf * z.iter().map(|v| v * v).sum::<f64>();
         let p = stats::chi2_sf(stat, r);
-        out.push(check(
-            case,
-            t,
-            "mean (chi-square p)",
-            true,
-            p,
-            alpha,
-            p >= alpha,
-            format!("chi2 = {stat:.2}, {r} dof"),
-        ));
+        out.push(Check { scenario: case.name.clone(), t, kind: "mean (chi-square p)", strict: true, value: p, bound: alpha, pass: p >= alpha, note: format!("chi2 = {stat:.2}, {r} dof") });
     } else {
-        out.push(check(
-            case,
-            t,
-            "mean (chi-square p)",
-            true,
-            0.0,
-            alpha,
-            false,
-            "analytic covariance not definite".into(),
-        ));
+        out.push(Check { scenario: case.name.clone(), t, kind: "mean (chi-square p)", strict: true, value: 0.0, bound: alpha, pass: false, note: "analytic covariance not definite".into() });
     }
     // Covariance entries.
     let z_crit = stats::z_two_sided(alpha);
@@ -241,16 +215,7 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
             bad += usize::from(z > z_crit);
         }
     }
-    out.push(check(
-        case,
-        t,
-        "covariance (max |z|)",
-        true,
-        worst,
-        z_crit,
-        bad == 0,
-        format!("{bad} of {} entries outside", n * (n + 1) / 2),
-    ));
+    out.push(Check { scenario: case.name.clone(), t, kind: "covariance (max |z|)", strict: true, value: worst, bound: z_crit, pass: bad == 0, note: format!("{bad} of {} entries outside", n * (n + 1) / 2) });
     // 1-D marginals: KS distance.
     for d in 0..n {
         let mut col: Vec<f64> = x.chunks_exact(n).map(|s| s[d]).collect();
@@ -259,16 +224,7 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
         let sds: Vec<f64> = comps.iter().map(|g| g.cov_entry(d, d).max(0.0).sqrt()).collect();
         let dist = stats::ks_distance(&mut col, step.mixture.weights(), &means, &sds);
         let p = stats::ks_sf(dist * nf.sqrt());
-        out.push(check(
-            case,
-            t,
-            "KS distance",
-            false,
-            dist,
-            KS_BOUND,
-            dist <= KS_BOUND,
-            format!("{} (p = {p:.3})", case.state_names[d]),
-        ));
+        out.push(Check { scenario: case.name.clone(), t, kind: "KS distance", strict: false, value: dist, bound: KS_BOUND, pass: dist <= KS_BOUND, note: format!("{} (p = {p:.3})", case.state_names[d]) });
     }
     // HDR coverage of the position marginal.
     if let Ok(pos) = step.mixture.marginal(&case.position_dims)
@@ -282,35 +238,17 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
                 let se = (level * (1.0 - level) / nf).sqrt();
                 let err = (cover - level).abs();
                 let bound = 3.0 * se + HDR_SLACK;
-                out.push(check(
-                    case,
-                    t,
-                    "HDR coverage error",
-                    false,
-                    err,
-                    bound,
-                    err <= bound,
-                    format!("level {level}: {cover:.4}"),
-                ));
+                out.push(Check { scenario: case.name.clone(), t, kind: "HDR coverage error", strict: false, value: err, bound, pass: err <= bound, note: format!("level {level}: {cover:.4}") });
             }
         }
     }
     // Collision probability against the sample frequency.
-    if let (Some(zone), Some(p)) = (&case.config.danger_zone, step.collision_probability) {
+    if let (Some(zone), Some(p)) = (&case.params.danger_zone, step.collision_probability) {
         let hits = x.chunks_exact(n).filter(|s| zone.contains(s)).count();
         let (lo, hi) = stats::wilson(hits, x.len() / n, alpha);
         let freq = hits as f64 / nf;
         let outside = (lo - p).max(p - hi).max(0.0);
-        out.push(check(
-            case,
-            t,
-            "collision outside interval",
-            false,
-            outside,
-            COLLISION_SLACK,
-            outside <= COLLISION_SLACK,
-            format!("analytic {p:.5}, samples {freq:.5} [{lo:.5}, {hi:.5}]"),
-        ));
+        out.push(Check { scenario: case.name.clone(), t, kind: "collision outside interval", strict: false, value: outside, bound: COLLISION_SLACK, pass: outside <= COLLISION_SLACK, note: format!("analytic {p:.5}, samples {freq:.5} [{lo:.5}, {hi:.5}]") });
     }
     out
 }
@@ -319,21 +257,12 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
 fn nise_check(case: &cases::Case, k: usize, reduced: &PredictedStep) -> Result<Check, String> {
     let err = |e: reach_predict::PredictError| format!("{}: {e}", case.name);
     let mut exact_case = case.clone();
-    exact_case.config.max_components = usize::MAX / 4;
-    exact_case.config.steps = k;
+    exact_case.params.max_components = usize::MAX / 4;
+    exact_case.params.grid.steps = k;
     let exact = exact_case.predictor().map_err(err)?.predict().map_err(err)?;
     let full = &exact[k].mixture;
     let nise = gmm_core::normalised_ise(&reduced.mixture, full).map_err(|e| e.to_string())?;
-    Ok(check(
-        case,
-        reduced.t,
-        "NISE reduced vs exact",
-        false,
-        nise,
-        NISE_BOUND,
-        nise <= NISE_BOUND,
-        format!("{} vs {} components", reduced.mixture.len(), full.len()),
-    ))
+    Ok(Check { scenario: case.name.clone(), t: reduced.t, kind: "NISE reduced vs exact", strict: false, value: nise, bound: NISE_BOUND, pass: nise <= NISE_BOUND, note: format!("{} vs {} components", reduced.mixture.len(), full.len()) })
 }
 
 /// The report as markdown.
@@ -389,7 +318,10 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
     let _ = writeln!(s, "\n## Calibration on held-out trials\n");
     let cal = &report["calibration"];
     let _ = writeln!(s, "{}\n", cal["description"].as_str().unwrap_or(""));
-    let _ = writeln!(s, "| start uncertainty | t (s) | 50 % | 90 % | 95 % | 99 % |\n|---|---|---|---|---|---|");
+    let _ = writeln!(
+        s,
+        "| start | process | t (s) | 50 % | 90 % | 95 % | 99 % | log score | HDR-90 area (m^2) |\n|---|---|---|---|---|---|---|---|---|"
+    );
     for row in cal["rows"].as_array().into_iter().flatten() {
         let cov: Vec<String> = row["coverage"]
             .as_array()
@@ -397,9 +329,41 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
             .flatten()
             .map(|v| format!("{:.2}", v.as_f64().unwrap_or(f64::NAN)))
             .collect();
-        let _ = writeln!(s, "| {} | {} | {} |", row["start"].as_str().unwrap_or(""), row["t"], cov.join(" | "));
+        let t = match &row["t"] {
+            Value::String(all) => all.clone(),
+            v => format!("{:.2}", v.as_f64().unwrap_or(f64::NAN)),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {t} | {} | {:.3} | {:.2} |",
+            row["start"].as_str().unwrap_or(""),
+            row["model"].as_str().unwrap_or(""),
+            cov.join(" | "),
+            row["log_score"].as_f64().unwrap_or(f64::NAN),
+            row["hdr90_area"].as_f64().unwrap_or(f64::NAN)
+        );
     }
+    let _ = writeln!(
+        s,
+        "\n![Observed against nominal HDR coverage of the held-out trials, all report times together](calibration_reliability.png)"
+    );
     s
+}
+
+/// The reliability diagram: observed against nominal coverage, pooled over the report
+/// times, one curve per process and start.
+fn reliability_figure(path: &std::path::Path, runs: &[calibration::Run]) -> Result<(), String> {
+    let points: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| calibration::reliability(&r.calibration, 20)).collect();
+    let labels: Vec<String> = runs.iter().map(|r| format!("{}, {}", r.model, r.start)).collect();
+    let curves: Vec<hilcps::plot::Curve<'_>> =
+        labels.iter().zip(&points).map(|(label, points)| hilcps::plot::Curve { label, points }).collect();
+    let chart = hilcps::plot::UnitChart {
+        title: "Held-out calibration: true positions inside each predicted HDR",
+        x: "nominal HDR mass",
+        y: "fraction of held-out true positions inside",
+        diagonal: true,
+    };
+    hilcps::plot::unit_curves(path, chart, &curves).map_err(|e| format!("{e:#}"))
 }
 
 /// Writes the paper's figures (Figs. 3-5) into `dir`: the demo's run of the paper's

@@ -500,24 +500,33 @@ const QUAD_MAX_PANELS: usize = 400;
 /// Globally adaptive quadrature of a non-negative `f` over consecutive
 /// intervals `pts[0]..pts[1]..`: bisect the panel with the largest error
 /// until the summed error is below `QUAD_RTOL` of the summed estimate.
+///
+/// The panels live on the stack (at most `QUAD_MAX_PANELS + 1` of them), so a
+/// prediction loop that lands on this path still allocates nothing.
 fn adaptive_gk(f: &impl Fn(f64) -> f64, pts: &[f64]) -> f64 {
-    let mut panels: Vec<(f64, f64, f64, f64)> = Vec::with_capacity(64);
+    let mut panels = [(0.0, 0.0, 0.0, 0.0); QUAD_MAX_PANELS + 1];
+    let mut len = 0;
     for w in pts.windows(2) {
-        if w[1] > w[0] {
+        if w[1] > w[0] && len < QUAD_MAX_PANELS {
             let (v, e) = gk15(f, w[0], w[1]);
-            panels.push((w[0], w[1], v, e));
+            panels[len] = (w[0], w[1], v, e);
+            len += 1;
         }
     }
     loop {
-        let total: f64 = panels.iter().map(|p| p.2).sum();
-        let err: f64 = panels.iter().map(|p| p.3).sum();
-        if err <= QUAD_RTOL * total.abs() || panels.len() >= QUAD_MAX_PANELS {
+        let live = &panels[..len];
+        let total: f64 = live.iter().map(|p| p.2).sum();
+        let err: f64 = live.iter().map(|p| p.3).sum();
+        if err <= QUAD_RTOL * total.abs() || len >= QUAD_MAX_PANELS {
             return total;
         }
-        let Some((worst, _)) = panels.iter().enumerate().max_by(|x, y| x.1.3.total_cmp(&y.1.3)) else {
+        let Some((worst, _)) = live.iter().enumerate().max_by(|x, y| x.1.3.total_cmp(&y.1.3)) else {
             return total;
         };
-        let (a, b, _, _) = panels.swap_remove(worst);
+        // `Vec::swap_remove`'s order: the last panel takes the worst one's place.
+        let (a, b, _, _) = panels[worst];
+        panels[worst] = panels[len - 1];
+        len -= 1;
         let m = 0.5 * (a + b);
         if !(m > a && m < b) {
             // Cannot split further in floating point: accept as is.
@@ -525,8 +534,9 @@ fn adaptive_gk(f: &impl Fn(f64) -> f64, pts: &[f64]) -> f64 {
         }
         let (v1, e1) = gk15(f, a, m);
         let (v2, e2) = gk15(f, m, b);
-        panels.push((a, m, v1, e1));
-        panels.push((m, b, v2, e2));
+        panels[len] = (a, m, v1, e1);
+        panels[len + 1] = (m, b, v2, e2);
+        len += 2;
     }
 }
 

@@ -1,15 +1,21 @@
-//! `hilcps fit`: EM fit of a Gaussian mixture to columns of a CSV file.
+//! `hilcps fit`: EM fit of a Gaussian mixture to columns of a CSV file, and the input
+//! process from the trials.
 
 use anyhow::{Context, Result, bail};
 use gmm_em::{Dataset, GmmParams, Init, RegCovar};
-use hilcps::files::{read_csv_columns, read_mixture, write_atomic};
+use gmr::{Conditioner, InputProcess, ProcessParams, TrialRow, Trials};
+use hilcps::files::{read_mixture, read_text, write_atomic};
+use hilcps_dynamics::CsvTable;
 use serde_json::{Value, json};
 use std::path::PathBuf;
 
-/// Fit a full-covariance Gaussian mixture to columns of a CSV file by EM.
+/// Fit a full-covariance Gaussian mixture to columns of a CSV file by EM, and, when the
+/// file has a `trial` column, the human's input process.
 ///
 /// By default the data are standardised internally, reg_covar is relative to each
-/// column's variance, and the best of 8 k-means++ initialisations is kept.
+/// column's variance, and the best of 8 k-means++ initialisations is kept. With a
+/// `trial` column the model also gets the input process that scores best on held-out
+/// trials (the paper's independent model among the candidates).
 #[derive(clap::Args)]
 #[command(after_help = "\
 Example:
@@ -17,7 +23,15 @@ Example:
 
 The output is the mixture JSON (weights, means, covariances) plus
   \"log_likelihood\" (mean per sample), \"n_iter\", \"converged\", \"bic\", \"aic\",
-  \"columns\", \"data_range\": {\"min\": [..], \"max\": [..]} and \"warnings\".")]
+  \"columns\", \"data_range\": {\"min\": [..], \"max\": [..]}, \"warnings\" and
+  \"input_process\": {\"kind\": \"latent\" | \"independent\", .., \"selection\": {..}}.
+
+The input process: with a `trial` column, the column named t (else the first of
+--columns) is time and the others are inputs; candidate processes (the paper's
+independent draws, trial-level factors with white or AR(1) remainders) are scored
+by the held-out log score of each trial's inputs over 5 folds of trials, every
+score is reported in \"selection\", and the best is refitted on all trials. Without
+a `trial` column the model is the paper's independent one, with a warning.")]
 pub struct Args {
     /// CSV file with a header row.
     #[arg(long)]
@@ -46,6 +60,13 @@ pub struct Args {
     /// Covariance regularisation, relative to each column's variance.
     #[arg(long, default_value_t = 1e-6)]
     reg_covar: f64,
+    /// The input process: auto (chosen by held-out score from the trials; the
+    /// independent model without a trial column) or independent (the paper's).
+    #[arg(long, default_value = "auto")]
+    input_model: String,
+    /// The column naming each row's trial.
+    #[arg(long, default_value = "trial")]
+    trial_column: String,
     /// Output file (JSON).
     #[arg(long)]
     output: PathBuf,
@@ -64,9 +85,18 @@ fn parse_init(s: &str) -> Result<Init> {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    let auto = match a.input_model.as_str() {
+        "auto" => true,
+        "independent" => false,
+        other => bail!("--input-model must be auto or independent, not {other:?}"),
+    };
+    let text = read_text(&a.data)?;
+    let in_file = |e: hilcps_dynamics::DynamicsError| anyhow::anyhow!("{}: {e}", a.data.display());
+    let table = CsvTable::parse(&text).map_err(in_file)?;
     let names: Vec<&str> = a.columns.iter().map(String::as_str).collect();
-    let csv = read_csv_columns(&a.data, &names)?;
-    let data = Dataset::from_columns(&csv.columns).with_context(|| format!("in {}", a.data.display()))?;
+    let indices = names.iter().map(|n| table.column(n)).collect::<Result<Vec<_>, _>>().map_err(in_file)?;
+    let columns = indices.iter().map(|&c| table.numbers(c)).collect::<Result<Vec<_>, _>>().map_err(in_file)?;
+    let data = Dataset::from_columns(&columns).with_context(|| format!("in {}", a.data.display()))?;
     let params = GmmParams::new(a.components)
         .init(parse_init(&a.init)?)
         .n_init(a.n_init)
@@ -76,7 +106,24 @@ pub fn run(a: Args) -> Result<()> {
         .reg_covar(RegCovar::Relative(a.reg_covar));
     let fit = params.fit(&data).context("EM fit failed")?;
     let r = fit.report();
-    for w in &r.warnings {
+    let mut warnings = r.warnings.clone();
+    let trial_col = table.column(&a.trial_column).ok();
+    let process = match (auto, trial_col) {
+        (false, _) => (InputProcess::Independent, None),
+        (true, None) => {
+            warnings.push(format!(
+                "no `{}` column: the input process is the paper's independent model (each step's input drawn on \
+                 its own); a log with a trial column gets a process fitted from the trials",
+                a.trial_column
+            ));
+            (InputProcess::Independent, None)
+        }
+        (true, Some(tc)) => {
+            let (process, report) = fit_process(&a, &table, tc, &names, &columns, fit.mixture())?;
+            (process, Some(report))
+        }
+    };
+    for w in &warnings {
         eprintln!("warning: {w}");
     }
     let mut out = fit.mixture().to_json_value();
@@ -86,11 +133,51 @@ pub fn run(a: Args) -> Result<()> {
     obj.insert("converged".into(), json!(r.converged));
     obj.insert("bic".into(), json!(r.bic));
     obj.insert("aic".into(), json!(r.aic));
-    obj.insert("columns".into(), json!(csv.names));
+    obj.insert("columns".into(), json!(names));
     obj.insert("data_range".into(), json!({"min": data.min(), "max": data.max()}));
     obj.insert("n_samples".into(), json!(data.n_samples()));
-    obj.insert("warnings".into(), Value::from(r.warnings.clone()));
+    obj.insert("warnings".into(), Value::from(warnings));
+    obj.insert("input_process".into(), hilcps::model::process_json(&process.0, process.1.as_ref()));
     let mut text = serde_json::to_string_pretty(&out)?;
     text.push('\n');
     write_atomic(&a.output, text.as_bytes())
+}
+
+/// The process from the trials: the time column is the one named `t` (else the first
+/// fitted column), the inputs the other fitted columns in order.
+fn fit_process(
+    a: &Args,
+    table: &CsvTable<'_>,
+    trial_col: usize,
+    names: &[&str],
+    columns: &[Vec<f64>],
+    joint: &gmm_core::Mixture,
+) -> Result<(InputProcess, gmr::ProcessReport)> {
+    let time = names.iter().position(|n| *n == "t").unwrap_or(0);
+    let inputs: Vec<usize> = (0..names.len()).filter(|&c| c != time).collect();
+    if inputs.is_empty() {
+        bail!("the input process needs at least one input column besides time ({})", names[time]);
+    }
+    let gmr = Conditioner::new(joint, &[time]).context("conditioning the fitted model on time")?;
+    let labels = table.text(trial_col);
+    let lines: Vec<usize> = table.lines().collect();
+    let u: Vec<f64> = (0..table.len()).flat_map(|r| inputs.iter().map(move |&c| columns[c][r])).collect();
+    let m = inputs.len();
+    let rows = (0..table.len()).map(|r| TrialRow {
+        trial: labels[r],
+        line: lines[r],
+        t: columns[time][r],
+        u: &u[r * m..(r + 1) * m],
+    });
+    let in_file = |e: gmr::GmrError| anyhow::anyhow!("{}: {e}", a.data.display());
+    let trials = Trials::new(m, rows).map_err(in_file)?;
+    let fitted = ProcessParams::default().check()?.fit(&gmr, &trials).map_err(in_file)?;
+    let rep = &fitted.report;
+    let (best, independent) = (&rep.candidates[rep.chosen], &rep.candidates[0]);
+    eprintln!(
+        "input process: {} (held-out log score of the inputs' integrals {:.4} nats each, the independent model's {:.4}; \
+         {} trials, {} folds)",
+        best.name, best.cv_integral_score, independent.cv_integral_score, rep.trials, rep.folds
+    );
+    Ok((fitted.process, fitted.report))
 }

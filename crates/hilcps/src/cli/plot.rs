@@ -1,7 +1,8 @@
 //! `hilcps plot`: draw a prediction or a Monte-Carlo file.
 
 use anyhow::{Context, Result, bail};
-use hilcps::files::read_scenario;
+use hilcps::files::{read_scenario, read_text};
+use hilcps_dynamics::CsvTable;
 use hilcps::plot::{
     ColourScale, DensityPanel, Extent, HdrPanel, SceneOverlay, density_heatmaps, hdr_vs_hull, position_density,
 };
@@ -61,7 +62,7 @@ fn nearest(times: &[f64], wanted: &[f64]) -> Vec<usize> {
 }
 
 fn plot_prediction(a: &Args, scn: &hilcps_dynamics::Scenario) -> Result<PathBuf> {
-    let text = std::fs::read_to_string(&a.input).with_context(|| format!("cannot read {}", a.input.display()))?;
+    let text = read_text(&a.input)?;
     let v: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not JSON", a.input.display()))?;
     let steps = v["steps"]
@@ -118,36 +119,27 @@ type Groups = (Vec<f64>, Vec<Vec<[f64; 2]>>);
 
 /// Reads `sample,k,t,<states>` rows: positions grouped by time.
 fn read_samples(path: &Path, dims: [usize; 2]) -> Result<Groups> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut lines = text.lines().enumerate();
-    let (_, header) = lines.next().with_context(|| format!("{}: empty file", path.display()))?;
-    let cols: Vec<&str> = header.split(',').collect();
-    if cols.len() < 3 + dims[0].max(dims[1]) + 1 || cols[..3] != ["sample", "k", "t"] {
+    let text = read_text(path)?;
+    let at = |e: hilcps_dynamics::DynamicsError| anyhow::anyhow!("{}: {e}", path.display());
+    let table = CsvTable::parse(&text).map_err(at)?;
+    let h = table.header();
+    if h.len() < 3 + dims[0].max(dims[1]) + 1 || h[..3] != ["sample", "k", "t"] {
         bail!("{}: line 1: expected a header sample,k,t,<states> (from hilcps simulate)", path.display());
     }
+    let t = table.numbers(2).map_err(at)?;
+    let (x, y) = (table.numbers(3 + dims[0]).map_err(at)?, table.numbers(3 + dims[1]).map_err(at)?);
     let mut times: Vec<f64> = Vec::new();
     let mut groups: Vec<Vec<[f64; 2]>> = Vec::new();
-    for (n, line) in lines {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<f64> = line
-            .split(',')
-            .map(|x| x.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .ok()
-            .filter(|f: &Vec<f64>| f.len() == cols.len() && f.iter().all(|v| v.is_finite()))
-            .with_context(|| format!("{}: line {}: expected {} finite numbers", path.display(), n + 1, cols.len()))?;
-        let t = f[2];
-        let g = match times.iter().position(|&s| s == t) {
+    for r in 0..table.len() {
+        let g = match times.iter().position(|&s| s == t[r]) {
             Some(g) => g,
             None => {
-                times.push(t);
+                times.push(t[r]);
                 groups.push(Vec::new());
                 times.len() - 1
             }
         };
-        groups[g].push([f[3 + dims[0]], f[3 + dims[1]]]);
+        groups[g].push([x[r], y[r]]);
     }
     if times.is_empty() {
         bail!("{}: no samples", path.display());
@@ -161,13 +153,11 @@ fn plot_samples(a: &Args, scn: &hilcps_dynamics::Scenario) -> Result<PathBuf> {
     let scene = SceneOverlay::from_scenario(scn);
     let window =
         chosen.iter().flat_map(|&i| groups[i].iter()).fold(Extent::around_scene(&scene), |e, p| e.include_point(*p));
-    // No density to contour: a flat grid only fixes each panel's window.
-    let flat = hilcps::plot::DensityGrid::from_fn(window, 2, 2, |_, _| 0.0)?;
     let hulls: Vec<Vec<[f64; 2]>> = chosen.iter().map(|&i| convex_hull(&groups[i])).collect();
     let panels: Vec<HdrPanel<'_>> = chosen
         .iter()
         .zip(&hulls)
-        .map(|(&i, h)| HdrPanel { t: times[i], grid: &flat, levels: &[], samples: &groups[i], hull: h })
+        .map(|(&i, h)| HdrPanel { t: times[i], window, grid: None, levels: &[], samples: &groups[i], hull: h })
         .collect();
     let path = a.out.join("samples.png");
     hdr_vs_hull(&path, &panels, &scene)?;

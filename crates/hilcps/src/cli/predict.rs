@@ -13,11 +13,14 @@ Example:
   hilcps predict --model fixtures/model_m3.json --horizon 4 --output pred.json
 
 Output:
-  {\"dt\": 0.04, \"steps\": [{\"k\": 0, \"t\": 0.0, \"mixture\": {\"weights\": [..],
-    \"means\": [[..]], \"covariances\": [[[..]]]}, \"collision_probability\": 0.0}, ...]}
+  {\"dt\": 0.04, \"input_process\": \"latent\", \"steps\": [{\"k\": 0, \"t\": 0.0,
+    \"mixture\": {\"weights\": [..], \"means\": [[..]], \"covariances\": [[[..]]]},
+    \"collision_probability\": 0.0}, ...]}
 The model is a joint mixture over [t, inputs...] (the column named t is time, else
-dimension 0). Without --scenario the default scenario (hilcps scenario) is used; the
-flags override its fields.")]
+dimension 0) with the input process hilcps fit wrote (\"input_process\"; without one,
+the paper's independent draws). Each step's mixture is over the system's state.
+Without --scenario the default scenario (hilcps scenario) is used; the flags override
+its fields.")]
 pub struct PredictArgs {
     /// Human model (mixture JSON with optional \"columns\", or .postcard).
     #[arg(long)]
@@ -60,8 +63,10 @@ pub fn override_scenario(
 
 pub fn run_predict(a: PredictArgs) -> Result<()> {
     let scn = override_scenario(read_scenario(a.scenario.as_deref())?, a.horizon, a.max_components)?;
-    let (model, columns) = read_model(&a.model)?;
-    let mut predictor = reach_predict::scenario::predictor(&scn, &model, columns.as_deref())
+    let model = read_model(&a.model)?;
+    let sys = scn.linear_system()?;
+    let human = model.human(sys.input_dim()).with_context(|| format!("cannot predict with {}", a.model.display()))?;
+    let mut predictor = reach_predict::scenario::predictor(&scn, &human)
         .with_context(|| format!("cannot predict with {}", a.model.display()))?;
     let steps: Vec<serde_json::Value> = predictor
         .predict()?
@@ -70,7 +75,8 @@ pub fn run_predict(a: PredictArgs) -> Result<()> {
             json!({"k": s.k, "t": s.t, "mixture": s.mixture.to_json_value(), "collision_probability": s.collision_probability})
         })
         .collect();
-    let text = serde_json::to_string(&json!({"dt": scn.dt, "steps": steps}))? + "\n";
+    let out = json!({"dt": scn.dt, "input_process": model.process.kind(), "steps": steps});
+    let text = serde_json::to_string(&out)? + "\n";
     emit(a.output.as_deref(), &text)
 }
 

@@ -3,7 +3,7 @@
 use crate::cli::predict::override_scenario;
 use anyhow::{Context, Result, bail};
 use hilcps::files::{read_model, read_scenario, write_atomic};
-use reach_predict::{HumanModel, InputLaw, MonteCarlo, scenario, simulate};
+use reach_predict::{InputLaw, MonteCarloParams, simulate};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -50,15 +50,15 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     let scn = override_scenario(read_scenario(a.scenario.as_deref())?, a.horizon, None)?;
-    let (sys, config) = scenario::setup(&scn)?;
+    let sys = scn.linear_system()?;
+    let grid = scn.time_grid();
     let bounds = || scn.input_bounds.clone().context("the scenario has no input_bounds");
     let law = if a.uniform_inputs {
         InputLaw::Uniform(bounds()?)
     } else {
         let path = a.model.as_ref().context("--model is needed unless --uniform-inputs is given")?;
-        let (model, columns) = read_model(path)?;
-        let time = scenario::time_dimension(columns.as_deref());
-        InputLaw::Model(HumanModel::new(&model, time, sys.m).with_context(|| format!("cannot use {}", path.display()))?)
+        let model = read_model(path)?;
+        InputLaw::Model(model.human(sys.input_dim()).with_context(|| format!("cannot use {}", path.display()))?)
     };
     let mut record: Vec<usize> = Vec::new();
     for t in &a.times {
@@ -66,7 +66,7 @@ pub fn run(a: Args) -> Result<()> {
             bail!("report time {t} is before the start time {}", scn.start_time);
         }
         let k = scn.step_of(t - scn.start_time);
-        if k > config.steps {
+        if k > grid.steps {
             bail!("report time {t} is beyond the horizon ({} s)", scn.horizon);
         }
         if !record.contains(&k) {
@@ -74,11 +74,12 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     if record.is_empty() {
-        record.push(config.steps);
+        record.push(grid.steps);
     }
-    let mc = MonteCarlo { samples: a.samples, seed: a.seed, record, clip: if a.clip { Some(bounds()?) } else { None } };
+    let clip = if a.clip { Some(bounds()?) } else { None };
+    let mc = MonteCarloParams { grid, samples: a.samples, seed: a.seed, record, clip }.check()?;
     let bar = crate::cli::progress::bar(a.samples as u64, "simulating");
-    let samples = simulate(&sys, &scn.initial, &config, &law, &mc, &|n| bar.inc(n as u64))?;
+    let samples = simulate(&sys, &scn.initial, &law, &mc, &|n| bar.inc(n as u64))?;
     bar.finish_and_clear();
     let mut out = String::from("sample,k,t");
     for name in scn.state_names() {

@@ -9,7 +9,7 @@
 //! piece of the level set comes out as one polyline, closed (first point repeated
 //! last) unless it leaves the grid.
 
-use super::density::DensityGrid;
+use reach_predict::analysis::DensityGrid;
 use std::collections::HashMap;
 
 /// The level set `{f = level}` of `grid` as polylines; a closed one repeats its first
@@ -36,7 +36,7 @@ struct March<'a> {
 
 impl<'a> March<'a> {
     fn new(g: &'a DensityGrid, level: f64) -> Self {
-        March { g, level, nx: g.nx(), ny: g.ny() }
+        March { g, level, nx: g.nx, ny: g.ny }
     }
 
     fn inside(&self, i: usize, j: usize) -> bool {
@@ -67,7 +67,7 @@ impl<'a> March<'a> {
         let (a, b) = (self.g.at(i0, j0), self.g.at(i1, j1));
         let t =
             if a.is_finite() && b.is_finite() && a != b { ((self.level - a) / (b - a)).clamp(0.0, 1.0) } else { 0.5 };
-        let (x0, y0, x1, y1) = (self.g.x[i0], self.g.y[j0], self.g.x[i1], self.g.y[j1]);
+        let (x0, y0, x1, y1) = (self.g.centre_x(i0), self.g.centre_y(j0), self.g.centre_x(i1), self.g.centre_y(j1));
         [x0 + t * (x1 - x0), y0 + t * (y1 - y0)]
     }
 

@@ -2,22 +2,23 @@
 //! convex hull.
 
 use super::contour::contour_lines;
-use super::density::DensityGrid;
 use super::layout::{Glyph, KEY_HEIGHT, chart_builder, draw_key, draw_title, panel_cell, panel_grid, split_panel};
 use super::scene::{Extent, SceneOverlay, SceneStyle, draw_lanes, draw_obstacle};
 use super::{FONT, Figure, Target, fmt_tick, fmt_time, pe, save};
 use anyhow::{Result, bail};
 use plotters::coord::Shift;
+use reach_predict::analysis::DensityGrid;
 use plotters::prelude::*;
 use std::path::Path;
 
-/// One HDR level: the region `{density >= threshold}` holds `mass` of the probability.
+/// One HDR level: the region `{ln density >= log_threshold}` holds `mass` of the
+/// probability.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HdrLevel {
     /// The probability the region holds, in `(0, 1)` (labels the contour: `0.9` is `90 %`).
     pub mass: f64,
-    /// The density threshold (1/m²) whose level set bounds the region.
-    pub threshold: f64,
+    /// The log-density threshold (ln 1/m²) whose level set bounds the region.
+    pub log_threshold: f64,
 }
 
 /// One panel of Fig. 5.
@@ -25,9 +26,11 @@ pub struct HdrLevel {
 pub struct HdrPanel<'a> {
     /// Time, seconds (titles the panel).
     pub t: f64,
-    /// The position density ([`super::position_density`]); its extent is the panel's window.
-    pub grid: &'a DensityGrid,
-    /// The HDR levels to contour.
+    /// The panel's window.
+    pub window: Extent,
+    /// The position density whose HDR levels are contoured (none: samples only).
+    pub grid: Option<&'a DensityGrid>,
+    /// The HDR levels to contour (on `grid`).
     pub levels: &'a [HdrLevel],
     /// Monte-Carlo sample positions (grey dots).
     pub samples: &'a [[f64; 2]],
@@ -58,20 +61,19 @@ pub fn hdr_vs_hull(path: &Path, panels: &[HdrPanel<'_>], scene: &SceneOverlay) -
         bail!("no HDR panels to draw");
     }
     for p in panels {
-        if p.grid.values.len() != p.grid.nx() * p.grid.ny() || p.grid.nx() < 2 || p.grid.ny() < 2 {
-            bail!(
-                "the density grid at t = {} has {} values for {} x {} cells",
-                p.t,
-                p.grid.values.len(),
-                p.grid.nx(),
-                p.grid.ny()
-            );
+        if let Some(g) = p.grid
+            && g.log_density.len() != g.nx * g.ny
+        {
+            bail!("the density grid at t = {} has {} values for {} x {} cells", p.t, g.log_density.len(), g.nx, g.ny);
         }
-        if let Some(l) = p.levels.iter().find(|l| !(l.threshold.is_finite() && l.mass.is_finite())) {
+        if !p.levels.is_empty() && p.grid.is_none() {
+            bail!("HDR levels at t = {} without a density grid to contour", p.t);
+        }
+        if let Some(l) = p.levels.iter().find(|l| !(l.log_threshold.is_finite() && l.mass.is_finite())) {
             bail!("HDR level {l:?} at t = {} is not finite", p.t);
         }
     }
-    let extents: Vec<Extent> = panels.iter().map(|p| p.grid.extent).collect();
+    let extents: Vec<Extent> = panels.iter().map(|p| p.window).collect();
     let cell = panel_cell(&extents, 20);
     let mut masses: Vec<f64> = panels.iter().flat_map(|p| p.levels.iter().map(|l| l.mass)).collect();
     masses.sort_by(f64::total_cmp);
@@ -153,7 +155,7 @@ impl Fig<'_> {
     }
 
     fn draw_panel<DB: DrawingBackend>(&self, p: &HdrPanel<'_>, area: &DrawingArea<DB, Shift>) -> Result<()> {
-        let e = p.grid.extent;
+        let e = p.window;
         let parts = split_panel(area, &e, 20);
         draw_title(&parts.title, &panel_title(p), 18)?;
         let mut chart = pe(chart_builder(&parts.chart).build_cartesian_2d(e.x[0]..e.x[1], e.y[0]..e.y[1]))?;
@@ -182,9 +184,9 @@ impl Fig<'_> {
             pe(chart.draw_series(DashedLineSeries::new(ring, 10, 6, RED.stroke_width(2))))?;
         }
 
-        for level in p.levels {
+        for (level, grid) in p.levels.iter().zip(std::iter::repeat(p.grid).flatten()) {
             let colour = self.colour(level.mass);
-            let lines = contour_lines(p.grid, level.threshold);
+            let lines = contour_lines(grid, level.log_threshold);
             let series = lines.into_iter().map(|l| {
                 PathElement::new(l.into_iter().map(|q| (q[0], q[1])).collect::<Vec<_>>(), colour.stroke_width(2))
             });
@@ -201,16 +203,11 @@ mod tests {
 
     #[test]
     fn a_panel_title_names_only_what_it_draws() {
-        let grid = DensityGrid {
-            extent: Extent { x: [0.0, 1.0], y: [0.0, 1.0] },
-            x: vec![0.5],
-            y: vec![0.5],
-            values: vec![1.0],
-            widened: vec![],
-        };
-        let levels = [HdrLevel { mass: 0.9, threshold: 0.5 }];
+        let grid = DensityGrid::from_fn([0.0, 1.0], [0.0, 1.0], 2, 2, |_, _| 0.0).unwrap();
+        let levels = [HdrLevel { mass: 0.9, log_threshold: -0.5 }];
         let samples = [[0.1, 0.2], [0.3, 0.4], [0.2, 0.9]];
-        let panel = |levels, samples, hull| HdrPanel { t: 1.5, grid: &grid, levels, samples, hull };
+        let window = Extent::new([0.0, 1.0], [0.0, 1.0]);
+        let panel = |levels, samples, hull| HdrPanel { t: 1.5, window, grid: Some(&grid), levels, samples, hull };
         assert_eq!(
             panel_title(&panel(&levels, &samples, &samples)),
             "t = 1.5 s: HDR contours vs Monte-Carlo hull (3 samples)"

@@ -1,6 +1,6 @@
 //! Fig. 4: the predicted position density as a heat map at several times.
 
-use super::density::DensityGrid;
+use reach_predict::analysis::DensityGrid;
 use super::layout::{
     Glyph, KEY_HEIGHT, chart_builder, draw_key, draw_title, nice_ticks, panel_cell, panel_grid, split_panel,
 };
@@ -32,7 +32,8 @@ pub enum ColourScale {
 pub struct DensityPanel<'a> {
     /// Time, seconds (titles the panel).
     pub t: f64,
-    /// The position density ([`super::position_density`]); its extent is the panel's window.
+    /// The position density ([`super::position_density`]); its rectangle is the panel's
+    /// window.
     pub grid: &'a DensityGrid,
     /// The danger zone's predicted probability, shown in the title when given.
     pub collision_probability: Option<f64>,
@@ -62,7 +63,7 @@ const BAR_WIDTH: u32 = 120;
 /// inner ones dashed), obstacle (grey box), danger zone (red outline), landing pad and
 /// start (red circle), the true `trajectory` (grey line, may be empty), the true
 /// position at that time (black dot), components too narrow for the grid (white
-/// rings; see [`super::position_density`]) and, in the title, the time and collision
+/// rings; see [`DensityGrid`]) and, in the title, the time and collision
 /// probability. A key above the panels names the symbols. Metres on both axes at
 /// equal scale.
 pub fn density_heatmaps(
@@ -82,11 +83,11 @@ pub fn density_heatmaps(
     }
     for p in panels {
         let g = p.grid;
-        if g.values.len() != g.nx() * g.ny() || g.nx() < 2 || g.ny() < 2 {
-            bail!("the density grid at t = {} has {} values for {} x {} cells", p.t, g.values.len(), g.nx(), g.ny());
+        if g.log_density.len() != g.nx * g.ny {
+            bail!("the density grid at t = {} has {} values for {} x {} cells", p.t, g.log_density.len(), g.nx, g.ny);
         }
     }
-    let extents: Vec<Extent> = panels.iter().map(|p| p.grid.extent).collect();
+    let extents: Vec<Extent> = panels.iter().map(|p| Extent::new(p.grid.x, p.grid.y)).collect();
     let cell = panel_cell(&extents, BAR_WIDTH);
     save(&Fig { panels, scene, trajectory, scale, cell, extents }, path)
 }
@@ -149,7 +150,7 @@ impl Fig<'_> {
         target: Target,
     ) -> Result<()> {
         let g = p.grid;
-        let e = g.extent;
+        let e = Extent::new(g.x, g.y);
         let parts = split_panel(area, &e, BAR_WIDTH);
         let mut text = format!("t = {}", fmt_time(p.t));
         if let Some(pc) = p.collision_probability {
@@ -170,15 +171,15 @@ impl Fig<'_> {
             .draw())?;
 
         // Heat map: one rectangle a cell (blocks of cells in SVG, to keep files small).
-        let max = g.max();
+        let max = g.max_density();
         let block = match target {
             Target::Png => 1,
-            Target::Svg => g.nx().max(g.ny()).div_ceil(SVG_CELLS),
+            Target::Svg => g.nx.max(g.ny).div_ceil(SVG_CELLS),
         };
         let [dx, dy] = g.cell();
         let mut rects = Vec::new();
-        for j0 in (0..g.ny()).step_by(block) {
-            let j1 = (j0 + block).min(g.ny());
+        for j0 in (0..g.ny).step_by(block) {
+            let j1 = (j0 + block).min(g.ny);
             // Runs of equal colour along a row are one rectangle.
             let mut run: Option<(usize, RGBColor)> = None;
             let flush = |start: usize, end: usize, c: RGBColor, rects: &mut Vec<Rectangle<(f64, f64)>>| {
@@ -186,12 +187,12 @@ impl Fig<'_> {
                 let (x1, y1) = (e.x[0] + end as f64 * dx, e.y[0] + j1 as f64 * dy);
                 rects.push(Rectangle::new([(x0, y0), (x1, y1)], c.filled()));
             };
-            for i0 in (0..g.nx()).step_by(block) {
-                let i1 = (i0 + block).min(g.nx());
+            for i0 in (0..g.nx).step_by(block) {
+                let i1 = (i0 + block).min(g.nx);
                 let mut sum = 0.0;
                 for j in j0..j1 {
                     for i in i0..i1 {
-                        sum += g.at(i, j);
+                        sum += g.density(i, j);
                     }
                 }
                 let c = viridis(self.unit(sum / ((i1 - i0) * (j1 - j0)) as f64, max));
@@ -205,7 +206,7 @@ impl Fig<'_> {
                 }
             }
             if let Some((start, rc)) = run {
-                flush(start, g.nx(), rc, &mut rects);
+                flush(start, g.nx, rc, &mut rects);
             }
         }
         pe(chart.draw_series(rects))?;

@@ -10,9 +10,12 @@
 //!   the collision probability.
 //! - [`hdr_vs_hull`] (Fig. 5): highest-density-region contours (our own marching
 //!   squares, [`contour_lines`]) over Monte-Carlo samples and their convex hull.
+//! - [`unit_curves`]: curves on the unit square, for the calibration reliability
+//!   diagram and the alarms' ROC curves.
 //!
-//! Helpers: [`position_density`] evaluates a mixture's 2-D position marginal on a
-//! grid ([`DensityGrid`]); [`SceneOverlay`] holds the scenario geometry in position
+//! Helpers: [`position_density`] evaluates a mixture's 2-D position marginal on
+//! `reach_predict`'s one [`DensityGrid`] (the grid HDR areas are counted on, too);
+//! [`SceneOverlay`] holds the scenario geometry in position
 //! coordinates; [`Extent`] is the plotted window in metres.
 //!
 //! **Output.** The file name's extension picks the format: `.svg` writes SVG (text as
@@ -26,7 +29,7 @@
 //! calls it).
 
 mod contour;
-mod density;
+mod curves;
 mod gmr_bands;
 mod hdr;
 mod heatmap;
@@ -34,11 +37,13 @@ mod layout;
 mod scene;
 
 pub use contour::{contour_lines, contour_segments};
-pub use density::{DensityGrid, position_density};
+pub use curves::{Curve, UnitChart, unit_curves};
 pub use gmr_bands::{InputLog, gmr_bands};
 pub use hdr::{HdrLevel, HdrPanel, hdr_vs_hull};
 pub use heatmap::{ColourScale, DensityPanel, density_heatmaps};
 pub use scene::{Extent, Rect, SceneOverlay};
+
+pub use reach_predict::analysis::DensityGrid;
 
 use anyhow::{Context, Result, anyhow};
 use plotters::coord::Shift;
@@ -224,3 +229,9 @@ pub(crate) fn grid_shape(n: usize) -> (usize, usize) {
 
 #[cfg(test)]
 mod tests;
+
+/// The marginal of `mixture` over `dims` (two state coordinates, e.g. a scenario's
+/// `position_dims`) on an `nx x ny` grid over `extent`.
+pub fn position_density(mixture: &gmm_core::Mixture, dims: [usize; 2], extent: Extent, nx: usize, ny: usize) -> Result<DensityGrid> {
+    Ok(DensityGrid::of_marginal(mixture, dims, extent.x, extent.y, nx, ny)?)
+}

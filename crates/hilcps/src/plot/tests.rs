@@ -31,6 +31,17 @@ impl Drop for OutDir {
     }
 }
 
+/// Decodes a PNG into its size and RGB pixels.
+fn png_pixels(path: &std::path::Path) -> (u32, u32, Vec<u8>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb, "{} is not RGB", path.display());
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
+}
+
 /// Checks the PNG signature and returns the image size from the IHDR chunk.
 fn png_size(path: &std::path::Path) -> (u32, u32) {
     let bytes = std::fs::read(path).unwrap();
@@ -109,7 +120,7 @@ fn density_heatmaps_write_pngs_and_svg() {
     let pm = Mixture::single(Gaussian::point_mass(vec![0.0, 10.0]).unwrap());
     let g0 = position_density(&pm, [0, 1], e, 120, 100).unwrap();
     assert_eq!(g0.widened, vec![[0.0, 10.0]]);
-    assert!(g0.max().is_finite() && g0.max() > 0.0);
+    assert!(g0.max_density().is_finite() && g0.max_density() > 0.0);
     let traj: Vec<[f64; 2]> = (0..=40).map(|k| [0.05 * k as f64, 10.0 - 0.2 * k as f64]).collect();
     let panels = [
         DensityPanel { t: 0.0, grid: &g0, collision_probability: Some(0.0), position: Some([0.0, 10.0]) },
@@ -141,11 +152,28 @@ fn hdr_vs_hull_writes_a_png() {
     let flat = m.sample_n(&mut rng, 500);
     let samples: Vec<[f64; 2]> = flat.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
     let hull = vec![[-5.0, 2.0], [5.0, 2.0], [5.0, 9.0], [-5.0, 9.0]];
-    let levels = [HdrLevel { mass: 0.5, threshold: 0.5 * g.max() }, HdrLevel { mass: 0.9, threshold: 0.1 * g.max() }];
-    let panels = [HdrPanel { t: 3.0, grid: &g, levels: &levels, samples: &samples, hull: &hull }];
+    let peak = g.max_density();
+    let levels = [
+        HdrLevel { mass: 0.5, log_threshold: (0.5 * peak).ln() },
+        HdrLevel { mass: 0.9, log_threshold: (0.1 * peak).ln() },
+    ];
+    let panels = [HdrPanel { t: 3.0, window: e, grid: Some(&g), levels: &levels, samples: &samples, hull: &hull }];
     let path = out.join("fig5.png");
     hdr_vs_hull(&path, &panels, &s).unwrap();
-    png_size(&path);
+    // What a reader sees: both contour colours, the red hull and the grey samples.
+    let (_, _, rgb) = png_pixels(&path);
+    let count = |c: (u8, u8, u8)| rgb.chunks_exact(3).filter(|p| (p[0], p[1], p[2]) == c).count();
+    assert!(count((8, 48, 107)) > 50, "the 50 % contour (dark blue) is missing");
+    assert!(count((33, 113, 181)) > 50, "the 90 % contour (blue) is missing");
+    assert!(count((255, 0, 0)) > 100, "the red hull is missing");
+    assert!(count((120, 120, 120)) > 100, "the grey samples are missing");
+    // Samples only (no grid, no levels): no contour colour at all.
+    let only = [HdrPanel { t: 3.0, window: e, grid: None, levels: &[], samples: &samples, hull: &hull }];
+    hdr_vs_hull(&path, &only, &s).unwrap();
+    let (_, _, rgb) = png_pixels(&path);
+    assert_eq!(rgb.chunks_exact(3).filter(|p| (p[0], p[1], p[2]) == (8, 48, 107)).count(), 0);
+    let bad = [HdrPanel { t: 3.0, window: e, grid: None, levels: &levels, samples: &samples, hull: &hull }];
+    assert!(hdr_vs_hull(&path, &bad, &s).is_err(), "levels without a grid");
 }
 
 #[test]
@@ -158,9 +186,9 @@ fn position_density_integrates_to_one_and_marginalises() {
     assert!((grid.mass() - 1.0).abs() < 1e-3, "mass {}", grid.mass());
     assert!(grid.widened.is_empty());
     // The peak is at (x2, x0) = (-1, 1).
-    let k = grid.values.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
-    let (i, j) = (k % grid.nx(), k / grid.nx());
-    assert!((grid.x[i] + 1.0).abs() < 0.1 && (grid.y[j] - 1.0).abs() < 0.1);
+    let k = grid.log_density.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
+    let (i, j) = (k % grid.nx, k / grid.nx);
+    assert!((grid.centre_x(i) + 1.0).abs() < 0.1 && (grid.centre_y(j) - 1.0).abs() < 0.1);
     // A point mass keeps its mass after widening.
     let pm = Mixture::single(Gaussian::point_mass(vec![0.0, 0.0]).unwrap());
     let grid = position_density(&pm, [0, 1], Extent::new([-1.0, 1.0], [-1.0, 1.0]), 100, 100).unwrap();
@@ -169,7 +197,7 @@ fn position_density_integrates_to_one_and_marginalises() {
 }
 
 fn radial(n: usize, f: impl Fn(f64) -> f64) -> DensityGrid {
-    DensityGrid::from_fn(Extent::new([-2.0, 2.0], [-2.0, 2.0]), n, n, |x, y| f((x * x + y * y).sqrt())).unwrap()
+    DensityGrid::from_fn([-2.0, 2.0], [-2.0, 2.0], n, n, |x, y| f((x * x + y * y).sqrt())).unwrap()
 }
 
 #[test]
@@ -204,7 +232,7 @@ fn marching_squares_edge_cases() {
     assert!(contour_lines(&g, 2.0).is_empty(), "above the maximum");
     assert!(contour_lines(&g, -1.0).is_empty(), "below the minimum");
     // Two separate bumps give two closed curves.
-    let two = DensityGrid::from_fn(Extent::new([-4.0, 4.0], [-2.0, 2.0]), 161, 81, |x, y| {
+    let two = DensityGrid::from_fn([-4.0, 4.0], [-2.0, 2.0], 161, 81, |x, y| {
         (-0.5 * ((x - 2.0).powi(2) + y * y) / 0.25).exp() + (-0.5 * ((x + 2.0).powi(2) + y * y) / 0.25).exp()
     })
     .unwrap();
@@ -212,7 +240,7 @@ fn marching_squares_edge_cases() {
     assert_eq!(lines.len(), 2);
     assert!(lines.iter().all(|l| l.first() == l.last()));
     // A level set leaving the grid is an open polyline: the half-plane x >= 0.3.
-    let ramp = DensityGrid::from_fn(Extent::new([-1.0, 1.0], [-1.0, 1.0]), 20, 20, |x, _| x).unwrap();
+    let ramp = DensityGrid::from_fn([-1.0, 1.0], [-1.0, 1.0], 20, 20, |x, _| x).unwrap();
     let lines = contour_lines(&ramp, 0.3);
     assert_eq!(lines.len(), 1);
     assert_ne!(lines[0].first(), lines[0].last());
@@ -222,10 +250,11 @@ fn marching_squares_edge_cases() {
     // inside at level 0.4, so the high corners join and the two low ones are cut off;
     // at 0.6 the high corners are cut off. Either way two segments that do not cross.
     let saddle = DensityGrid {
-        extent: Extent::new([0.0, 2.0], [0.0, 2.0]),
-        x: vec![0.5, 1.5],
-        y: vec![0.5, 1.5],
-        values: vec![1.0, 0.0, 0.0, 1.0],
+        x: [0.0, 2.0],
+        y: [0.0, 2.0],
+        nx: 2,
+        ny: 2,
+        log_density: vec![1.0, 0.0, 0.0, 1.0],
         widened: Vec::new(),
     };
     for level in [0.4, 0.6] {
@@ -233,8 +262,6 @@ fn marching_squares_edge_cases() {
         assert_eq!(segs.len(), 2, "level {level}");
         // Each segment cuts off one corner: its two points are on edges meeting there.
         for s in &segs {
-            let corner = [if s[0][0] == 0.5 || s[1][0] == 0.5 { 0.5 } else { 1.5 }, 0.0];
-            let _ = corner;
             let d = ((s[0][0] - s[1][0]).powi(2) + (s[0][1] - s[1][1]).powi(2)).sqrt();
             assert!(d < 1.0, "segment {s:?} crosses the cell");
         }

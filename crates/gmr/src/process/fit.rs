@@ -1,0 +1,521 @@
+//! Fitting the latent process: standardised residuals, the factor model by EM, the
+//! remainder's AR(1) by moments, and the factors' priors.
+
+use super::trials::Trials;
+use crate::condition::Conditioner;
+use crate::error::GmrError;
+use gmm_core::linalg::{cholesky, invert_lower, log_det_from_cholesky, solve_block_tridiagonal, symmetric_eigen};
+
+/// One trial's standardised residuals `eps_k = S(t_k)^-1 (u_k - m(t_k))`.
+#[derive(Debug, Clone)]
+pub(crate) struct ResidualTrial {
+    pub times: Vec<f64>,
+    /// `len x m`, row-major.
+    pub eps: Vec<f64>,
+    /// `sum_k ln det S(t_k)`: the standardisation's log-Jacobian.
+    pub log_jacobian: f64,
+    /// `sum_k ln P(u_k | t_k)` under the regression's mixture: the independent model's
+    /// log score of the trial.
+    pub independent_log_score: f64,
+    /// The inputs, `len x m`.
+    pub u: Vec<f64>,
+    /// `m(t_k)`, `len x m`, and `S(t_k)` (lower, `len x m x m`).
+    pub mean: Vec<f64>,
+    pub chol: Vec<f64>,
+}
+
+/// Every trial's residuals.
+#[derive(Debug, Clone)]
+pub(crate) struct Residuals {
+    pub m: usize,
+    pub trials: Vec<ResidualTrial>,
+}
+
+impl Residuals {
+    /// Standardises every row by the moments of `P(u | t)`.
+    pub fn new(gmr: &Conditioner, trials: &Trials) -> Result<Self, GmrError> {
+        let m = trials.inputs();
+        if gmr.given().len() != 1 || gmr.output().len() != m {
+            return Err(GmrError::TooLittleData(format!(
+                "the regression conditions on {} dimensions and gives {} outputs; the process needs time alone and {m} inputs",
+                gmr.given().len(),
+                gmr.output().len()
+            )));
+        }
+        let mut l = vec![0.0; m * m];
+        let out = trials
+            .iter()
+            .map(|trial| {
+                let mut eps = Vec::with_capacity(trial.len() * m);
+                let (mut means, mut chols) = (Vec::with_capacity(trial.len() * m), Vec::with_capacity(trial.len() * m * m));
+                let (mut log_jacobian, mut independent_log_score) = (0.0, 0.0);
+                for (k, &t) in trial.times.iter().enumerate() {
+                    let u = &trial.inputs[k * m..(k + 1) * m];
+                    let c = gmr.condition_flat(&[t])?;
+                    independent_log_score += gmr.to_mixture(&c)?.log_pdf(u)?;
+                    let (mean, cov) = gmr.moments(&c);
+                    if !cholesky(&cov, m, &mut l) {
+                        return Err(GmrError::BadTrial {
+                            trial: trial.label.to_string(),
+                            line: trial.lines[k],
+                            reason: "the regression's covariance at this time is singular".into(),
+                        });
+                    }
+                    log_jacobian += 0.5 * log_det_from_cholesky(&l, m);
+                    let mut e: Vec<f64> = u.iter().zip(&mean).map(|(a, b)| a - b).collect();
+                    gmm_core::linalg::solve_lower_in_place(&l, m, &mut e);
+                    eps.extend_from_slice(&e);
+                    means.extend_from_slice(&mean);
+                    chols.extend_from_slice(&l);
+                }
+                Ok(ResidualTrial {
+                    times: trial.times.to_vec(),
+                    eps,
+                    log_jacobian,
+                    independent_log_score,
+                    u: trial.inputs.to_vec(),
+                    mean: means,
+                    chol: chols,
+                })
+            })
+            .collect::<Result<Vec<_>, GmrError>>()?;
+        Ok(Residuals { m, trials: out })
+    }
+
+    /// The median time between consecutive rows of a trial.
+    pub fn median_step(&self) -> f64 {
+        let mut d: Vec<f64> = self.trials.iter().flat_map(|t| t.times.windows(2).map(|w| w[1] - w[0])).collect();
+        d.sort_by(f64::total_cmp);
+        d[d.len() / 2]
+    }
+}
+
+/// Knot times for the piecewise-linear loadings, evenly spaced over the data.
+#[derive(Debug, Clone)]
+pub(crate) struct Knots {
+    pub times: Vec<f64>,
+}
+
+impl Knots {
+    /// At most `max` knots over `[lo, hi]`, no closer than the data's own step.
+    pub fn new(lo: f64, hi: f64, step: f64, max: usize) -> Self {
+        let span = hi - lo;
+        let fit = if step > 0.0 { (span / step).floor() as usize + 1 } else { 1 };
+        let g = fit.clamp(1, max.max(1));
+        if g == 1 {
+            return Knots { times: vec![lo] };
+        }
+        Knots { times: (0..g).map(|i| lo + span * i as f64 / (g - 1) as f64).collect() }
+    }
+
+    pub fn len(&self) -> usize {
+        self.times.len()
+    }
+
+    /// `(i, w)`: weight `1 - w` on knot `i`, `w` on knot `i + 1` (clamped at the ends;
+    /// the same rule as [`super::LatentProcess`]'s).
+    pub fn hat(&self, t: f64) -> (usize, f64) {
+        let k = &self.times;
+        let g = k.len();
+        if g == 1 || !(t > k[0]) {
+            return (0, 0.0);
+        }
+        if t >= k[g - 1] {
+            return (g - 2, 1.0);
+        }
+        let i = k.partition_point(|&x| x <= t) - 1;
+        (i, (t - k[i]) / (k[i + 1] - k[i]))
+    }
+}
+
+/// A factor model of the residuals: `eps_k = Lambda(t_k) f + e_k`, `f ~ N(0, I_r)`,
+/// `e_k ~ N(0, diag psi(t_k))` independent over rows (the remainder's correlation is
+/// fitted afterwards, [`remainder_ar`]).
+#[derive(Debug, Clone)]
+pub(crate) struct FactorFit {
+    pub r: usize,
+    /// `G x m x r`.
+    pub loadings: Vec<f64>,
+    /// `psi` at each knot, `G x m`.
+    pub variance: Vec<f64>,
+    /// The fitted trials' posteriors of `f`: means (`r`) and covariances (`r x r`).
+    pub post_mean: Vec<Vec<f64>>,
+    pub post_cov: Vec<Vec<f64>>,
+}
+
+/// The smallest remainder variance kept (the residuals are in standard units).
+const MIN_VARIANCE: f64 = 1e-8;
+
+/// `Lambda(t)` (`m x r`) and `psi(t)` (`m`) at a row with hat weights `(i, w)`.
+fn at_row(fit: &FactorFit, m: usize, (i, w): (usize, f64), g: usize, lam: &mut [f64], psi: &mut [f64]) {
+    let r = fit.r;
+    let j = (i + 1).min(g - 1);
+    for d in 0..m {
+        for f in 0..r {
+            lam[d * r + f] = (1.0 - w) * fit.loadings[(i * m + d) * r + f] + w * fit.loadings[(j * m + d) * r + f];
+        }
+        psi[d] = ((1.0 - w) * fit.variance[i * m + d] + w * fit.variance[j * m + d]).max(MIN_VARIANCE);
+    }
+}
+
+impl FactorFit {
+    /// The loadings and variance at time `t`.
+    pub fn at(&self, knots: &Knots, m: usize, t: f64, lam: &mut [f64], psi: &mut [f64]) {
+        at_row(self, m, knots.hat(t), knots.len(), lam, psi);
+    }
+}
+
+/// Fits the factor model with `r` factors to the trials `subset` by `iterations` EM
+/// steps, from a principal-component start (deterministic).
+pub(crate) fn fit_factors(
+    res: &Residuals,
+    subset: &[usize],
+    knots: &Knots,
+    r: usize,
+    iterations: usize,
+) -> Result<FactorFit, GmrError> {
+    let (m, g) = (res.m, knots.len());
+    let hats: Vec<Vec<(usize, f64)>> =
+        subset.iter().map(|&j| res.trials[j].times.iter().map(|&t| knots.hat(t)).collect()).collect();
+    let mut fit = FactorFit {
+        r,
+        loadings: principal_start(res, subset, knots, r),
+        variance: vec![1.0; g * m],
+        post_mean: vec![vec![0.0; r]; subset.len()],
+        post_cov: vec![vec![0.0; r * r]; subset.len()],
+    };
+    update_variance(res, subset, &hats, &mut fit, m, g, true);
+    for _ in 0..iterations {
+        posteriors(res, subset, &hats, &mut fit, m, g)?;
+        if r > 0 {
+            update_loadings(res, subset, &hats, &mut fit, m, g)?;
+        }
+        update_variance(res, subset, &hats, &mut fit, m, g, false);
+    }
+    posteriors(res, subset, &hats, &mut fit, m, g)?;
+    Ok(fit)
+}
+
+/// Loadings from the top `r` principal components of the trials' residuals averaged
+/// into the cells of the nearest knot.
+fn principal_start(res: &Residuals, subset: &[usize], knots: &Knots, r: usize) -> Vec<f64> {
+    let (m, g) = (res.m, knots.len());
+    if r == 0 {
+        return Vec::new();
+    }
+    let dim = g * m;
+    let mut cov = vec![0.0; dim * dim];
+    let mut z = vec![0.0; dim];
+    let mut count = vec![0usize; g];
+    for &j in subset {
+        let trial = &res.trials[j];
+        z.fill(0.0);
+        count.fill(0);
+        for (k, &t) in trial.times.iter().enumerate() {
+            let (i, w) = knots.hat(t);
+            let cell = if w >= 0.5 { (i + 1).min(g - 1) } else { i };
+            count[cell] += 1;
+            for d in 0..m {
+                z[cell * m + d] += trial.eps[k * m + d];
+            }
+        }
+        for c in 0..g {
+            if count[c] > 0 {
+                for d in 0..m {
+                    z[c * m + d] /= count[c] as f64;
+                }
+            }
+        }
+        for a in 0..dim {
+            for b in 0..dim {
+                cov[a * dim + b] += z[a] * z[b] / subset.len() as f64;
+            }
+        }
+    }
+    let mut vectors = vec![0.0; dim * dim];
+    let values = symmetric_eigen(&cov, dim, &mut vectors);
+    let mut order: Vec<usize> = (0..dim).collect();
+    order.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(a.cmp(&b)));
+    let mut lam = vec![0.0; dim * r];
+    for (f, &e) in order.iter().take(r).enumerate() {
+        let s = values[e].max(0.0).sqrt();
+        for a in 0..dim {
+            lam[a * r + f] = vectors[a * dim + e] * s;
+        }
+    }
+    lam
+}
+
+/// E-step: each trial's posterior of `f`, `N((I + H)^-1 g, (I + H)^-1)`.
+fn posteriors(
+    res: &Residuals,
+    subset: &[usize],
+    hats: &[Vec<(usize, f64)>],
+    fit: &mut FactorFit,
+    m: usize,
+    g: usize,
+) -> Result<(), GmrError> {
+    let r = fit.r;
+    if r == 0 {
+        return Ok(());
+    }
+    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
+    let (mut prec, mut l, mut inv_l) = (vec![0.0; r * r], vec![0.0; r * r], vec![0.0; r * r]);
+    let mut rhs = vec![0.0; r];
+    for (s, &j) in subset.iter().enumerate() {
+        let trial = &res.trials[j];
+        prec.fill(0.0);
+        rhs.fill(0.0);
+        for a in 0..r {
+            prec[a * r + a] = 1.0;
+        }
+        for (k, &h) in hats[s].iter().enumerate() {
+            at_row(fit, m, h, g, &mut lam, &mut psi);
+            for d in 0..m {
+                let row = &lam[d * r..(d + 1) * r];
+                let inv = 1.0 / psi[d];
+                let e = trial.eps[k * m + d];
+                for a in 0..r {
+                    rhs[a] += row[a] * inv * e;
+                    for b in 0..=a {
+                        prec[a * r + b] += row[a] * inv * row[b];
+                    }
+                }
+            }
+        }
+        for a in 0..r {
+            for b in 0..a {
+                prec[b * r + a] = prec[a * r + b];
+            }
+        }
+        if !cholesky(&prec, r, &mut l) {
+            return Err(GmrError::TooLittleData("the factor posterior is not positive definite".into()));
+        }
+        invert_lower(&l, r, &mut inv_l);
+        let cov = &mut fit.post_cov[s];
+        for a in 0..r {
+            for b in 0..r {
+                cov[a * r + b] = (0..r).map(|k| inv_l[k * r + a] * inv_l[k * r + b]).sum();
+            }
+        }
+        let mean = &mut fit.post_mean[s];
+        for a in 0..r {
+            mean[a] = (0..r).map(|b| cov[a * r + b] * rhs[b]).sum();
+        }
+    }
+    Ok(())
+}
+
+/// M-step for the loadings: per input, the normal equations in the knots' loadings are
+/// block-tridiagonal (a row touches two neighbouring knots).
+fn update_loadings(
+    res: &Residuals,
+    subset: &[usize],
+    hats: &[Vec<(usize, f64)>],
+    fit: &mut FactorFit,
+    m: usize,
+    g: usize,
+) -> Result<(), GmrError> {
+    let r = fit.r;
+    let rr = r * r;
+    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
+    let mut diag = vec![0.0; m * g * rr];
+    let mut lower = vec![0.0; m * g.saturating_sub(1) * rr];
+    let mut rhs = vec![0.0; m * g * r];
+    // Per trial: the scalar sums of w_i w_j / psi for each knot pair, then times E[f f^T].
+    let mut sd = vec![0.0; m * g];
+    let mut sl = vec![0.0; m * g];
+    let mut eff = vec![0.0; rr];
+    for (s, &j) in subset.iter().enumerate() {
+        let trial = &res.trials[j];
+        sd.fill(0.0);
+        sl.fill(0.0);
+        let mu = &fit.post_mean[s];
+        for (k, &(i, w)) in hats[s].iter().enumerate() {
+            at_row(fit, m, (i, w), g, &mut lam, &mut psi);
+            let i1 = (i + 1).min(g - 1);
+            for d in 0..m {
+                let inv = 1.0 / psi[d];
+                let e = trial.eps[k * m + d] * inv;
+                let (wa, wb) = (1.0 - w, w);
+                sd[d * g + i] += wa * wa * inv;
+                if i1 != i {
+                    sd[d * g + i1] += wb * wb * inv;
+                    sl[d * g + i] += wa * wb * inv;
+                } else {
+                    sd[d * g + i] += (wb * wb + 2.0 * wa * wb) * inv;
+                }
+                for a in 0..r {
+                    rhs[(d * g + i) * r + a] += wa * e * mu[a];
+                    if i1 != i {
+                        rhs[(d * g + i1) * r + a] += wb * e * mu[a];
+                    } else {
+                        rhs[(d * g + i) * r + a] += wb * e * mu[a];
+                    }
+                }
+            }
+        }
+        let cov = &fit.post_cov[s];
+        for a in 0..r {
+            for b in 0..r {
+                eff[a * r + b] = cov[a * r + b] + mu[a] * mu[b];
+            }
+        }
+        for d in 0..m {
+            for i in 0..g {
+                let (vd, vl) = (sd[d * g + i], sl[d * g + i]);
+                for e in 0..rr {
+                    diag[(d * g + i) * rr + e] += vd * eff[e];
+                    if i + 1 < g {
+                        lower[(d * (g - 1) + i) * rr + e] += vl * eff[e];
+                    }
+                }
+            }
+        }
+    }
+    for d in 0..m {
+        // A ridge keeps knots without data (outside a fold's time range) solvable: their
+        // loadings go to zero.
+        let dg = &mut diag[d * g * rr..(d + 1) * g * rr];
+        let scale = (0..g).map(|i| (0..r).map(|a| dg[i * rr + a * r + a]).fold(0.0, f64::max)).fold(0.0, f64::max);
+        for i in 0..g {
+            for a in 0..r {
+                dg[i * rr + a * r + a] += 1e-9 * scale.max(1.0);
+            }
+        }
+        let lw = &mut lower[d * g.saturating_sub(1) * rr..(d + 1) * g.saturating_sub(1) * rr];
+        let b = &mut rhs[d * g * r..(d + 1) * g * r];
+        if !solve_block_tridiagonal(dg, lw, r, g, b) {
+            return Err(GmrError::TooLittleData("the loadings' normal equations are singular".into()));
+        }
+        for i in 0..g {
+            for a in 0..r {
+                fit.loadings[(i * m + d) * r + a] = b[i * r + a];
+            }
+        }
+    }
+    Ok(())
+}
+
+/// M-step for the remainder variance at each knot: the hat-weighted mean of the
+/// expected squared residual. With `raw`, of the residuals themselves (the start).
+fn update_variance(
+    res: &Residuals,
+    subset: &[usize],
+    hats: &[Vec<(usize, f64)>],
+    fit: &mut FactorFit,
+    m: usize,
+    g: usize,
+    raw: bool,
+) {
+    let r = fit.r;
+    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
+    let mut num = vec![0.0; g * m];
+    let mut den = vec![0.0; g];
+    for (s, &j) in subset.iter().enumerate() {
+        let trial = &res.trials[j];
+        let (mu, cov) = (&fit.post_mean[s], &fit.post_cov[s]);
+        for (k, &(i, w)) in hats[s].iter().enumerate() {
+            at_row(fit, m, (i, w), g, &mut lam, &mut psi);
+            let i1 = (i + 1).min(g - 1);
+            den[i] += 1.0 - w;
+            den[i1] += w;
+            for d in 0..m {
+                let row = &lam[d * r..(d + 1) * r];
+                let e2 = if raw {
+                    trial.eps[k * m + d].powi(2)
+                } else {
+                    let fitted: f64 = (0..r).map(|a| row[a] * mu[a]).sum();
+                    let spread: f64 =
+                        (0..r).map(|a| row[a] * (0..r).map(|b| cov[a * r + b] * row[b]).sum::<f64>()).sum();
+                    (trial.eps[k * m + d] - fitted).powi(2) + spread
+                };
+                num[i * m + d] += (1.0 - w) * e2;
+                num[i1 * m + d] += w * e2;
+            }
+        }
+    }
+    // Knots without data take the nearest knot's variance that has some.
+    let with_data: Vec<usize> = (0..g).filter(|&i| den[i] > 0.0).collect();
+    for i in 0..g {
+        let src = *with_data.iter().min_by_key(|&&k| k.abs_diff(i)).expect("the trials have rows");
+        for d in 0..m {
+            fit.variance[i * m + d] = (num[src * m + d] / den[src]).max(MIN_VARIANCE);
+        }
+    }
+}
+
+/// The remainder's AR(1) per input, from the lag-1 and lag-2 autocorrelations of the
+/// standardised remainder `(eps - Lambda mu) / sqrt(psi)` over consecutive rows:
+/// `corr(L) = c rho^L` gives `rho = r2 / r1`, `c = r1^2 / r2`. Returns `(rate, share)`
+/// per input, the rate per second for rows `step` apart; a remainder with no positive
+/// lag-1 correlation is white (share 0).
+pub(crate) fn remainder_ar(
+    res: &Residuals,
+    subset: &[usize],
+    knots: &Knots,
+    fit: &FactorFit,
+    step: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let (m, r) = (res.m, fit.r);
+    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
+    let (mut s0, mut s1, mut s2) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+    let (mut n0, mut n1, mut n2) = (0.0, 0.0, 0.0);
+    let mut z = Vec::new();
+    for (s, &j) in subset.iter().enumerate() {
+        let trial = &res.trials[j];
+        let len = trial.times.len();
+        z.clear();
+        for (k, &t) in trial.times.iter().enumerate() {
+            fit.at(knots, m, t, &mut lam, &mut psi);
+            for d in 0..m {
+                let fitted: f64 = (0..r).map(|a| lam[d * r + a] * fit.post_mean[s][a]).sum();
+                z.push((trial.eps[k * m + d] - fitted) / psi[d].sqrt());
+            }
+        }
+        for k in 0..len {
+            for d in 0..m {
+                s0[d] += z[k * m + d] * z[k * m + d];
+                if k + 1 < len {
+                    s1[d] += z[k * m + d] * z[(k + 1) * m + d];
+                }
+                if k + 2 < len {
+                    s2[d] += z[k * m + d] * z[(k + 2) * m + d];
+                }
+            }
+        }
+        n0 += len as f64;
+        n1 += (len - 1) as f64;
+        n2 += (len - 2) as f64;
+    }
+    let mut rate = vec![1.0 / step; m];
+    let mut share = vec![0.0; m];
+    for d in 0..m {
+        let v = s0[d] / n0;
+        let (c1, c2) = (s1[d] / n1 / v, s2[d] / n2 / v);
+        if !(c1 > 0.0) || !(c2 > 0.0) {
+            continue;
+        }
+        let rho = (c2 / c1).clamp(1e-3, 0.999);
+        share[d] = (c1 / rho).clamp(0.0, 1.0);
+        rate[d] = -rho.ln() / step;
+    }
+    (rate, share)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn knots_span_the_data_no_closer_than_its_step() {
+        let k = Knots::new(0.0, 4.48, 0.04, 40);
+        assert_eq!(k.len(), 40);
+        assert_eq!((k.times[0], k.times[39]), (0.0, 4.48));
+        let few = Knots::new(0.0, 0.2, 0.04, 40);
+        assert_eq!(few.len(), 6);
+        assert_eq!(Knots::new(1.0, 1.0, 0.04, 40).times, vec![1.0]);
+        assert_eq!(k.hat(-1.0), (0, 0.0));
+        assert_eq!(k.hat(5.0), (38, 1.0));
+    }
+}

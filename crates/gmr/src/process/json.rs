@@ -1,0 +1,152 @@
+//! The process in a model file (JSON), and its report.
+
+use super::{Candidate, InputProcess, LatentProcess, LatentProcessParts, ProcessReport};
+use crate::error::GmrError;
+use gmm_core::Mixture;
+use serde_json::{Map, Value, json};
+
+fn bad(field: &str, reason: impl Into<String>) -> GmrError {
+    GmrError::InvalidProcess { field: field.into(), reason: reason.into() }
+}
+
+fn numbers(v: &Value, field: &str) -> Result<Vec<f64>, GmrError> {
+    let a = v.as_array().ok_or_else(|| bad(field, "expected an array of numbers"))?;
+    a.iter()
+        .enumerate()
+        .map(|(i, x)| x.as_f64().ok_or_else(|| bad(field, format!("entry {i} is not a number"))))
+        .collect()
+}
+
+/// Nested arrays of numbers of a fixed depth flattened row-major, with the size of each
+/// level checked against `shape`.
+fn nested(v: &Value, field: &str, shape: &[usize]) -> Result<Vec<f64>, GmrError> {
+    if shape.len() == 1 {
+        let x = numbers(v, field)?;
+        if x.len() != shape[0] {
+            return Err(bad(field, format!("{} entries, expected {}", x.len(), shape[0])));
+        }
+        return Ok(x);
+    }
+    let a = v.as_array().ok_or_else(|| bad(field, "expected an array"))?;
+    if a.len() != shape[0] {
+        return Err(bad(field, format!("{} entries, expected {}", a.len(), shape[0])));
+    }
+    let mut out = Vec::new();
+    for (i, x) in a.iter().enumerate() {
+        out.extend(nested(x, &format!("{field}[{i}]"), &shape[1..])?);
+    }
+    Ok(out)
+}
+
+impl InputProcess {
+    /// The JSON form: `{"kind": "independent"}` or `{"kind": "latent", "knots", "factors",
+    /// "loadings" (knots x inputs x factors), "remainder_variance" (knots x inputs),
+    /// "ar_rate", "ar_share", "prior" (a mixture, or null)}`.
+    pub fn to_json_value(&self) -> Value {
+        match self {
+            InputProcess::Independent => json!({"kind": "independent"}),
+            InputProcess::Latent(p) => {
+                let parts = p.parts();
+                let (g, m, r) = (parts.knots.len(), p.inputs(), parts.factors);
+                let loadings: Vec<Vec<Vec<f64>>> = (0..g)
+                    .map(|i| (0..m).map(|d| parts.loadings[(i * m + d) * r..(i * m + d + 1) * r].to_vec()).collect())
+                    .collect();
+                let variance: Vec<Vec<f64>> =
+                    (0..g).map(|i| parts.remainder_variance[i * m..(i + 1) * m].to_vec()).collect();
+                json!({
+                    "kind": "latent",
+                    "knots": parts.knots,
+                    "factors": r,
+                    "loadings": loadings,
+                    "remainder_variance": variance,
+                    "ar_rate": parts.ar_rate,
+                    "ar_share": parts.ar_share,
+                    "prior": parts.prior.as_ref().map(Mixture::to_json_value),
+                })
+            }
+        }
+    }
+
+    /// Reads the JSON form (other keys, such as a `"selection"` report, are ignored).
+    /// Errors name the field.
+    pub fn from_json_value(v: &Value) -> Result<Self, GmrError> {
+        let o = v.as_object().ok_or_else(|| bad("(input_process)", "expected an object"))?;
+        match o.get("kind").and_then(Value::as_str) {
+            Some("independent") => Ok(InputProcess::Independent),
+            Some("latent") => Ok(InputProcess::Latent(latent(o)?)),
+            Some(k) => Err(bad("kind", format!("unknown kind {k:?} (expected \"independent\" or \"latent\")"))),
+            None => Err(bad("kind", "missing (expected \"independent\" or \"latent\")")),
+        }
+    }
+}
+
+fn latent(o: &Map<String, Value>) -> Result<LatentProcess, GmrError> {
+    let get = |k: &str| o.get(k).ok_or_else(|| bad(k, "missing"));
+    let knots = numbers(get("knots")?, "knots")?;
+    let factors = get("factors")?.as_u64().ok_or_else(|| bad("factors", "expected a whole number"))? as usize;
+    let ar_rate = numbers(get("ar_rate")?, "ar_rate")?;
+    let (g, m) = (knots.len(), ar_rate.len());
+    let loadings = nested(get("loadings")?, "loadings", &[g, m, factors])?;
+    let remainder_variance = nested(get("remainder_variance")?, "remainder_variance", &[g, m])?;
+    let ar_share = numbers(get("ar_share")?, "ar_share")?;
+    let prior = match o.get("prior") {
+        None | Some(Value::Null) => None,
+        Some(p) => Some(Mixture::from_json_value(p.clone()).map_err(|e| bad("prior", e.to_string()))?),
+    };
+    LatentProcess::new(LatentProcessParts { knots, loadings, factors, remainder_variance, ar_rate, ar_share, prior })
+}
+
+impl Candidate {
+    /// `{"name", "factors", "bandwidth", "ar_remainder", "cv_integral_score", "cv_log_score"}`.
+    pub fn to_json_value(&self) -> Value {
+        json!({"name": self.name, "factors": self.factors, "bandwidth": self.bandwidth,
+               "ar_remainder": self.ar_remainder, "cv_integral_score": self.cv_integral_score,
+               "cv_log_score": self.cv_log_score})
+    }
+}
+
+impl ProcessReport {
+    /// `{"chosen", "folds", "trials", "rows", "knots", "candidates": [..]}`, the chosen
+    /// candidate by name.
+    pub fn to_json_value(&self) -> Value {
+        json!({
+            "chosen": self.candidates[self.chosen].name,
+            "score": "held-out log score over k folds of trials: cv_integral_score (chosen by) of each input's \
+                      running integrals of order 1-3 at the trial's quarters, nats per integral; cv_log_score of the \
+                      input sequence, nats per row",
+            "folds": self.folds, "trials": self.trials, "rows": self.rows, "knots": self.knots,
+            "candidates": self.candidates.iter().map(Candidate::to_json_value).collect::<Vec<_>>(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gmm_core::Gaussian;
+
+    #[test]
+    fn a_latent_process_round_trips_and_bad_fields_are_named() {
+        let p = InputProcess::Latent(
+            LatentProcess::new(LatentProcessParts {
+                knots: vec![0.0, 1.0],
+                loadings: vec![1.0, 2.0, 3.0, 4.0],
+                factors: 1,
+                remainder_variance: vec![0.5, 0.25, 0.5, 0.125],
+                ar_rate: vec![3.0, 1.0],
+                ar_share: vec![0.0, 0.9],
+                prior: Some(Mixture::single(Gaussian::new(vec![0.1], vec![1.0]).unwrap())),
+            })
+            .unwrap(),
+        );
+        let v = p.to_json_value();
+        assert_eq!(InputProcess::from_json_value(&v).unwrap(), p);
+        let mut broken = v.clone();
+        broken["loadings"][1] = json!([[1.0], [2.0], [3.0]]);
+        let e = InputProcess::from_json_value(&broken).unwrap_err();
+        assert_eq!(e.to_string(), "input process, field `loadings[1]`: 3 entries, expected 2");
+        assert_eq!(InputProcess::from_json_value(&json!({"kind": "independent"})).unwrap(), InputProcess::Independent);
+        let e = InputProcess::from_json_value(&json!({"kind": "ar"})).unwrap_err();
+        assert!(e.to_string().contains("unknown kind \"ar\""), "{e}");
+    }
+}

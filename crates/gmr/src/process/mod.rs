@@ -1,0 +1,326 @@
+//! The human's input process: how the inputs of one trial deviate from the regression's
+//! mean over time.
+//!
+//! GMR gives `P(u | t)` at each time on its own. Drawing every step's input
+//! independently from it (the paper's model, [`InputProcess::Independent`]) makes the
+//! deviations of a trial average out, while a real operator's deviations persist: one
+//! who swerves left keeps swerving left. [`LatentProcess`] models what GMR leaves over,
+//! the standardised residual
+//!
+//! ```text
+//! eps_k = S(t_k)^-1 (u_k - m(t_k)),   m, S S^T: the mean and covariance of P(u | t_k),
+//! ```
+//!
+//! as a linear-Gaussian process with a latent state `h`:
+//!
+//! ```text
+//! eps_k   = Lambda(t_k) f + sd(t_k) (sqrt(c) a_k + sqrt(1 - c) w_k)
+//! f       ~ a Gaussian mixture (the trial's factors: constant over the trial)
+//! a_{k+1} = exp(-theta dt) a_k + sqrt(1 - exp(-2 theta dt)) xi_k   (per input, unit variance)
+//! ```
+//!
+//! `Lambda(t)` (the factor loadings) and `sd(t)^2` (the remainder's variance) are
+//! piecewise linear between knots; `a` is an AR(1) remainder (an input with `c = 0` has
+//! a white remainder and no state). The latent state is `h = [f; a]`: given it, `eps_k`
+//! and so `u_k = m(t_k) + S(t_k) eps_k` are linear-Gaussian, so a state mixture pushed
+//! through `x' = A x + B u` with `h` carried beside `x` stays an exact Gaussian mixture
+//! ([`LatentProcess::observation_into`], [`LatentProcess::transition_into`] give the
+//! matrices).
+//!
+//! [`ProcessParams`] fits the process to trials ([`Trials`]) and chooses among candidate
+//! processes (the independent model, factor counts, factor priors, white or AR(1)
+//! remainder) by their held-out log score across trials ([`ProcessReport`]).
+
+mod fit;
+#[cfg(feature = "serde")]
+mod json;
+mod score;
+mod select;
+mod trials;
+
+pub use select::{Candidate, FittedProcess, ProcessParams, ProcessReport, ValidProcessParams};
+pub use trials::{MIN_TRIAL_ROWS, Trial, TrialRow, Trials};
+
+use crate::error::GmrError;
+use gmm_core::{Gaussian, Mixture};
+
+/// How the inputs of a trial are correlated in time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InputProcess {
+    /// The paper's model: each step's input drawn independently from `P(u | t_k)`.
+    Independent,
+    /// A latent linear-Gaussian process on the standardised residual.
+    Latent(LatentProcess),
+}
+
+impl InputProcess {
+    /// `"independent"` or `"latent"`: the name files and reports use.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            InputProcess::Independent => "independent",
+            InputProcess::Latent(_) => "latent",
+        }
+    }
+
+    /// The latent process, if any.
+    pub fn latent(&self) -> Option<&LatentProcess> {
+        match self {
+            InputProcess::Independent => None,
+            InputProcess::Latent(p) => Some(p),
+        }
+    }
+}
+
+/// The parts of a [`LatentProcess`], checked by [`LatentProcess::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LatentProcessParts {
+    /// Knot times, strictly increasing (at least one).
+    pub knots: Vec<f64>,
+    /// The factor loadings `Lambda` at each knot: `knots x inputs x factors`, row-major.
+    pub loadings: Vec<f64>,
+    /// The number of factors `r` (may be 0: no trial-level factor).
+    pub factors: usize,
+    /// The remainder's variance `sd^2` at each knot: `knots x inputs`.
+    pub remainder_variance: Vec<f64>,
+    /// Per input, the AR(1) remainder's rate `theta` (1/s, positive).
+    pub ar_rate: Vec<f64>,
+    /// Per input, the AR(1) share `c` of the remainder's variance, in `[0, 1]`.
+    pub ar_share: Vec<f64>,
+    /// The factors' distribution (dimension `factors`; `None` when there are none).
+    pub prior: Option<Mixture>,
+}
+
+/// A fitted latent input process (see the [module docs](self)).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LatentProcess {
+    parts: LatentProcessParts,
+    inputs: usize,
+    /// The inputs with an AR(1) state, in order.
+    ar_inputs: Vec<usize>,
+}
+
+impl LatentProcess {
+    /// Checks the parts: finite values, increasing knots, matching sizes, variances
+    /// `>= 0`, rates `> 0`, shares in `[0, 1]`, a prior of dimension `factors`. Errors
+    /// name the field.
+    pub fn new(parts: LatentProcessParts) -> Result<Self, GmrError> {
+        let bad = |field: &str, reason: String| Err(GmrError::InvalidProcess { field: field.into(), reason });
+        let g = parts.knots.len();
+        if g == 0 {
+            return bad("knots", "at least one knot is needed".into());
+        }
+        if let Some(i) = parts.knots.iter().position(|t| !t.is_finite()) {
+            return bad("knots", format!("entry {i} is not finite"));
+        }
+        if let Some(i) = (1..g).find(|&i| !(parts.knots[i] > parts.knots[i - 1])) {
+            return bad("knots", format!("not strictly increasing at entry {i}"));
+        }
+        let m = parts.ar_rate.len();
+        if m == 0 {
+            return bad("ar_rate", "one entry per input is needed".into());
+        }
+        if parts.ar_share.len() != m {
+            return bad("ar_share", format!("{} entries for {m} inputs", parts.ar_share.len()));
+        }
+        if parts.remainder_variance.len() != g * m {
+            return bad("remainder_variance", format!("{} entries, expected {g} x {m}", parts.remainder_variance.len()));
+        }
+        if parts.loadings.len() != g * m * parts.factors {
+            return bad(
+                "loadings",
+                format!("{} entries, expected {g} x {m} x {}", parts.loadings.len(), parts.factors),
+            );
+        }
+        if let Some(i) = parts.loadings.iter().position(|v| !v.is_finite()) {
+            return bad("loadings", format!("entry {i} is not finite"));
+        }
+        if let Some(i) = parts.remainder_variance.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            return bad("remainder_variance", format!("entry {i} is not a finite variance >= 0"));
+        }
+        if let Some(i) = parts.ar_rate.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+            return bad("ar_rate", format!("entry {i} is not a finite rate > 0"));
+        }
+        if let Some(i) = parts.ar_share.iter().position(|v| !(*v >= 0.0 && *v <= 1.0)) {
+            return bad("ar_share", format!("entry {i} is not in [0, 1]"));
+        }
+        match (&parts.prior, parts.factors) {
+            (None, 0) => {}
+            (Some(p), r) if p.dim() == r && r > 0 => {}
+            (Some(p), r) => return bad("prior", format!("dimension {} for {r} factors", p.dim())),
+            (None, r) => return bad("prior", format!("missing for {r} factors")),
+        }
+        let ar_inputs = (0..m).filter(|&d| parts.ar_share[d] > 0.0).collect();
+        Ok(LatentProcess { inputs: m, ar_inputs, parts })
+    }
+
+    /// The parts.
+    pub fn parts(&self) -> &LatentProcessParts {
+        &self.parts
+    }
+
+    /// The number of inputs `m`.
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    /// The number of factors `r`.
+    pub fn factors(&self) -> usize {
+        self.parts.factors
+    }
+
+    /// The dimension `p` of the latent state `h = [f; a]`: the factors, then one AR(1)
+    /// state per input with a correlated remainder.
+    pub fn latent_dim(&self) -> usize {
+        self.parts.factors + self.ar_inputs.len()
+    }
+
+    /// The hat-function weights of `t` on the knots: `(i, w)` with `t` weighted `1 - w`
+    /// on knot `i` and `w` on knot `i + 1` (clamped to the end knots outside them).
+    fn hat(&self, t: f64) -> (usize, f64) {
+        let k = &self.parts.knots;
+        let g = k.len();
+        if g == 1 || !(t > k[0]) {
+            return (0, 0.0);
+        }
+        if t >= k[g - 1] {
+            return (g - 2, 1.0);
+        }
+        let i = k.partition_point(|&x| x <= t) - 1;
+        (i, (t - k[i]) / (k[i + 1] - k[i]))
+    }
+
+    /// The observation at time `t`: `eps = C h + diag(white) w`, `w ~ N(0, I)`. Writes
+    /// `C` (`m x p`, row-major) and the white part's standard deviations (`m`).
+    pub fn observation_into(&self, t: f64, c: &mut [f64], white: &mut [f64]) {
+        let (m, r, p) = (self.inputs, self.parts.factors, self.latent_dim());
+        let (i, w) = self.hat(t);
+        let j = (i + 1).min(self.parts.knots.len() - 1);
+        let lam = &self.parts.loadings;
+        let var = &self.parts.remainder_variance;
+        c[..m * p].fill(0.0);
+        for d in 0..m {
+            for f in 0..r {
+                c[d * p + f] = (1.0 - w) * lam[(i * m + d) * r + f] + w * lam[(j * m + d) * r + f];
+            }
+            let sd = ((1.0 - w) * var[i * m + d] + w * var[j * m + d]).max(0.0).sqrt();
+            let share = self.parts.ar_share[d];
+            white[d] = sd * (1.0 - share).sqrt();
+            if let Some(s) = self.ar_inputs.iter().position(|&a| a == d) {
+                c[d * p + r + s] = sd * share.sqrt();
+            }
+        }
+    }
+
+    /// The latent transition over a step `dt`: `h' = F h + q`, `q ~ N(0, Q)`. Writes `F`
+    /// and `Q` (`p x p`, row-major; both diagonal).
+    pub fn transition_into(&self, dt: f64, f: &mut [f64], q: &mut [f64]) {
+        let (r, p) = (self.parts.factors, self.latent_dim());
+        f[..p * p].fill(0.0);
+        q[..p * p].fill(0.0);
+        for i in 0..r {
+            f[i * p + i] = 1.0;
+        }
+        for (s, &d) in self.ar_inputs.iter().enumerate() {
+            let rho = (-self.parts.ar_rate[d] * dt).exp();
+            let k = r + s;
+            f[k * p + k] = rho;
+            q[k * p + k] = -(-2.0 * self.parts.ar_rate[d] * dt).exp_m1();
+        }
+    }
+
+    /// The latent state's distribution at the start of a trial: the factors' prior
+    /// beside independent unit-variance AR(1) states.
+    pub fn initial(&self) -> Result<Mixture, GmrError> {
+        let (r, p) = (self.parts.factors, self.latent_dim());
+        let stationary = |mean: &[f64], cov: &[f64]| -> Result<Gaussian, GmrError> {
+            let mut m = vec![0.0; p];
+            let mut s = vec![0.0; p * p];
+            m[..r].copy_from_slice(mean);
+            for a in 0..r {
+                s[a * p..a * p + r].copy_from_slice(&cov[a * r..(a + 1) * r]);
+            }
+            for k in r..p {
+                s[k * p + k] = 1.0;
+            }
+            Ok(Gaussian::new(m, s)?)
+        };
+        match &self.parts.prior {
+            None => Ok(Mixture::single(stationary(&[], &[])?)),
+            Some(prior) => {
+                let comps = prior
+                    .components()
+                    .iter()
+                    .map(|g| stationary(g.mean(), g.covariance()))
+                    .collect::<Result<Vec<_>, _>>()?;
+                Ok(Mixture::new(prior.weights().to_vec(), comps)?)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_input_process() -> LatentProcess {
+        LatentProcess::new(LatentProcessParts {
+            knots: vec![0.0, 1.0, 3.0],
+            // knots x inputs x factors (1 factor)
+            loadings: vec![1.0, 0.0, 0.5, 2.0, 0.0, 4.0],
+            factors: 1,
+            remainder_variance: vec![0.25, 1.0, 0.25, 1.0, 1.0, 4.0],
+            ar_rate: vec![2.0, 1.0],
+            ar_share: vec![0.0, 0.5],
+            prior: Some(Mixture::single(Gaussian::new(vec![0.5], vec![2.0]).unwrap())),
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn the_observation_interpolates_between_knots_and_clamps_outside() {
+        let p = two_input_process();
+        assert_eq!(p.latent_dim(), 2, "one factor and one AR(1) state (input 1)");
+        let (mut c, mut w) = (vec![0.0; 4], vec![0.0; 2]);
+        p.observation_into(0.5, &mut c, &mut w);
+        // Input 0: loading halfway from 1 to 0.5, white sd 0.5 (no AR share).
+        assert_eq!(c[0], 0.75);
+        assert_eq!(c[1], 0.0);
+        assert_eq!(w[0], 0.5);
+        // Input 1: loading 1.0, sd 1 split evenly between AR state and white noise.
+        assert_eq!(c[2], 1.0);
+        assert!((c[3] - 0.5f64.sqrt()).abs() < 1e-15 && (w[1] - 0.5f64.sqrt()).abs() < 1e-15);
+        p.observation_into(10.0, &mut c, &mut w);
+        assert_eq!((c[0], c[2]), (0.0, 4.0), "the last knot's loadings beyond it");
+        p.observation_into(-1.0, &mut c, &mut w);
+        assert_eq!((c[0], c[2]), (1.0, 0.0), "the first knot's loadings before it");
+    }
+
+    #[test]
+    fn the_ar_state_keeps_unit_variance() {
+        let p = two_input_process();
+        let (mut f, mut q) = (vec![0.0; 4], vec![0.0; 4]);
+        p.transition_into(0.04, &mut f, &mut q);
+        assert_eq!(f[0], 1.0, "the factor is constant");
+        assert_eq!(q[0], 0.0);
+        assert!((f[3] * f[3] + q[3] - 1.0).abs() < 1e-15);
+        let init = p.initial().unwrap();
+        assert_eq!(init.dim(), 2);
+        assert_eq!(init.components()[0].covariance(), &[2.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn bad_parts_name_their_field() {
+        let mut parts = two_input_process().parts().clone();
+        parts.knots = vec![0.0, 2.0, 1.0];
+        let e = LatentProcess::new(parts).unwrap_err();
+        assert!(matches!(&e, GmrError::InvalidProcess { field, .. } if field == "knots"), "{e}");
+        let mut parts = two_input_process().parts().clone();
+        parts.ar_share[1] = 1.5;
+        let e = LatentProcess::new(parts).unwrap_err();
+        assert!(matches!(&e, GmrError::InvalidProcess { field, .. } if field == "ar_share"), "{e}");
+        let mut parts = two_input_process().parts().clone();
+        parts.prior = None;
+        let e = LatentProcess::new(parts).unwrap_err();
+        assert_eq!(e.to_string(), "input process, field `prior`: missing for 1 factors");
+    }
+}

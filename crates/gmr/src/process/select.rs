@@ -1,0 +1,344 @@
+//! Choosing the input process: candidates scored by their held-out log score across
+//! trials (k-fold over trials), the winner refitted on every trial.
+
+use super::fit::{FactorFit, Knots, Residuals, fit_factors, remainder_ar};
+use super::score::{PriorComponent, Remainder, independent_integral_score, integral_log_score, trial_log_score};
+use super::trials::Trials;
+use super::{InputProcess, LatentProcess, LatentProcessParts};
+use crate::condition::Conditioner;
+use crate::error::GmrError;
+use gmm_core::{Gaussian, Mixture};
+
+/// The settings of the process fit (see [`ProcessParams::check`]). [`Default`] is what
+/// `hilcps fit` uses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcessParams {
+    /// Candidate numbers of trial-level factors (0: no factor, the remainder alone).
+    pub factors: Vec<usize>,
+    /// Candidate kernel bandwidths of the factors' prior, relative to the spread of the
+    /// trials' factors: the prior is an equal-weight mixture with one component per
+    /// training trial, centred on its factors (a kernel density estimate). `None` is
+    /// the factor model's own `N(0, I)` prior.
+    pub bandwidths: Vec<Option<f64>>,
+    /// Whether an AR(1) remainder is a candidate beside the white one.
+    pub ar_remainder: bool,
+    /// Folds of the cross-validation over trials (every trial its own fold when there
+    /// are fewer trials).
+    pub folds: usize,
+    /// At most this many knots of the loadings over the data's time range.
+    pub max_knots: usize,
+    /// EM iterations of each factor fit.
+    pub em_iterations: usize,
+}
+
+impl Default for ProcessParams {
+    fn default() -> Self {
+        ProcessParams {
+            factors: vec![0, 1, 2, 4, 6, 8],
+            bandwidths: vec![None, Some(0.0), Some(0.25), Some(0.5), Some(1.0)],
+            ar_remainder: true,
+            folds: 5,
+            max_knots: 40,
+            em_iterations: 30,
+        }
+    }
+}
+
+/// Checked [`ProcessParams`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidProcessParams(ProcessParams);
+
+impl ProcessParams {
+    /// Checks the settings: at least one factor count and bandwidth, bandwidths finite
+    /// and `>= 0`, at least 2 folds and 1 knot.
+    pub fn check(&self) -> Result<ValidProcessParams, GmrError> {
+        let bad = |s: String| Err(GmrError::InvalidParams(s));
+        if self.factors.is_empty() {
+            return bad("no candidate factor count".into());
+        }
+        if self.bandwidths.is_empty() {
+            return bad("no candidate prior bandwidth".into());
+        }
+        if let Some(h) = self.bandwidths.iter().flatten().find(|h| !(h.is_finite() && **h >= 0.0)) {
+            return bad(format!("bandwidth {h} is not a finite number >= 0"));
+        }
+        if self.folds < 2 {
+            return bad(format!("at least 2 folds are needed, got {}", self.folds));
+        }
+        if self.max_knots == 0 {
+            return bad("at least 1 knot is needed".into());
+        }
+        Ok(ValidProcessParams(self.clone()))
+    }
+}
+
+/// One candidate process and its held-out score.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// A readable name, e.g. `factors 4, prior kde(0.25), remainder ar(1)`.
+    pub name: String,
+    /// Trial-level factors (`None` for the independent model).
+    pub factors: Option<usize>,
+    /// The prior's bandwidth (`None`: `N(0, I)`; meaningless without factors).
+    pub bandwidth: Option<f64>,
+    /// Whether the remainder is AR(1) (else white).
+    pub ar_remainder: bool,
+    /// The held-out log score of the inputs' running integrals (what the fit chooses
+    /// by): the log density of each input's integrals of order 1, 2 and 3 at a
+    /// quarter, half, three quarters and the end of each held-out trial, each on its
+    /// own, under the candidate fitted without the trial; summed and divided by the
+    /// number of such integrals (nats per integral).
+    pub cv_integral_score: f64,
+    /// The held-out log score of the input sequence: `ln p(u_1..u_K)` of each held-out
+    /// trial under the candidate fitted without it, divided by the rows (nats per row).
+    /// Reported beside the integral score: it rewards getting each next step right.
+    pub cv_log_score: f64,
+}
+
+/// What the fit chose and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcessReport {
+    /// Every candidate, in the order tried; the chosen one has the highest score.
+    pub candidates: Vec<Candidate>,
+    /// The index of the chosen candidate.
+    pub chosen: usize,
+    /// Folds of the cross-validation.
+    pub folds: usize,
+    /// Trials and rows used.
+    pub trials: usize,
+    /// Rows over all trials.
+    pub rows: usize,
+    /// Knots of the loadings.
+    pub knots: usize,
+}
+
+/// A fitted process and its report.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FittedProcess {
+    /// The chosen process, refitted on every trial.
+    pub process: InputProcess,
+    /// The candidates' scores.
+    pub report: ProcessReport,
+}
+
+/// A latent candidate's structure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Spec {
+    factors: usize,
+    bandwidth: Option<f64>,
+    ar: bool,
+}
+
+impl Spec {
+    fn name(&self) -> String {
+        let rem = if self.ar { "ar(1)" } else { "white" };
+        if self.factors == 0 {
+            return format!("factors 0, remainder {rem}");
+        }
+        let prior = match self.bandwidth {
+            None => "gaussian".to_string(),
+            Some(h) => format!("kde({h})"),
+        };
+        format!("factors {}, prior {prior}, remainder {rem}", self.factors)
+    }
+}
+
+impl ValidProcessParams {
+    /// The settings.
+    pub fn params(&self) -> &ProcessParams {
+        &self.0
+    }
+
+    /// Fits the candidates to `trials` (whose inputs are `gmr`'s outputs, in order, and
+    /// whose times are `gmr`'s conditioning value), scores each on the trials it was
+    /// not fitted to, and refits the best on every trial.
+    pub fn fit(&self, gmr: &Conditioner, trials: &Trials) -> Result<FittedProcess, GmrError> {
+        let p = &self.0;
+        let n = trials.len();
+        if n < 3 {
+            return Err(GmrError::TooLittleData(format!(
+                "{n} trials; choosing a process by held-out score needs at least 3"
+            )));
+        }
+        let res = Residuals::new(gmr, trials)?;
+        let m = res.m;
+        check_variation(&res, trials)?;
+        let step = res.median_step();
+        let (lo, hi) = trials.time_range();
+        let knots = Knots::new(lo, hi, step, p.max_knots);
+        let folds = p.folds.min(n);
+        let fold_of = |j: usize| j % folds;
+        // The largest training set has n - ceil(n / folds) trials; more factors than
+        // that cannot be told apart.
+        let smallest_train = n - n.div_ceil(folds);
+        let ranks: Vec<usize> = p.factors.iter().copied().filter(|&r| r < smallest_train).collect();
+        let mut specs = Vec::new();
+        for &r in &ranks {
+            for ar in [false, true].into_iter().filter(|&a| !a || p.ar_remainder) {
+                if r == 0 {
+                    specs.push(Spec { factors: 0, bandwidth: None, ar });
+                } else {
+                    specs.extend(p.bandwidths.iter().map(|&bandwidth| Spec { factors: r, bandwidth, ar }));
+                }
+            }
+        }
+        let per_fold = |f: usize| -> Result<Vec<(f64, f64)>, GmrError> {
+            let train: Vec<usize> = (0..n).filter(|&j| fold_of(j) != f).collect();
+            let test: Vec<usize> = (0..n).filter(|&j| fold_of(j) == f).collect();
+            // Per candidate: (integral score, sequence score).
+            let mut totals = vec![(0.0, 0.0); specs.len()];
+            for &r in &ranks {
+                let fit = fit_factors(&res, &train, &knots, r, p.em_iterations)?;
+                let (rate, share) = remainder_ar(&res, &train, &knots, &fit, step);
+                for ar in [false, true] {
+                    let picked: Vec<usize> = (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].ar == ar).collect();
+                    if picked.is_empty() {
+                        continue;
+                    }
+                    let rem = if ar { Remainder { rate: rate.clone(), share: share.clone() } } else { Remainder::white(m) };
+                    let priors: Vec<Vec<PriorComponent>> =
+                        picked.iter().map(|&s| prior_components(&fit, specs[s].bandwidth)).collect();
+                    for &j in &test {
+                        let trial = &res.trials[j];
+                        let integral = integral_log_score(trial, &knots, &fit, &rem, &priors, m, step);
+                        for (i, &s) in picked.iter().enumerate() {
+                            totals[s].0 += integral[i];
+                            totals[s].1 += trial_log_score(trial, &knots, &fit, &rem, &priors[i], m);
+                        }
+                    }
+                }
+            }
+            Ok(totals)
+        };
+        #[cfg(feature = "rayon")]
+        let fold_totals: Vec<Result<Vec<(f64, f64)>, GmrError>> = {
+            use rayon::prelude::*;
+            (0..folds).into_par_iter().map(per_fold).collect()
+        };
+        #[cfg(not(feature = "rayon"))]
+        let fold_totals: Vec<Result<Vec<(f64, f64)>, GmrError>> = (0..folds).map(per_fold).collect();
+        let mut totals = vec![(0.0, 0.0); specs.len()];
+        for f in fold_totals {
+            for (t, v) in totals.iter_mut().zip(f?) {
+                t.0 += v.0;
+                t.1 += v.1;
+            }
+        }
+        let rows = res.trials.iter().map(|t| t.times.len()).sum::<usize>() as f64;
+        let integrals = (n * m * 12) as f64;
+        let independent: f64 = res.trials.iter().map(|t| t.independent_log_score).sum();
+        let independent_integral: f64 = res.trials.iter().map(|t| independent_integral_score(t, m, step)).sum();
+        let mut candidates = vec![Candidate {
+            name: "independent".into(),
+            factors: None,
+            bandwidth: None,
+            ar_remainder: false,
+            cv_integral_score: independent_integral / integrals,
+            cv_log_score: independent / rows,
+        }];
+        candidates.extend(specs.iter().zip(&totals).map(|(s, t)| Candidate {
+            name: s.name(),
+            factors: Some(s.factors),
+            bandwidth: s.bandwidth,
+            ar_remainder: s.ar,
+            cv_integral_score: t.0 / integrals,
+            cv_log_score: t.1 / rows,
+        }));
+        // The first best wins: candidates are listed simplest first.
+        let chosen = (0..candidates.len()).fold(0, |best, i| {
+            if candidates[i].cv_integral_score > candidates[best].cv_integral_score { i } else { best }
+        });
+        let process = match chosen {
+            0 => InputProcess::Independent,
+            i => InputProcess::Latent(refit(&res, &knots, step, specs[i - 1], p.em_iterations)?),
+        };
+        let report = ProcessReport { candidates, chosen, folds, trials: n, rows: rows as usize, knots: knots.len() };
+        Ok(FittedProcess { process, report })
+    }
+}
+
+/// Every input must vary within some trial: a constant input has no residual to model.
+fn check_variation(res: &Residuals, trials: &Trials) -> Result<(), GmrError> {
+    let m = res.m;
+    for d in 0..m {
+        let varies = trials.iter().any(|t| {
+            let first = t.inputs[d];
+            (0..t.len()).any(|k| t.inputs[k * m + d] != first)
+        });
+        if !varies {
+            let t = trials.trial(0);
+            return Err(GmrError::BadTrial {
+                trial: t.label.to_string(),
+                line: t.lines[0],
+                reason: format!("input {d} never changes within a trial: it has zero residual variance"),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The factors' prior: `N(0, I)`, or a kernel density estimate over the fitted trials'
+/// factors (each trial's posterior widened by `h^2` times the spread of their means).
+fn prior_components(fit: &FactorFit, bandwidth: Option<f64>) -> Vec<PriorComponent> {
+    let r = fit.r;
+    if r == 0 {
+        return Vec::new();
+    }
+    let Some(h) = bandwidth else {
+        let mut cov = vec![0.0; r * r];
+        for a in 0..r {
+            cov[a * r + a] = 1.0;
+        }
+        return vec![PriorComponent { weight: 1.0, mean: vec![0.0; r], cov }];
+    };
+    let n = fit.post_mean.len();
+    let mut mean = vec![0.0; r];
+    for mu in &fit.post_mean {
+        for a in 0..r {
+            mean[a] += mu[a] / n as f64;
+        }
+    }
+    let mut spread = vec![0.0; r * r];
+    for mu in &fit.post_mean {
+        for a in 0..r {
+            for b in 0..r {
+                spread[a * r + b] += (mu[a] - mean[a]) * (mu[b] - mean[b]) / (n.max(2) - 1) as f64;
+            }
+        }
+    }
+    fit.post_mean
+        .iter()
+        .zip(&fit.post_cov)
+        .map(|(mu, cov)| PriorComponent {
+            weight: 1.0 / n as f64,
+            mean: mu.clone(),
+            cov: cov.iter().zip(&spread).map(|(c, s)| c + h * h * s).collect(),
+        })
+        .collect()
+}
+
+/// The chosen candidate fitted on every trial.
+fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, iterations: usize) -> Result<LatentProcess, GmrError> {
+    let all: Vec<usize> = (0..res.trials.len()).collect();
+    let fit = fit_factors(res, &all, knots, spec.factors, iterations)?;
+    let m = res.m;
+    let (ar_rate, ar_share) =
+        if spec.ar { remainder_ar(res, &all, knots, &fit, step) } else { (vec![1.0 / step; m], vec![0.0; m]) };
+    let prior = match prior_components(&fit, spec.bandwidth) {
+        comps if comps.is_empty() => None,
+        comps => {
+            let weights = comps.iter().map(|c| c.weight).collect();
+            let gs = comps.into_iter().map(|c| Gaussian::new(c.mean, c.cov)).collect::<Result<Vec<_>, _>>()?;
+            Some(Mixture::normalised(weights, gs)?)
+        }
+    };
+    LatentProcess::new(LatentProcessParts {
+        knots: knots.times.clone(),
+        loadings: fit.loadings,
+        factors: spec.factors,
+        remainder_variance: fit.variance,
+        ar_rate,
+        ar_share,
+        prior,
+    })
+}

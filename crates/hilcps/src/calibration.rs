@@ -1,0 +1,191 @@
+//! Calibration on held-out trials: predict from each trial's logged start and ask how
+//! often its true position lies inside each predicted highest-density region.
+//!
+//! For a trial and a report time, the prediction's position marginal `f` gives the
+//! truth's HDR level `P_f(f(X) >= f(truth))` (estimated from draws of `f`): the truth
+//! lies inside the `a`-HDR exactly when that level is at most `a`. A calibrated
+//! prediction has levels uniform on `(0, 1)`, so that the `a`-HDR holds a fraction `a`
+//! of the truths ([`Calibration::coverage`]; the reliability diagram plots it against
+//! `a`). Beside coverage: the mean log score `ln f(truth)` (higher is better; it
+//! rewards sharpness and calibration together) and the sharpness, the 90 % HDR's area
+//! (`E_f[1{f(X) >= f_90} / f(X)]`, from the same draws; smaller is sharper).
+
+use anyhow::{Context, Result};
+use gmm_core::{Gaussian, Mixture};
+use hilcps_dynamics::{LogRow, Scenario};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use reach_predict::HumanModel;
+
+/// The HDR levels reported.
+pub const LEVELS: [f64; 4] = [0.5, 0.9, 0.95, 0.99];
+
+/// Where each prediction starts.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// The paper's eq. 19-20 mixture around the trial's logged start state.
+    Paper,
+    /// The logged start state, known to these standard deviations (one per state).
+    Known(Vec<f64>),
+}
+
+impl Start {
+    /// A start known to a few centimetres: `[px, py, theta, vx, vy, omega]` to
+    /// `[0.03, 0.03, 0.005, 0.03, 0.03, 0.005]` (the multi-rotor's state).
+    pub fn tight() -> Self {
+        Start::Known(vec![0.03, 0.03, 0.005, 0.03, 0.03, 0.005])
+    }
+
+    /// A short name for reports.
+    pub fn label(&self) -> &'static str {
+        match self {
+            Start::Paper => "eq. 19-20 around the logged start",
+            Start::Known(_) => "start known to ~3 cm",
+        }
+    }
+
+    /// The initial mixture around `x0`.
+    pub fn mixture(&self, x0: &[f64]) -> Result<Mixture> {
+        match self {
+            Start::Paper => {
+                let x: [f64; 6] = x0.try_into().context("the eq. 19-20 start needs the multi-rotor's 6 states")?;
+                Ok(hilcps_dynamics::paper_initial_mixture(&x))
+            }
+            Start::Known(sd) => {
+                let n = x0.len();
+                if sd.len() != n {
+                    anyhow::bail!("{} start standard deviations for {n} states", sd.len());
+                }
+                let mut cov = vec![0.0; n * n];
+                for i in 0..n {
+                    cov[i * n + i] = sd[i] * sd[i];
+                }
+                Ok(Mixture::single(Gaussian::new(x0.to_vec(), cov)?))
+            }
+        }
+    }
+}
+
+/// One held-out trial: its states, row `k` at step `k` from its start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeldOutTrial {
+    /// The trial's id.
+    pub id: usize,
+    /// `x_0, x_1, ..`.
+    pub states: Vec<Vec<f64>>,
+}
+
+/// The trials of a log, in order.
+pub fn trials_of(rows: &[LogRow]) -> Vec<HeldOutTrial> {
+    let mut out: Vec<HeldOutTrial> = Vec::new();
+    for r in rows {
+        match out.last_mut() {
+            Some(t) if t.id == r.trial => t.states.push(r.state.to_vec()),
+            _ => out.push(HeldOutTrial { id: r.trial, states: vec![r.state.to_vec()] }),
+        }
+    }
+    out
+}
+
+/// What one prediction says about one trial at one time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Verdict {
+    /// The truth's HDR level (the smallest `a` whose region holds it).
+    pub level: f64,
+    /// `ln f(truth)`.
+    pub log_score: f64,
+    /// The 90 % HDR's area.
+    pub hdr90_area: f64,
+}
+
+/// Every trial's verdict at each report time, for one model and start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// The report times, s after the start.
+    pub times: Vec<f64>,
+    /// `verdicts[time][trial]`.
+    pub verdicts: Vec<Vec<Verdict>>,
+}
+
+impl Calibration {
+    /// The fraction of truths inside the `a`-HDR at time index `ti` (all times pooled
+    /// with `None`).
+    pub fn coverage(&self, ti: Option<usize>, a: f64) -> f64 {
+        let pick: Vec<&Verdict> = match ti {
+            Some(i) => self.verdicts[i].iter().collect(),
+            None => self.verdicts.iter().flatten().collect(),
+        };
+        pick.iter().filter(|v| v.level <= a).count() as f64 / pick.len().max(1) as f64
+    }
+
+    /// The mean of `f` over the verdicts at `ti` (all with `None`).
+    pub fn mean(&self, ti: Option<usize>, f: impl Fn(&Verdict) -> f64) -> f64 {
+        let pick: Vec<&Verdict> = match ti {
+            Some(i) => self.verdicts[i].iter().collect(),
+            None => self.verdicts.iter().flatten().collect(),
+        };
+        pick.iter().map(|v| f(v)).sum::<f64>() / pick.len().max(1) as f64
+    }
+}
+
+/// The verdict on `truth` of the 2-D density `f`, from `draws` draws (`seed`).
+pub fn verdict(f: &Mixture, truth: &[f64; 2], draws: usize, seed: u64) -> Result<Verdict> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let points = f.sample_n(&mut rng, draws);
+    let mut logs = f.log_pdf_many(&points)?;
+    let log_score = f.log_pdf(truth)?;
+    let above = logs.iter().filter(|&&l| l >= log_score).count();
+    logs.sort_by(f64::total_cmp);
+    // The 90 % threshold: a fraction 0.9 of the draws lies at or above it.
+    let idx = ((0.1 * draws as f64).floor() as usize).min(draws - 1);
+    let hdr90_area = logs[idx..].iter().map(|l| (-l).exp()).sum::<f64>() / draws as f64;
+    Ok(Verdict { level: above as f64 / draws as f64, log_score, hdr90_area })
+}
+
+/// Predicts every trial from its logged start (`start`) with `human` on `scenario`,
+/// and judges the prediction at each of `times` (s after the start).
+pub fn evaluate(
+    human: &HumanModel,
+    scenario: &Scenario,
+    trials: &[HeldOutTrial],
+    start: &Start,
+    times: &[f64],
+    draws: usize,
+    seed: u64,
+) -> Result<Calibration> {
+    let steps: Vec<usize> = times.iter().map(|&t| scenario.step_of(t)).collect();
+    let dims = scenario.position_dims;
+    let mut verdicts = vec![Vec::with_capacity(trials.len()); times.len()];
+    for (j, trial) in trials.iter().enumerate() {
+        let mut scn = scenario.clone();
+        scn.initial = start.mixture(&trial.states[0])?;
+        scn.start_state = Some(trial.states[0].clone());
+        scn.horizon = scn.horizon.max(times.iter().copied().fold(0.0, f64::max));
+        let pred = reach_predict::scenario::predictor(&scn, human)?.predict()?;
+        for (ti, &k) in steps.iter().enumerate() {
+            let truth = trial.states.get(k).with_context(|| format!("trial {} is shorter than step {k}", trial.id))?;
+            let pos = pred[k].mixture.marginal(&dims)?;
+            let seed = seed ^ ((j as u64) << 20) ^ k as u64;
+            verdicts[ti].push(verdict(&pos, &[truth[dims[0]], truth[dims[1]]], draws, seed)?);
+        }
+    }
+    Ok(Calibration { times: times.iter().map(|&t| scenario.time_of(scenario.step_of(t))).collect(), verdicts })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// For a standard 2-D Gaussian the truth's level is `1 - exp(-r^2 / 2)` and the 90 %
+    /// HDR's area is `-2 pi ln(0.1)`.
+    #[test]
+    fn a_verdict_matches_the_closed_form() {
+        let f = Mixture::single(Gaussian::new(vec![0.0, 0.0], vec![1.0, 0.0, 0.0, 1.0]).unwrap());
+        let v = verdict(&f, &[1.0, 1.0], 200_000, 3).unwrap();
+        let want = 1.0 - (-1.0f64).exp();
+        assert!((v.level - want).abs() < 0.005, "{} vs {want}", v.level);
+        let area = -2.0 * std::f64::consts::PI * 0.1f64.ln();
+        assert!((v.hdr90_area / area - 1.0).abs() < 0.02, "{} vs {area}", v.hdr90_area);
+        assert!((v.log_score - (-1.0 - (2.0 * std::f64::consts::PI).ln())).abs() < 1e-12);
+    }
+}

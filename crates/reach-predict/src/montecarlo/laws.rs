@@ -1,0 +1,133 @@
+//! The input laws, ready to sample: per step, the mixture `P(u | t_k)` (the independent
+//! process) or the latent process's maps.
+
+use crate::error::PredictError;
+use crate::human::{HumanModel, Moments};
+use gmr::LatentProcess;
+use hilcps_dynamics::TimeGrid;
+use rand::{Rng, RngExt};
+use rand_distr::{Distribution, StandardNormal};
+
+/// The input law at one step, ready to sample: cumulative weights, means and square
+/// roots of the covariances of `P(u | t_k)`.
+#[derive(Debug, Clone)]
+pub(super) struct StepLaw {
+    pub(super) cumulative: Vec<f64>,
+    pub(super) means: Vec<f64>,
+    pub(super) factors: Vec<f64>,
+}
+
+/// Per-step input laws for the model, computed once for all samples.
+pub(super) fn model_laws(human: &HumanModel, grid: &TimeGrid, m: usize) -> Result<Vec<StepLaw>, PredictError> {
+    let gmr = human.conditioner();
+    let factors: Vec<f64> = gmr
+        .covariances()
+        .map(|s| gmm_core::Gaussian::new(vec![0.0; m], s.to_vec()).map(|g| g.factor().to_vec()))
+        .collect::<Result<Vec<_>, _>>()?
+        .concat();
+    (0..grid.steps)
+        .map(|k| {
+            let c = gmr.condition_flat(&[grid.time(k)])?;
+            let mut acc = 0.0;
+            let cumulative = c.weights.iter().map(|w| {
+                acc += w;
+                acc
+            });
+            Ok(StepLaw { cumulative: cumulative.collect(), means: c.means, factors: factors.clone() })
+        })
+        .collect()
+}
+
+/// Draws `u` from one step's law into `u` (scratch `z`).
+#[inline(always)]
+pub(super) fn draw_input<R: Rng>(law: &StepLaw, m: usize, rng: &mut R, z: &mut [f64], u: &mut [f64]) {
+    let target: f64 = rng.random::<f64>() * law.cumulative[law.cumulative.len() - 1];
+    let i = law.cumulative.iter().position(|&c| target < c).unwrap_or(law.cumulative.len() - 1);
+    for zj in z.iter_mut() {
+        *zj = StandardNormal.sample(rng);
+    }
+    let f = &law.factors[i * m * m..(i + 1) * m * m];
+    for r in 0..m {
+        let mut acc = law.means[i * m + r];
+        for c in 0..m {
+            acc += f[r * m + c] * z[c];
+        }
+        u[r] = acc;
+    }
+}
+
+
+/// The latent process's per-step maps for sampling: the input is
+/// `u_k = mean_k + G_k h_k + W_k w_k` (`G_k = S(t_k) C(t_k)`, `W_k = S(t_k) diag(white)`)
+/// and the latent state moves by `h' = F h + sqrt(Q) xi` (`F`, `Q` diagonal).
+#[derive(Debug, Clone)]
+pub(super) struct LatentLaws {
+    /// Inputs `m` and latent dimension `p`.
+    pub m: usize,
+    pub p: usize,
+    /// Per step: `mean_k` (`m`), `G_k` (`m x p`), `W_k` (`m x m`).
+    pub mean: Vec<f64>,
+    pub gain: Vec<f64>,
+    pub white: Vec<f64>,
+    /// The diagonals of `F` and `sqrt(Q)`.
+    pub decay: Vec<f64>,
+    pub shock: Vec<f64>,
+}
+
+impl LatentLaws {
+    pub fn new(human: &HumanModel, process: &LatentProcess, grid: &TimeGrid) -> Result<Self, PredictError> {
+        let (m, p) = (human.inputs(), process.latent_dim());
+        let mut moments = Moments::new(human)?;
+        let (mut c, mut w) = (vec![0.0; m * p], vec![0.0; m]);
+        let (mut mean, mut gain, mut white) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..grid.steps {
+            let t = grid.time(k);
+            moments.at(human, t)?;
+            process.observation_into(t, &mut c, &mut w);
+            mean.extend_from_slice(&moments.mean);
+            let s = &moments.chol;
+            for r in 0..m {
+                for j in 0..p {
+                    gain.push((0..m).map(|q| s[r * m + q] * c[q * p + j]).sum());
+                }
+            }
+            for r in 0..m {
+                for q in 0..m {
+                    white.push(s[r * m + q] * w[q]);
+                }
+            }
+        }
+        let (mut f, mut q) = (vec![0.0; p * p], vec![0.0; p * p]);
+        process.transition_into(grid.dt, &mut f, &mut q);
+        let decay = (0..p).map(|i| f[i * p + i]).collect();
+        let shock = (0..p).map(|i| q[i * p + i].sqrt()).collect();
+        Ok(LatentLaws { m, p, mean, gain, white, decay, shock })
+    }
+
+    /// Draws step `k`'s input into `u` from the latent state `h` (scratch `z`, `m`
+    /// entries), then moves `h` on: `m` normals for the white part, then `p` for the
+    /// latent shocks.
+    #[inline]
+    pub fn draw<R: Rng>(&self, k: usize, rng: &mut R, h: &mut [f64], z: &mut [f64], u: &mut [f64]) {
+        let (m, p) = (self.m, self.p);
+        for zj in z.iter_mut() {
+            *zj = StandardNormal.sample(rng);
+        }
+        let (mean, gain, white) =
+            (&self.mean[k * m..(k + 1) * m], &self.gain[k * m * p..(k + 1) * m * p], &self.white[k * m * m..(k + 1) * m * m]);
+        for r in 0..m {
+            let mut acc = mean[r];
+            for j in 0..p {
+                acc += gain[r * p + j] * h[j];
+            }
+            for q in 0..m {
+                acc += white[r * m + q] * z[q];
+            }
+            u[r] = acc;
+        }
+        for j in 0..p {
+            let xi: f64 = StandardNormal.sample(rng);
+            h[j] = self.decay[j] * h[j] + self.shock[j] * xi;
+        }
+    }
+}
