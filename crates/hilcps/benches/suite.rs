@@ -117,14 +117,13 @@ fn mc_1e6_100_steps(c: &mut Criterion) {
     let human = reach_predict::HumanModel::new(&model, 0, sys.input_dim()).expect("valid model");
     let law = reach_predict::InputLaw::Model(human);
     let grid = scn.time_grid();
-    let mc = reach_predict::MonteCarloParams { grid, samples: 1_000_000, seed: 0, record: vec![grid.steps], clip: None }
-        .check()
-        .expect("valid settings");
+    let mc =
+        reach_predict::MonteCarloParams { grid, samples: 1_000_000, seed: 0, record: vec![grid.steps], clip: None }
+            .check()
+            .expect("valid settings");
     let pool = pool("mc_1e6_100_steps", 2).expect("a two-thread pool");
     c.bench_function("mc_1e6_100_steps", |b| {
-        b.iter(|| {
-            pool.install(|| reach_predict::simulate(&sys, &scn.initial, &law, &mc, &|_| {}).expect("runs"))
-        })
+        b.iter(|| pool.install(|| reach_predict::simulate(&sys, &scn.initial, &law, &mc, &|_| {}).expect("runs")))
     });
 }
 

@@ -36,11 +36,19 @@ impl Start {
         Start::Known(vec![0.03, 0.03, 0.005, 0.03, 0.03, 0.005])
     }
 
-    /// A short name for reports.
+    /// A name for reports.
     pub fn label(&self) -> &'static str {
         match self {
             Start::Paper => "eq. 19-20 around the logged start",
             Start::Known(_) => "start known to ~3 cm",
+        }
+    }
+
+    /// A short name for figure keys.
+    pub fn short(&self) -> &'static str {
+        match self {
+            Start::Paper => "eq. 19-20 start",
+            Start::Known(_) => "known start",
         }
     }
 

@@ -139,12 +139,8 @@ pub fn run(cfg: &DemoConfig, progress: &dyn Fn(&str)) -> Result<DemoSummary> {
     let selection = &model.process.report;
     let process = selection.candidates[selection.chosen].name.clone();
     let model_path = cfg.out.join("model.json");
-    let json = crate::model::model_json(
-        &model.mixture,
-        &["t", "alpha", "thrust"],
-        &model.process.process,
-        Some(selection),
-    );
+    let json =
+        crate::model::model_json(&model.mixture, &["t", "alpha", "thrust"], &model.process.process, Some(selection));
     crate::files::write_atomic(&model_path, (serde_json::to_string_pretty(&json)? + "\n").as_bytes())?;
     files.push(model_path);
     stages.lap("fit (EM, M = 3; input process)");
@@ -169,7 +165,8 @@ pub fn run(cfg: &DemoConfig, progress: &dyn Fn(&str)) -> Result<DemoSummary> {
     let sys = scn.linear_system()?;
     let grid = scn.time_grid();
     let record: Vec<usize> = REPORT_TIMES.iter().map(|&t| scn.step_of(t)).collect();
-    let mc = |samples: usize| MonteCarloParams { grid, samples, seed: cfg.seed, record: record.clone(), clip: None }.check();
+    let mc =
+        |samples: usize| MonteCarloParams { grid, samples, seed: cfg.seed, record: record.clone(), clip: None }.check();
     let model_mc = simulate(&sys, &scn.initial, &InputLaw::Model(human.clone()), &mc(cfg.model_samples)?, &|_| {})?;
     let bounds = scn.input_bounds.clone().context("the scenario has input bounds")?;
     let uniform_mc = simulate(&sys, &scn.initial, &InputLaw::Uniform(bounds), &mc(cfg.uniform_samples)?, &|_| {})?;
@@ -197,7 +194,13 @@ pub fn run(cfg: &DemoConfig, progress: &dyn Fn(&str)) -> Result<DemoSummary> {
     let comparisons = (0..record.len())
         .map(|i| {
             let k = record[i];
-            compare(&scn, &steps[k], &regions[i], model_mc.at_step(k).expect("recorded"), uniform_mc.at_step(k).expect("recorded"))
+            compare(
+                &scn,
+                &steps[k],
+                &regions[i],
+                model_mc.at_step(k).expect("recorded"),
+                uniform_mc.at_step(k).expect("recorded"),
+            )
         })
         .collect::<Result<Vec<_>>>()?;
     stages.lap("HDR areas and hulls");
@@ -220,17 +223,27 @@ pub fn run(cfg: &DemoConfig, progress: &dyn Fn(&str)) -> Result<DemoSummary> {
     progress("held-out comparison");
     let trials = calibration::trials_of(&heldout);
     let base = Scenario::paper_default();
-    let heldout = [("independent (the paper's)".to_string(), model.independent()?), (format!("fitted: {process}"), human)]
-        .into_iter()
-        .map(|(name, h)| {
-            let c = calibration::evaluate(&h, &base, &trials, &Start::tight(), &REPORT_TIMES, cfg.calibration_draws, cfg.seed)?;
-            Ok(HeldOut { model: name, calibration: c })
-        })
-        .collect::<Result<Vec<_>>>()?;
+    let heldout =
+        [("independent (the paper's)".to_string(), model.independent()?), (format!("fitted: {process}"), human)]
+            .into_iter()
+            .map(|(name, h)| {
+                let c = calibration::evaluate(
+                    &h,
+                    &base,
+                    &trials,
+                    &Start::tight(),
+                    &REPORT_TIMES,
+                    cfg.calibration_draws,
+                    cfg.seed,
+                )?;
+                Ok(HeldOut { model: name, calibration: c })
+            })
+            .collect::<Result<Vec<_>>>()?;
     stages.lap("held-out comparison (60 trials)");
 
     let report = cfg.out.join("report.md");
-    let summary = DemoSummary { log_likelihood: model.log_likelihood, process, heldout, comparisons, timings: stages.0, files };
+    let summary =
+        DemoSummary { log_likelihood: model.log_likelihood, process, heldout, comparisons, timings: stages.0, files };
     crate::files::write_atomic(&report, markdown(cfg, &summary).as_bytes())?;
     let mut summary = summary;
     summary.files.push(report);
@@ -334,7 +347,10 @@ fn markdown(cfg: &DemoConfig, s: &DemoSummary) -> String {
          (smaller is sharper), {} draws a prediction.\n",
         cfg.calibration_draws
     );
-    let _ = writeln!(m, "| process | 50 % | 90 % | 95 % | 99 % | log score | HDR-90 area (m^2) |\n|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        m,
+        "| process | 50 % | 90 % | 95 % | 99 % | log score | HDR-90 area (m^2) |\n|---|---|---|---|---|---|---|"
+    );
     for h in &s.heldout {
         let c = &h.calibration;
         let cov: Vec<String> = calibration::LEVELS.iter().map(|&a| format!("{:.2}", c.coverage(None, a))).collect();

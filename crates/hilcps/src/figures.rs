@@ -85,7 +85,9 @@ pub fn fig5(
     let scene = SceneOverlay::from_scenario(scn);
     let levels: Vec<Vec<HdrLevel>> = regions
         .iter()
-        .map(|r| r.levels.iter().zip(&r.log_thresholds).map(|(m, t)| HdrLevel { mass: *m, log_threshold: *t }).collect())
+        .map(|r| {
+            r.levels.iter().zip(&r.log_thresholds).map(|(m, t)| HdrLevel { mass: *m, log_threshold: *t }).collect()
+        })
         .collect();
     let hulls: Vec<Vec<[f64; 2]>> = samples.iter().map(|p| convex_hull(p)).collect();
     let panels: Vec<HdrPanel<'_>> = (0..regions.len())

@@ -132,7 +132,9 @@ pub fn read_model(path: &Path) -> Result<ModelFile> {
     }
     let process = match v.get("input_process") {
         None | Some(serde_json::Value::Null) => InputProcess::Independent,
-        Some(p) => InputProcess::from_json_value(p).with_context(|| format!("{}: \"input_process\"", path.display()))?,
+        Some(p) => {
+            InputProcess::from_json_value(p).with_context(|| format!("{}: \"input_process\"", path.display()))?
+        }
     };
     if let Some(p) = process.latent()
         && p.inputs() + 1 != mixture.dim()

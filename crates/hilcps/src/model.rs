@@ -65,7 +65,12 @@ pub fn process_json(process: &InputProcess, selection: Option<&ProcessReport>) -
 }
 
 /// A model file's JSON: the mixture, its column names and input process.
-pub fn model_json(mixture: &Mixture, columns: &[&str], process: &InputProcess, selection: Option<&ProcessReport>) -> Value {
+pub fn model_json(
+    mixture: &Mixture,
+    columns: &[&str],
+    process: &InputProcess,
+    selection: Option<&ProcessReport>,
+) -> Value {
     let mut out = mixture.to_json_value();
     out["columns"] = json!(columns);
     out["input_process"] = process_json(process, selection);

@@ -137,7 +137,13 @@ impl DensityGrid {
         ny: usize,
         mut f: impl FnMut(f64, f64) -> f64,
     ) -> Result<Self, PredictError> {
-        if nx < 2 || ny < 2 || !(x[1] > x[0]) || !(y[1] > y[0]) || !(x[1] - x[0]).is_finite() || !(y[1] - y[0]).is_finite() {
+        if nx < 2
+            || ny < 2
+            || !(x[1] > x[0])
+            || !(y[1] > y[0])
+            || !(x[1] - x[0]).is_finite()
+            || !(y[1] - y[0]).is_finite()
+        {
             return Err(PredictError::Config(format!(
                 "a density grid needs a finite rectangle and at least 2 x 2 cells: x {x:?}, y {y:?}, {nx} x {ny} cells"
             )));

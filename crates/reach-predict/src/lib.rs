@@ -34,7 +34,6 @@
 //! # }
 //! ```
 
-
 // Modules are private and re-exported here (one path per item), except `analysis` and
 // `scenario`, namespaces of free functions.
 pub mod analysis;

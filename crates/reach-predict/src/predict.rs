@@ -150,7 +150,10 @@ impl Predictor {
     ) -> Result<Self, PredictError> {
         let (n, m) = (sys.state_dim(), sys.input_dim());
         if initial.dim() != n {
-            return Err(PredictError::Shape(format!("the initial state has {} dimensions, the system {n}", initial.dim())));
+            return Err(PredictError::Shape(format!(
+                "the initial state has {} dimensions, the system {n}",
+                initial.dim()
+            )));
         }
         if human.inputs() != m {
             return Err(PredictError::Shape(format!(
@@ -171,7 +174,8 @@ impl Predictor {
                 // merges are the same as over the joint (the state blocks are equal and
                 // cancel in every cost), at a fraction of the dimension.
                 let latent = process.initial()?;
-                let latent = if latent.len() > params.max_components { latent.reduce(params.max_components)? } else { latent };
+                let latent =
+                    if latent.len() > params.max_components { latent.reduce(params.max_components)? } else { latent };
                 augment(initial, &latent)?
             }
         };
@@ -191,7 +195,8 @@ impl Predictor {
             )));
         }
         let mut reducer = Reducer::new(dim);
-        let mut start = Flat { weights: joint.weights().to_vec(), means: joint.flat_means(), covs: joint.flat_covariances() };
+        let mut start =
+            Flat { weights: joint.weights().to_vec(), means: joint.flat_means(), covs: joint.flat_covariances() };
         if start.weights.len() > params.max_components {
             let options = ReduceOptions::new(params.max_components);
             reducer.reduce_flat(&mut start.weights, &mut start.means, &mut start.covs, &options)?;
@@ -216,7 +221,7 @@ impl Predictor {
                 let mut latent_q = vec![0.0; p * p];
                 process.transition_into(params.grid().dt, &mut latent_f, &mut latent_q);
                 Engine::Latent(Box::new(LatentStep {
-                    process: process.clone(),
+                    process: (**process).clone(),
                     moments: Moments::new(human)?,
                     transition: vec![0.0; dim * dim],
                     noise: vec![0.0; dim * dim],
@@ -296,7 +301,12 @@ impl Predictor {
     pub fn predict(&mut self) -> Result<Vec<PredictedStep>, PredictError> {
         let mut out = Vec::with_capacity(self.params.grid().steps + 1);
         self.run(|v| {
-            out.push(PredictedStep { k: v.k, t: v.t, mixture: v.state_mixture()?, collision_probability: v.collision_probability });
+            out.push(PredictedStep {
+                k: v.k,
+                t: v.t,
+                mixture: v.state_mixture()?,
+                collision_probability: v.collision_probability,
+            });
             Ok(())
         })?;
         Ok(out)
@@ -317,7 +327,9 @@ impl Predictor {
     /// One step from `t_k`.
     fn step(&mut self, t: f64) -> Result<(), PredictError> {
         match &mut self.engine {
-            Engine::Independent(e) => independent_step(&self.sys, &self.human, e, &self.cur, &mut self.next, &mut self.tmp, t)?,
+            Engine::Independent(e) => {
+                independent_step(&self.sys, &self.human, e, &self.cur, &mut self.next, &mut self.tmp, t)?
+            }
             Engine::Latent(e) => latent_step(&self.sys, &self.human, e, &self.cur, &mut self.next, &mut self.tmp, t)?,
         }
         if self.next.weights.len() > self.params.max_components {

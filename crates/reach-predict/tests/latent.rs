@@ -31,7 +31,8 @@ fn a_single_factor_integrates_as_written_out_by_hand() {
         prior: Some(Mixture::single(Gaussian::new(vec![0.4], vec![2.0]).unwrap())),
     })
     .unwrap();
-    let human = HumanModel::new(&scalar_joint(), 0, 1).unwrap().with_process(InputProcess::Latent(process)).unwrap();
+    let human =
+        HumanModel::new(&scalar_joint(), 0, 1).unwrap().with_process(InputProcess::Latent(Box::new(process))).unwrap();
     let sys = LinearSystem::new(1, 1, vec![1.0], vec![0.1]).unwrap();
     let k = 8;
     let params = PredictParams { grid: grid(k), max_components: 4, danger_zone: None }.check().unwrap();
@@ -81,9 +82,14 @@ fn rich() -> (LinearSystem, HumanModel, Mixture) {
         prior: Some(prior),
     })
     .unwrap();
-    let human = HumanModel::new(&joint, 0, 2).unwrap().with_process(InputProcess::Latent(process)).unwrap();
-    let sys = LinearSystem::new(3, 2, vec![1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.0, -0.2, 0.9], vec![0.0, 0.0, 0.05, 0.0, 0.0, 0.1])
-        .unwrap();
+    let human = HumanModel::new(&joint, 0, 2).unwrap().with_process(InputProcess::Latent(Box::new(process))).unwrap();
+    let sys = LinearSystem::new(
+        3,
+        2,
+        vec![1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.0, -0.2, 0.9],
+        vec![0.0, 0.0, 0.05, 0.0, 0.0, 0.1],
+    )
+    .unwrap();
     let x0 = Mixture::new(
         vec![0.5, 0.5],
         vec![
@@ -108,7 +114,13 @@ fn the_cap_changes_the_shape_not_the_moments() {
     assert_eq!(full[25].mixture.len(), 6, "2 state x 3 prior components, never more");
     assert_eq!(capped[25].mixture.len(), 2);
     for (a, b) in full.iter().zip(&capped) {
-        for (x, y) in a.mixture.mean().iter().zip(b.mixture.mean()).chain(a.mixture.covariance().iter().zip(b.mixture.covariance())) {
+        for (x, y) in a
+            .mixture
+            .mean()
+            .iter()
+            .zip(b.mixture.mean())
+            .chain(a.mixture.covariance().iter().zip(b.mixture.covariance()))
+        {
             assert!((x - y).abs() < 1e-10 * y.abs().max(1.0), "step {}: {x} vs {y}", a.k);
         }
     }

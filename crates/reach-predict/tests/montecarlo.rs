@@ -8,7 +8,13 @@ use reach_predict::{
     scenario, simulate,
 };
 
-fn mc(grid: TimeGrid, samples: usize, seed: u64, record: Vec<usize>, clip: Option<InputBounds>) -> ValidMonteCarloParams {
+fn mc(
+    grid: TimeGrid,
+    samples: usize,
+    seed: u64,
+    record: Vec<usize>,
+    clip: Option<InputBounds>,
+) -> ValidMonteCarloParams {
     MonteCarloParams { grid, samples, seed, record, clip }.check().unwrap()
 }
 
@@ -67,9 +73,7 @@ fn results_are_bit_identical_for_any_thread_count() {
     assert_eq!(run(1), run(2));
     let uniform = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            simulate(&sys, &scn.initial, &InputLaw::Uniform(InputBounds::paper()), &mc, &|_| {}).unwrap()
-        })
+        pool.install(|| simulate(&sys, &scn.initial, &InputLaw::Uniform(InputBounds::paper()), &mc, &|_| {}).unwrap())
     };
     let (a, b) = (uniform(1), uniform(3));
     assert_eq!(a, b);
@@ -119,9 +123,13 @@ fn bad_settings_are_errors() {
 fn the_general_loop_agrees_with_the_analytic_mean_too() {
     // A 3-state system: neither fixed-size path (6 x 2, 4 x 2) applies.
     let model = fixture_model();
-    let sys =
-        LinearSystem::new(3, 2, vec![1.0, 0.04, 0.0, 0.0, 1.0, 0.04, 0.0, 0.0, 0.9], vec![0.0, 0.0, 0.0, 0.04, 0.04, 0.0])
-            .unwrap();
+    let sys = LinearSystem::new(
+        3,
+        2,
+        vec![1.0, 0.04, 0.0, 0.0, 1.0, 0.04, 0.0, 0.0, 0.9],
+        vec![0.0, 0.0, 0.0, 0.04, 0.04, 0.0],
+    )
+    .unwrap();
     let grid = TimeGrid::new(0.0, 0.04, 50).unwrap();
     let params = PredictParams { grid, max_components: 8, danger_zone: None }.check().unwrap();
     let x0 =

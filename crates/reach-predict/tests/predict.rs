@@ -13,7 +13,9 @@ fn scalar_model() -> Mixture {
 }
 
 fn config(steps: usize, cap: usize) -> ValidPredictParams {
-    PredictParams { grid: TimeGrid::new(0.1, 0.5, steps).unwrap(), max_components: cap, danger_zone: None }.check().unwrap()
+    PredictParams { grid: TimeGrid::new(0.1, 0.5, steps).unwrap(), max_components: cap, danger_zone: None }
+        .check()
+        .unwrap()
 }
 
 /// The scalar conditional of component (pi, mt, vt, mu, vu, c) at t, by the textbook

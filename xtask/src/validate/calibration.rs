@@ -21,6 +21,13 @@ pub struct Run {
     pub calibration: Calibration,
 }
 
+impl Run {
+    /// The figure key's label.
+    pub fn label(&self) -> String {
+        format!("{}, {}", self.model, self.start)
+    }
+}
+
 /// Runs the calibration over the first `trials` held-out trials.
 pub fn run(root: &Path, trials: usize) -> Result<(Value, Vec<Run>), String> {
     let path = root.join("fixtures/pilot_heldout.csv");
@@ -34,7 +41,7 @@ pub fn run(root: &Path, trials: usize) -> Result<(Value, Vec<Run>), String> {
     let mut runs = Vec::new();
     let mut out = Vec::new();
     for start in [Start::Paper, Start::tight()] {
-        for (name, human) in [("independent", &independent), ("latent (fitted)", &latent)] {
+        for (name, human) in [("independent", &independent), ("latent", &latent)] {
             let c = evaluate(human, &base, &held, &start, &TIMES, DRAWS, 1).map_err(|e| format!("{e:#}"))?;
             let row = |ti: Option<usize>, t: Value| {
                 json!({
@@ -48,7 +55,7 @@ pub fn run(root: &Path, trials: usize) -> Result<(Value, Vec<Run>), String> {
                 out.push(row(Some(ti), json!(t)));
             }
             out.push(row(None, json!("all")));
-            runs.push(Run { model: name.into(), start: start.label().into(), calibration: c });
+            runs.push(Run { model: name.into(), start: start.short().into(), calibration: c });
         }
     }
     let report = json!({

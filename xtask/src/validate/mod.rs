@@ -171,7 +171,6 @@ fn validate_case(case: &cases::Case, o: &Options, alpha: f64) -> Result<(Vec<Che
     Ok((checks, summary))
 }
 
-
 /// The checks at one reported step.
 fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) -> Vec<Check> {
     let n = case.n();
@@ -192,9 +191,27 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
         gmm_core::linalg::solve_lower_in_place(&l, r, &mut z);
         let stat = nf * z.iter().map(|v| v * v).sum::<f64>();
         let p = stats::chi2_sf(stat, r);
-        out.push(Check { scenario: case.name.clone(), t, kind: "mean (chi-square p)", strict: true, value: p, bound: alpha, pass: p >= alpha, note: format!("chi2 = {stat:.2}, {r} dof") });
+        out.push(Check {
+            scenario: case.name.clone(),
+            t,
+            kind: "mean (chi-square p)",
+            strict: true,
+            value: p,
+            bound: alpha,
+            pass: p >= alpha,
+            note: format!("chi2 = {stat:.2}, {r} dof"),
+        });
     } else {
-        out.push(Check { scenario: case.name.clone(), t, kind: "mean (chi-square p)", strict: true, value: 0.0, bound: alpha, pass: false, note: "analytic covariance not definite".into() });
+        out.push(Check {
+            scenario: case.name.clone(),
+            t,
+            kind: "mean (chi-square p)",
+            strict: true,
+            value: 0.0,
+            bound: alpha,
+            pass: false,
+            note: "analytic covariance not definite".into(),
+        });
     }
     // Covariance entries.
     let z_crit = stats::z_two_sided(alpha);
@@ -215,7 +232,16 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
             bad += usize::from(z > z_crit);
         }
     }
-    out.push(Check { scenario: case.name.clone(), t, kind: "covariance (max |z|)", strict: true, value: worst, bound: z_crit, pass: bad == 0, note: format!("{bad} of {} entries outside", n * (n + 1) / 2) });
+    out.push(Check {
+        scenario: case.name.clone(),
+        t,
+        kind: "covariance (max |z|)",
+        strict: true,
+        value: worst,
+        bound: z_crit,
+        pass: bad == 0,
+        note: format!("{bad} of {} entries outside", n * (n + 1) / 2),
+    });
     // 1-D marginals: KS distance.
     for d in 0..n {
         let mut col: Vec<f64> = x.chunks_exact(n).map(|s| s[d]).collect();
@@ -224,7 +250,16 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
         let sds: Vec<f64> = comps.iter().map(|g| g.cov_entry(d, d).max(0.0).sqrt()).collect();
         let dist = stats::ks_distance(&mut col, step.mixture.weights(), &means, &sds);
         let p = stats::ks_sf(dist * nf.sqrt());
-        out.push(Check { scenario: case.name.clone(), t, kind: "KS distance", strict: false, value: dist, bound: KS_BOUND, pass: dist <= KS_BOUND, note: format!("{} (p = {p:.3})", case.state_names[d]) });
+        out.push(Check {
+            scenario: case.name.clone(),
+            t,
+            kind: "KS distance",
+            strict: false,
+            value: dist,
+            bound: KS_BOUND,
+            pass: dist <= KS_BOUND,
+            note: format!("{} (p = {p:.3})", case.state_names[d]),
+        });
     }
     // HDR coverage of the position marginal.
     if let Ok(pos) = step.mixture.marginal(&case.position_dims)
@@ -238,7 +273,16 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
                 let se = (level * (1.0 - level) / nf).sqrt();
                 let err = (cover - level).abs();
                 let bound = 3.0 * se + HDR_SLACK;
-                out.push(Check { scenario: case.name.clone(), t, kind: "HDR coverage error", strict: false, value: err, bound, pass: err <= bound, note: format!("level {level}: {cover:.4}") });
+                out.push(Check {
+                    scenario: case.name.clone(),
+                    t,
+                    kind: "HDR coverage error",
+                    strict: false,
+                    value: err,
+                    bound,
+                    pass: err <= bound,
+                    note: format!("level {level}: {cover:.4}"),
+                });
             }
         }
     }
@@ -248,7 +292,16 @@ fn step_checks(case: &cases::Case, step: &PredictedStep, x: &[f64], alpha: f64) 
         let (lo, hi) = stats::wilson(hits, x.len() / n, alpha);
         let freq = hits as f64 / nf;
         let outside = (lo - p).max(p - hi).max(0.0);
-        out.push(Check { scenario: case.name.clone(), t, kind: "collision outside interval", strict: false, value: outside, bound: COLLISION_SLACK, pass: outside <= COLLISION_SLACK, note: format!("analytic {p:.5}, samples {freq:.5} [{lo:.5}, {hi:.5}]") });
+        out.push(Check {
+            scenario: case.name.clone(),
+            t,
+            kind: "collision outside interval",
+            strict: false,
+            value: outside,
+            bound: COLLISION_SLACK,
+            pass: outside <= COLLISION_SLACK,
+            note: format!("analytic {p:.5}, samples {freq:.5} [{lo:.5}, {hi:.5}]"),
+        });
     }
     out
 }
@@ -262,7 +315,16 @@ fn nise_check(case: &cases::Case, k: usize, reduced: &PredictedStep) -> Result<C
     let exact = exact_case.predictor().map_err(err)?.predict().map_err(err)?;
     let full = &exact[k].mixture;
     let nise = gmm_core::normalised_ise(&reduced.mixture, full).map_err(|e| e.to_string())?;
-    Ok(Check { scenario: case.name.clone(), t: reduced.t, kind: "NISE reduced vs exact", strict: false, value: nise, bound: NISE_BOUND, pass: nise <= NISE_BOUND, note: format!("{} vs {} components", reduced.mixture.len(), full.len()) })
+    Ok(Check {
+        scenario: case.name.clone(),
+        t: reduced.t,
+        kind: "NISE reduced vs exact",
+        strict: false,
+        value: nise,
+        bound: NISE_BOUND,
+        pass: nise <= NISE_BOUND,
+        note: format!("{} vs {} components", reduced.mixture.len(), full.len()),
+    })
 }
 
 /// The report as markdown.
@@ -354,7 +416,7 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
 /// times, one curve per process and start.
 fn reliability_figure(path: &std::path::Path, runs: &[calibration::Run]) -> Result<(), String> {
     let points: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| calibration::reliability(&r.calibration, 20)).collect();
-    let labels: Vec<String> = runs.iter().map(|r| format!("{}, {}", r.model, r.start)).collect();
+    let labels: Vec<String> = runs.iter().map(calibration::Run::label).collect();
     let curves: Vec<hilcps::plot::Curve<'_>> =
         labels.iter().zip(&points).map(|(label, points)| hilcps::plot::Curve { label, points }).collect();
     let chart = hilcps::plot::UnitChart {

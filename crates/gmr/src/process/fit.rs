@@ -4,7 +4,7 @@
 use super::trials::Trials;
 use crate::condition::Conditioner;
 use crate::error::GmrError;
-use gmm_core::linalg::{cholesky, invert_lower, log_det_from_cholesky, solve_block_tridiagonal, symmetric_eigen};
+use gmm_core::linalg::{cholesky, invert_lower, solve_block_tridiagonal, symmetric_eigen};
 
 /// One trial's standardised residuals `eps_k = S(t_k)^-1 (u_k - m(t_k))`.
 #[derive(Debug, Clone)]
@@ -12,11 +12,6 @@ pub(crate) struct ResidualTrial {
     pub times: Vec<f64>,
     /// `len x m`, row-major.
     pub eps: Vec<f64>,
-    /// `sum_k ln det S(t_k)`: the standardisation's log-Jacobian.
-    pub log_jacobian: f64,
-    /// `sum_k ln P(u_k | t_k)` under the regression's mixture: the independent model's
-    /// log score of the trial.
-    pub independent_log_score: f64,
     /// The inputs, `len x m`.
     pub u: Vec<f64>,
     /// `m(t_k)`, `len x m`, and `S(t_k)` (lower, `len x m x m`).
@@ -47,12 +42,11 @@ impl Residuals {
             .iter()
             .map(|trial| {
                 let mut eps = Vec::with_capacity(trial.len() * m);
-                let (mut means, mut chols) = (Vec::with_capacity(trial.len() * m), Vec::with_capacity(trial.len() * m * m));
-                let (mut log_jacobian, mut independent_log_score) = (0.0, 0.0);
+                let (mut means, mut chols) =
+                    (Vec::with_capacity(trial.len() * m), Vec::with_capacity(trial.len() * m * m));
                 for (k, &t) in trial.times.iter().enumerate() {
                     let u = &trial.inputs[k * m..(k + 1) * m];
                     let c = gmr.condition_flat(&[t])?;
-                    independent_log_score += gmr.to_mixture(&c)?.log_pdf(u)?;
                     let (mean, cov) = gmr.moments(&c);
                     if !cholesky(&cov, m, &mut l) {
                         return Err(GmrError::BadTrial {
@@ -61,7 +55,6 @@ impl Residuals {
                             reason: "the regression's covariance at this time is singular".into(),
                         });
                     }
-                    log_jacobian += 0.5 * log_det_from_cholesky(&l, m);
                     let mut e: Vec<f64> = u.iter().zip(&mean).map(|(a, b)| a - b).collect();
                     gmm_core::linalg::solve_lower_in_place(&l, m, &mut e);
                     eps.extend_from_slice(&e);
@@ -71,8 +64,6 @@ impl Residuals {
                 Ok(ResidualTrial {
                     times: trial.times.to_vec(),
                     eps,
-                    log_jacobian,
-                    independent_log_score,
                     u: trial.inputs.to_vec(),
                     mean: means,
                     chol: chols,
@@ -165,282 +156,342 @@ impl FactorFit {
     }
 }
 
+/// The principal components of the trials' residuals averaged into the cells of the
+/// nearest knot: the EM's start for every factor count (computed once per set of
+/// trials).
+#[derive(Debug, Clone)]
+pub(crate) struct PrincipalStart {
+    dim: usize,
+    /// Eigenvalues, largest first, and their eigenvectors (columns, `dim x dim`).
+    values: Vec<f64>,
+    vectors: Vec<f64>,
+}
+
+impl PrincipalStart {
+    pub fn new(res: &Residuals, subset: &[usize], knots: &Knots) -> Self {
+        let (m, g) = (res.m, knots.len());
+        let dim = g * m;
+        let mut cov = vec![0.0; dim * dim];
+        let mut z = vec![0.0; dim];
+        let mut count = vec![0usize; g];
+        for &j in subset {
+            let trial = &res.trials[j];
+            z.fill(0.0);
+            count.fill(0);
+            for (k, &t) in trial.times.iter().enumerate() {
+                let (i, w) = knots.hat(t);
+                let cell = if w >= 0.5 { (i + 1).min(g - 1) } else { i };
+                count[cell] += 1;
+                for d in 0..m {
+                    z[cell * m + d] += trial.eps[k * m + d];
+                }
+            }
+            for c in 0..g {
+                if count[c] > 0 {
+                    for d in 0..m {
+                        z[c * m + d] /= count[c] as f64;
+                    }
+                }
+            }
+            for a in 0..dim {
+                for b in 0..=a {
+                    cov[a * dim + b] += z[a] * z[b] / subset.len() as f64;
+                }
+            }
+        }
+        for a in 0..dim {
+            for b in 0..a {
+                cov[b * dim + a] = cov[a * dim + b];
+            }
+        }
+        let mut raw = vec![0.0; dim * dim];
+        let raw_values = symmetric_eigen(&cov, dim, &mut raw);
+        let mut order: Vec<usize> = (0..dim).collect();
+        order.sort_by(|&a, &b| raw_values[b].total_cmp(&raw_values[a]).then(a.cmp(&b)));
+        let values = order.iter().map(|&e| raw_values[e]).collect();
+        let mut vectors = vec![0.0; dim * dim];
+        for (col, &e) in order.iter().enumerate() {
+            for a in 0..dim {
+                vectors[a * dim + col] = raw[a * dim + e];
+            }
+        }
+        PrincipalStart { dim, values, vectors }
+    }
+
+    /// Loadings from the top `r` components (`G x m x r`).
+    fn loadings(&self, r: usize) -> Vec<f64> {
+        let mut lam = vec![0.0; self.dim * r];
+        for f in 0..r.min(self.dim) {
+            let s = self.values[f].max(0.0).sqrt();
+            for a in 0..self.dim {
+                lam[a * r + f] = self.vectors[a * self.dim + f] * s;
+            }
+        }
+        lam
+    }
+}
+
+/// Every fitted row's `Lambda(t_k)` (`m x r`) and `psi(t_k)` (`m`), computed once per
+/// EM half-step and shared by the steps that read them.
+struct RowModel {
+    lam: Vec<f64>,
+    psi: Vec<f64>,
+}
+
+impl RowModel {
+    fn new(rows: usize, m: usize, r: usize) -> Self {
+        RowModel { lam: vec![0.0; rows * m * r], psi: vec![0.0; rows * m] }
+    }
+
+    fn update(&mut self, fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize) {
+        let r = fit.r;
+        for (k, &h) in hats.iter().enumerate() {
+            let (lam, psi) = (&mut self.lam[k * m * r..(k + 1) * m * r], &mut self.psi[k * m..(k + 1) * m]);
+            at_row(fit, m, h, g, lam, psi);
+        }
+    }
+}
+
 /// Fits the factor model with `r` factors to the trials `subset` by `iterations` EM
-/// steps, from a principal-component start (deterministic).
+/// steps, from the principal-component `start` of the same trials (deterministic).
 pub(crate) fn fit_factors(
     res: &Residuals,
     subset: &[usize],
     knots: &Knots,
     r: usize,
     iterations: usize,
+    start: &PrincipalStart,
 ) -> Result<FactorFit, GmrError> {
     let (m, g) = (res.m, knots.len());
-    let hats: Vec<Vec<(usize, f64)>> =
-        subset.iter().map(|&j| res.trials[j].times.iter().map(|&t| knots.hat(t)).collect()).collect();
+    // All fitted rows in order, and where each trial's rows begin.
+    let mut hats = Vec::new();
+    let mut first = Vec::with_capacity(subset.len() + 1);
+    for &j in subset {
+        first.push(hats.len());
+        hats.extend(res.trials[j].times.iter().map(|&t| knots.hat(t)));
+    }
+    first.push(hats.len());
     let mut fit = FactorFit {
         r,
-        loadings: principal_start(res, subset, knots, r),
+        loadings: start.loadings(r),
         variance: vec![1.0; g * m],
         post_mean: vec![vec![0.0; r]; subset.len()],
         post_cov: vec![vec![0.0; r * r]; subset.len()],
     };
-    update_variance(res, subset, &hats, &mut fit, m, g, true);
+    let em = Em { res, subset, hats: &hats, first: &first, m, g };
+    let mut rows = RowModel::new(hats.len(), m, r);
+    rows.update(&fit, &hats, m, g);
+    em.update_variance(&rows, &mut fit, true);
     for _ in 0..iterations {
-        posteriors(res, subset, &hats, &mut fit, m, g)?;
+        rows.update(&fit, &hats, m, g);
+        em.posteriors(&rows, &mut fit)?;
         if r > 0 {
-            update_loadings(res, subset, &hats, &mut fit, m, g)?;
+            em.update_loadings(&rows, &mut fit)?;
+            rows.update(&fit, &hats, m, g);
         }
-        update_variance(res, subset, &hats, &mut fit, m, g, false);
+        em.update_variance(&rows, &mut fit, false);
     }
-    posteriors(res, subset, &hats, &mut fit, m, g)?;
+    rows.update(&fit, &hats, m, g);
+    em.posteriors(&rows, &mut fit)?;
     Ok(fit)
 }
 
-/// Loadings from the top `r` principal components of the trials' residuals averaged
-/// into the cells of the nearest knot.
-fn principal_start(res: &Residuals, subset: &[usize], knots: &Knots, r: usize) -> Vec<f64> {
-    let (m, g) = (res.m, knots.len());
-    if r == 0 {
-        return Vec::new();
+/// The fixed inputs of the EM steps.
+struct Em<'a> {
+    res: &'a Residuals,
+    subset: &'a [usize],
+    /// Every fitted row's hat weights, trial after trial.
+    hats: &'a [(usize, f64)],
+    /// Trial `s`'s rows are `first[s]..first[s + 1]`.
+    first: &'a [usize],
+    m: usize,
+    g: usize,
+}
+
+impl Em<'_> {
+    /// Trial `s` of the subset, and the index of its first row.
+    fn trial(&self, s: usize) -> (&ResidualTrial, usize) {
+        (&self.res.trials[self.subset[s]], self.first[s])
     }
-    let dim = g * m;
-    let mut cov = vec![0.0; dim * dim];
-    let mut z = vec![0.0; dim];
-    let mut count = vec![0usize; g];
-    for &j in subset {
-        let trial = &res.trials[j];
-        z.fill(0.0);
-        count.fill(0);
-        for (k, &t) in trial.times.iter().enumerate() {
-            let (i, w) = knots.hat(t);
-            let cell = if w >= 0.5 { (i + 1).min(g - 1) } else { i };
-            count[cell] += 1;
-            for d in 0..m {
-                z[cell * m + d] += trial.eps[k * m + d];
-            }
+
+    /// E-step: each trial's posterior of `f`, `N((I + H)^-1 g, (I + H)^-1)`.
+    fn posteriors(&self, rows: &RowModel, fit: &mut FactorFit) -> Result<(), GmrError> {
+        let (m, r) = (self.m, fit.r);
+        if r == 0 {
+            return Ok(());
         }
-        for c in 0..g {
-            if count[c] > 0 {
+        let (mut prec, mut l, mut inv_l) = (vec![0.0; r * r], vec![0.0; r * r], vec![0.0; r * r]);
+        let mut rhs = vec![0.0; r];
+        for s in 0..self.subset.len() {
+            let (trial, base) = self.trial(s);
+            prec.fill(0.0);
+            rhs.fill(0.0);
+            for a in 0..r {
+                prec[a * r + a] = 1.0;
+            }
+            for k in 0..trial.times.len() {
+                let row = base + k;
                 for d in 0..m {
-                    z[c * m + d] /= count[c] as f64;
-                }
-            }
-        }
-        for a in 0..dim {
-            for b in 0..dim {
-                cov[a * dim + b] += z[a] * z[b] / subset.len() as f64;
-            }
-        }
-    }
-    let mut vectors = vec![0.0; dim * dim];
-    let values = symmetric_eigen(&cov, dim, &mut vectors);
-    let mut order: Vec<usize> = (0..dim).collect();
-    order.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(a.cmp(&b)));
-    let mut lam = vec![0.0; dim * r];
-    for (f, &e) in order.iter().take(r).enumerate() {
-        let s = values[e].max(0.0).sqrt();
-        for a in 0..dim {
-            lam[a * r + f] = vectors[a * dim + e] * s;
-        }
-    }
-    lam
-}
-
-/// E-step: each trial's posterior of `f`, `N((I + H)^-1 g, (I + H)^-1)`.
-fn posteriors(
-    res: &Residuals,
-    subset: &[usize],
-    hats: &[Vec<(usize, f64)>],
-    fit: &mut FactorFit,
-    m: usize,
-    g: usize,
-) -> Result<(), GmrError> {
-    let r = fit.r;
-    if r == 0 {
-        return Ok(());
-    }
-    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
-    let (mut prec, mut l, mut inv_l) = (vec![0.0; r * r], vec![0.0; r * r], vec![0.0; r * r]);
-    let mut rhs = vec![0.0; r];
-    for (s, &j) in subset.iter().enumerate() {
-        let trial = &res.trials[j];
-        prec.fill(0.0);
-        rhs.fill(0.0);
-        for a in 0..r {
-            prec[a * r + a] = 1.0;
-        }
-        for (k, &h) in hats[s].iter().enumerate() {
-            at_row(fit, m, h, g, &mut lam, &mut psi);
-            for d in 0..m {
-                let row = &lam[d * r..(d + 1) * r];
-                let inv = 1.0 / psi[d];
-                let e = trial.eps[k * m + d];
-                for a in 0..r {
-                    rhs[a] += row[a] * inv * e;
-                    for b in 0..=a {
-                        prec[a * r + b] += row[a] * inv * row[b];
+                    let lam = &rows.lam[(row * m + d) * r..(row * m + d + 1) * r];
+                    let inv = 1.0 / rows.psi[row * m + d];
+                    let e = trial.eps[k * m + d] * inv;
+                    for a in 0..r {
+                        rhs[a] += lam[a] * e;
+                        let la = lam[a] * inv;
+                        for b in 0..=a {
+                            prec[a * r + b] += la * lam[b];
+                        }
                     }
                 }
             }
-        }
-        for a in 0..r {
-            for b in 0..a {
-                prec[b * r + a] = prec[a * r + b];
-            }
-        }
-        if !cholesky(&prec, r, &mut l) {
-            return Err(GmrError::TooLittleData("the factor posterior is not positive definite".into()));
-        }
-        invert_lower(&l, r, &mut inv_l);
-        let cov = &mut fit.post_cov[s];
-        for a in 0..r {
-            for b in 0..r {
-                cov[a * r + b] = (0..r).map(|k| inv_l[k * r + a] * inv_l[k * r + b]).sum();
-            }
-        }
-        let mean = &mut fit.post_mean[s];
-        for a in 0..r {
-            mean[a] = (0..r).map(|b| cov[a * r + b] * rhs[b]).sum();
-        }
-    }
-    Ok(())
-}
-
-/// M-step for the loadings: per input, the normal equations in the knots' loadings are
-/// block-tridiagonal (a row touches two neighbouring knots).
-fn update_loadings(
-    res: &Residuals,
-    subset: &[usize],
-    hats: &[Vec<(usize, f64)>],
-    fit: &mut FactorFit,
-    m: usize,
-    g: usize,
-) -> Result<(), GmrError> {
-    let r = fit.r;
-    let rr = r * r;
-    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
-    let mut diag = vec![0.0; m * g * rr];
-    let mut lower = vec![0.0; m * g.saturating_sub(1) * rr];
-    let mut rhs = vec![0.0; m * g * r];
-    // Per trial: the scalar sums of w_i w_j / psi for each knot pair, then times E[f f^T].
-    let mut sd = vec![0.0; m * g];
-    let mut sl = vec![0.0; m * g];
-    let mut eff = vec![0.0; rr];
-    for (s, &j) in subset.iter().enumerate() {
-        let trial = &res.trials[j];
-        sd.fill(0.0);
-        sl.fill(0.0);
-        let mu = &fit.post_mean[s];
-        for (k, &(i, w)) in hats[s].iter().enumerate() {
-            at_row(fit, m, (i, w), g, &mut lam, &mut psi);
-            let i1 = (i + 1).min(g - 1);
-            for d in 0..m {
-                let inv = 1.0 / psi[d];
-                let e = trial.eps[k * m + d] * inv;
-                let (wa, wb) = (1.0 - w, w);
-                sd[d * g + i] += wa * wa * inv;
-                if i1 != i {
-                    sd[d * g + i1] += wb * wb * inv;
-                    sl[d * g + i] += wa * wb * inv;
-                } else {
-                    sd[d * g + i] += (wb * wb + 2.0 * wa * wb) * inv;
+            for a in 0..r {
+                for b in 0..a {
+                    prec[b * r + a] = prec[a * r + b];
                 }
-                for a in 0..r {
-                    rhs[(d * g + i) * r + a] += wa * e * mu[a];
+            }
+            if !cholesky(&prec, r, &mut l) {
+                return Err(GmrError::TooLittleData("the factor posterior is not positive definite".into()));
+            }
+            invert_lower(&l, r, &mut inv_l);
+            let cov = &mut fit.post_cov[s];
+            for a in 0..r {
+                for b in 0..r {
+                    cov[a * r + b] = (a.max(b)..r).map(|k| inv_l[k * r + a] * inv_l[k * r + b]).sum();
+                }
+            }
+            let mean = &mut fit.post_mean[s];
+            for a in 0..r {
+                mean[a] = (0..r).map(|b| cov[a * r + b] * rhs[b]).sum();
+            }
+        }
+        Ok(())
+    }
+
+    /// M-step for the loadings: per input, the normal equations in the knots' loadings
+    /// are block-tridiagonal (a row touches two neighbouring knots).
+    fn update_loadings(&self, rows: &RowModel, fit: &mut FactorFit) -> Result<(), GmrError> {
+        let (m, g, r) = (self.m, self.g, fit.r);
+        let rr = r * r;
+        let mut diag = vec![0.0; m * g * rr];
+        let mut lower = vec![0.0; m * g.saturating_sub(1) * rr];
+        let mut rhs = vec![0.0; m * g * r];
+        // Per trial: the scalar sums of w_i w_j / psi for each knot pair, then times E[f f^T].
+        let mut sd = vec![0.0; m * g];
+        let mut sl = vec![0.0; m * g];
+        let mut eff = vec![0.0; rr];
+        for s in 0..self.subset.len() {
+            let (trial, base) = self.trial(s);
+            sd.fill(0.0);
+            sl.fill(0.0);
+            let mu = &fit.post_mean[s];
+            for k in 0..trial.times.len() {
+                let (i, w) = self.hats[base + k];
+                let i1 = (i + 1).min(g - 1);
+                for d in 0..m {
+                    let inv = 1.0 / rows.psi[(base + k) * m + d];
+                    let e = trial.eps[k * m + d] * inv;
+                    let (wa, wb) = (1.0 - w, w);
                     if i1 != i {
-                        rhs[(d * g + i1) * r + a] += wb * e * mu[a];
+                        sd[d * g + i] += wa * wa * inv;
+                        sd[d * g + i1] += wb * wb * inv;
+                        sl[d * g + i] += wa * wb * inv;
+                        for a in 0..r {
+                            rhs[(d * g + i) * r + a] += wa * e * mu[a];
+                            rhs[(d * g + i1) * r + a] += wb * e * mu[a];
+                        }
                     } else {
-                        rhs[(d * g + i) * r + a] += wb * e * mu[a];
+                        sd[d * g + i] += inv;
+                        for a in 0..r {
+                            rhs[(d * g + i) * r + a] += e * mu[a];
+                        }
                     }
                 }
             }
-        }
-        let cov = &fit.post_cov[s];
-        for a in 0..r {
-            for b in 0..r {
-                eff[a * r + b] = cov[a * r + b] + mu[a] * mu[b];
-            }
-        }
-        for d in 0..m {
-            for i in 0..g {
-                let (vd, vl) = (sd[d * g + i], sl[d * g + i]);
-                for e in 0..rr {
-                    diag[(d * g + i) * rr + e] += vd * eff[e];
-                    if i + 1 < g {
-                        lower[(d * (g - 1) + i) * rr + e] += vl * eff[e];
-                    }
+            let cov = &fit.post_cov[s];
+            for a in 0..r {
+                for b in 0..r {
+                    eff[a * r + b] = cov[a * r + b] + mu[a] * mu[b];
                 }
             }
-        }
-    }
-    for d in 0..m {
-        // A ridge keeps knots without data (outside a fold's time range) solvable: their
-        // loadings go to zero.
-        let dg = &mut diag[d * g * rr..(d + 1) * g * rr];
-        let scale = (0..g).map(|i| (0..r).map(|a| dg[i * rr + a * r + a]).fold(0.0, f64::max)).fold(0.0, f64::max);
-        for i in 0..g {
-            for a in 0..r {
-                dg[i * rr + a * r + a] += 1e-9 * scale.max(1.0);
-            }
-        }
-        let lw = &mut lower[d * g.saturating_sub(1) * rr..(d + 1) * g.saturating_sub(1) * rr];
-        let b = &mut rhs[d * g * r..(d + 1) * g * r];
-        if !solve_block_tridiagonal(dg, lw, r, g, b) {
-            return Err(GmrError::TooLittleData("the loadings' normal equations are singular".into()));
-        }
-        for i in 0..g {
-            for a in 0..r {
-                fit.loadings[(i * m + d) * r + a] = b[i * r + a];
-            }
-        }
-    }
-    Ok(())
-}
-
-/// M-step for the remainder variance at each knot: the hat-weighted mean of the
-/// expected squared residual. With `raw`, of the residuals themselves (the start).
-fn update_variance(
-    res: &Residuals,
-    subset: &[usize],
-    hats: &[Vec<(usize, f64)>],
-    fit: &mut FactorFit,
-    m: usize,
-    g: usize,
-    raw: bool,
-) {
-    let r = fit.r;
-    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
-    let mut num = vec![0.0; g * m];
-    let mut den = vec![0.0; g];
-    for (s, &j) in subset.iter().enumerate() {
-        let trial = &res.trials[j];
-        let (mu, cov) = (&fit.post_mean[s], &fit.post_cov[s]);
-        for (k, &(i, w)) in hats[s].iter().enumerate() {
-            at_row(fit, m, (i, w), g, &mut lam, &mut psi);
-            let i1 = (i + 1).min(g - 1);
-            den[i] += 1.0 - w;
-            den[i1] += w;
             for d in 0..m {
-                let row = &lam[d * r..(d + 1) * r];
-                let e2 = if raw {
-                    trial.eps[k * m + d].powi(2)
-                } else {
-                    let fitted: f64 = (0..r).map(|a| row[a] * mu[a]).sum();
-                    let spread: f64 =
-                        (0..r).map(|a| row[a] * (0..r).map(|b| cov[a * r + b] * row[b]).sum::<f64>()).sum();
-                    (trial.eps[k * m + d] - fitted).powi(2) + spread
-                };
-                num[i * m + d] += (1.0 - w) * e2;
-                num[i1 * m + d] += w * e2;
+                for i in 0..g {
+                    let (vd, vl) = (sd[d * g + i], sl[d * g + i]);
+                    if vd != 0.0 {
+                        for e in 0..rr {
+                            diag[(d * g + i) * rr + e] += vd * eff[e];
+                        }
+                    }
+                    if vl != 0.0 {
+                        for e in 0..rr {
+                            lower[(d * (g - 1) + i) * rr + e] += vl * eff[e];
+                        }
+                    }
+                }
             }
         }
-    }
-    // Knots without data take the nearest knot's variance that has some.
-    let with_data: Vec<usize> = (0..g).filter(|&i| den[i] > 0.0).collect();
-    for i in 0..g {
-        let src = *with_data.iter().min_by_key(|&&k| k.abs_diff(i)).expect("the trials have rows");
         for d in 0..m {
-            fit.variance[i * m + d] = (num[src * m + d] / den[src]).max(MIN_VARIANCE);
+            // A ridge keeps knots without data (outside a fold's time range) solvable:
+            // their loadings go to zero.
+            let dg = &mut diag[d * g * rr..(d + 1) * g * rr];
+            let scale = (0..g).map(|i| (0..r).map(|a| dg[i * rr + a * r + a]).fold(0.0, f64::max)).fold(0.0, f64::max);
+            for i in 0..g {
+                for a in 0..r {
+                    dg[i * rr + a * r + a] += 1e-9 * scale.max(1.0);
+                }
+            }
+            let lw = &mut lower[d * g.saturating_sub(1) * rr..(d + 1) * g.saturating_sub(1) * rr];
+            let b = &mut rhs[d * g * r..(d + 1) * g * r];
+            if !solve_block_tridiagonal(dg, lw, r, g, b) {
+                return Err(GmrError::TooLittleData("the loadings' normal equations are singular".into()));
+            }
+            for i in 0..g {
+                for a in 0..r {
+                    fit.loadings[(i * m + d) * r + a] = b[i * r + a];
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// M-step for the remainder variance at each knot: the hat-weighted mean of the
+    /// expected squared residual. With `raw`, of the residuals themselves (the start).
+    fn update_variance(&self, rows: &RowModel, fit: &mut FactorFit, raw: bool) {
+        let (m, g, r) = (self.m, self.g, fit.r);
+        let mut num = vec![0.0; g * m];
+        let mut den = vec![0.0; g];
+        let mut cl = vec![0.0; r];
+        for s in 0..self.subset.len() {
+            let (trial, base) = self.trial(s);
+            let (mu, cov) = (&fit.post_mean[s], &fit.post_cov[s]);
+            for k in 0..trial.times.len() {
+                let (i, w) = self.hats[base + k];
+                let i1 = (i + 1).min(g - 1);
+                den[i] += 1.0 - w;
+                den[i1] += w;
+                for d in 0..m {
+                    let lam = &rows.lam[((base + k) * m + d) * r..((base + k) * m + d + 1) * r];
+                    let e2 = if raw {
+                        trial.eps[k * m + d].powi(2)
+                    } else {
+                        let fitted: f64 = (0..r).map(|a| lam[a] * mu[a]).sum();
+                        for a in 0..r {
+                            cl[a] = (0..r).map(|b| cov[a * r + b] * lam[b]).sum();
+                        }
+                        let spread: f64 = (0..r).map(|a| lam[a] * cl[a]).sum();
+                        (trial.eps[k * m + d] - fitted).powi(2) + spread
+                    };
+                    num[i * m + d] += (1.0 - w) * e2;
+                    num[i1 * m + d] += w * e2;
+                }
+            }
+        }
+        // Knots without data take the nearest knot's variance that has some.
+        let with_data: Vec<usize> = (0..g).filter(|&i| den[i] > 0.0).collect();
+        for i in 0..g {
+            let src = *with_data.iter().min_by_key(|&&k| k.abs_diff(i)).expect("the trials have rows");
+            for d in 0..m {
+                fit.variance[i * m + d] = (num[src * m + d] / den[src]).max(MIN_VARIANCE);
+            }
         }
     }
 }

@@ -73,7 +73,7 @@ impl InputProcess {
         let o = v.as_object().ok_or_else(|| bad("(input_process)", "expected an object"))?;
         match o.get("kind").and_then(Value::as_str) {
             Some("independent") => Ok(InputProcess::Independent),
-            Some("latent") => Ok(InputProcess::Latent(latent(o)?)),
+            Some("latent") => Ok(InputProcess::Latent(Box::new(latent(o)?))),
             Some(k) => Err(bad("kind", format!("unknown kind {k:?} (expected \"independent\" or \"latent\")"))),
             None => Err(bad("kind", "missing (expected \"independent\" or \"latent\")")),
         }
@@ -97,11 +97,10 @@ fn latent(o: &Map<String, Value>) -> Result<LatentProcess, GmrError> {
 }
 
 impl Candidate {
-    /// `{"name", "factors", "bandwidth", "ar_remainder", "cv_integral_score", "cv_log_score"}`.
+    /// `{"name", "factors", "bandwidth", "ar_remainder", "cv_integral_score"}`.
     pub fn to_json_value(&self) -> Value {
         json!({"name": self.name, "factors": self.factors, "bandwidth": self.bandwidth,
-               "ar_remainder": self.ar_remainder, "cv_integral_score": self.cv_integral_score,
-               "cv_log_score": self.cv_log_score})
+               "ar_remainder": self.ar_remainder, "cv_integral_score": self.cv_integral_score})
     }
 }
 
@@ -111,9 +110,8 @@ impl ProcessReport {
     pub fn to_json_value(&self) -> Value {
         json!({
             "chosen": self.candidates[self.chosen].name,
-            "score": "held-out log score over k folds of trials: cv_integral_score (chosen by) of each input's \
-                      running integrals of order 1-3 at the trial's quarters, nats per integral; cv_log_score of the \
-                      input sequence, nats per row",
+            "score": "held-out log score over k folds of trials of each input's running integrals of order 1-3 \
+                      at the trial's quarters, each on its own; nats per integral",
             "folds": self.folds, "trials": self.trials, "rows": self.rows, "knots": self.knots,
             "candidates": self.candidates.iter().map(Candidate::to_json_value).collect::<Vec<_>>(),
         })
@@ -127,7 +125,7 @@ mod tests {
 
     #[test]
     fn a_latent_process_round_trips_and_bad_fields_are_named() {
-        let p = InputProcess::Latent(
+        let p = InputProcess::Latent(Box::new(
             LatentProcess::new(LatentProcessParts {
                 knots: vec![0.0, 1.0],
                 loadings: vec![1.0, 2.0, 3.0, 4.0],
@@ -138,7 +136,7 @@ mod tests {
                 prior: Some(Mixture::single(Gaussian::new(vec![0.1], vec![1.0]).unwrap())),
             })
             .unwrap(),
-        );
+        ));
         let v = p.to_json_value();
         assert_eq!(InputProcess::from_json_value(&v).unwrap(), p);
         let mut broken = v.clone();

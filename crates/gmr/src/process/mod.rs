@@ -50,7 +50,7 @@ pub enum InputProcess {
     /// The paper's model: each step's input drawn independently from `P(u | t_k)`.
     Independent,
     /// A latent linear-Gaussian process on the standardised residual.
-    Latent(LatentProcess),
+    Latent(Box<LatentProcess>),
 }
 
 impl InputProcess {
@@ -123,7 +123,10 @@ impl LatentProcess {
             return bad("ar_share", format!("{} entries for {m} inputs", parts.ar_share.len()));
         }
         if parts.remainder_variance.len() != g * m {
-            return bad("remainder_variance", format!("{} entries, expected {g} x {m}", parts.remainder_variance.len()));
+            return bad(
+                "remainder_variance",
+                format!("{} entries, expected {g} x {m}", parts.remainder_variance.len()),
+            );
         }
         if parts.loadings.len() != g * m * parts.factors {
             return bad(

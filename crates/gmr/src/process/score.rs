@@ -1,16 +1,13 @@
-//! Held-out scores of a trial's inputs under a process.
-//!
-//! - [`trial_log_score`]: the log density of the whole input sequence (a Kalman filter
-//!   of the remainder per input, the factors integrated over their prior in closed
-//!   form): how well the process describes the inputs step by step.
-//! - [`integral_log_score`]: the sum of the log densities of each input's running
-//!   integrals of order 1, 2 and 3 at a quarter, half, three quarters and the end of
-//!   the trial, each scored on its own. A state driven by the inputs integrates them,
-//!   and a prediction reports its marginal at a few times: this scores the process on
-//!   exactly such marginals, from the trial's start. It is what the fit chooses by.
+//! The held-out score of a trial's inputs under a process ([`integral_log_score`]):
+//! the sum of the log densities of each input's running integrals of order 1, 2 and 3
+//! at a quarter, half, three quarters and the end of the trial, each scored on its own.
+//! A state driven by the inputs integrates them, and a prediction reports its marginal
+//! at a few times: this scores a process on exactly such marginals, from the trial's
+//! start. (The log density of the whole input sequence, step by step, prefers an AR(1)
+//! remainder whose integrals are far too wide; see `docs/decisions.md`.)
 
 use super::fit::{FactorFit, Knots, ResidualTrial};
-use gmm_core::linalg::{LN_2PI, cholesky, log_det_from_cholesky, log_sum_exp, solve_lower_in_place};
+use gmm_core::linalg::{LN_2PI, log_sum_exp};
 
 /// One component of a factor prior: weight, mean (`r`) and covariance (`r x r`).
 #[derive(Debug, Clone)]
@@ -34,120 +31,6 @@ impl Remainder {
     }
 }
 
-/// `ln p(u_1..u_K)` of one trial: `ln int p(eps | f) prior(f) df - sum ln det S`.
-///
-/// Given `f`, input `d`'s remainder `y_k = eps_kd / sd_k - x_k^T f` (`x_k` its loadings
-/// over `sd_k`) is a unit-variance AR(1) plus white noise. The Kalman filter's
-/// innovations are linear in the data, so filtering `y` and each column of `x` with the
-/// same gains gives `ln p(eps_d | f) = c0 + g^T f - f^T H f / 2` exactly; the sum over
-/// inputs is integrated against each Gaussian prior component in closed form.
-pub(crate) fn trial_log_score(
-    trial: &ResidualTrial,
-    knots: &Knots,
-    fit: &FactorFit,
-    remainder: &Remainder,
-    prior: &[PriorComponent],
-    m: usize,
-) -> f64 {
-    let r = fit.r;
-    let len = trial.times.len();
-    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
-    let mut rows_x = vec![0.0; len * m * r];
-    let mut rows_sd = vec![0.0; len * m];
-    for (k, &t) in trial.times.iter().enumerate() {
-        fit.at(knots, m, t, &mut lam, &mut psi);
-        for d in 0..m {
-            let sd = psi[d].sqrt();
-            rows_sd[k * m + d] = sd;
-            for a in 0..r {
-                rows_x[(k * m + d) * r + a] = lam[d * r + a] / sd;
-            }
-        }
-    }
-    let mut c0 = 0.0;
-    let mut g = vec![0.0; r];
-    let mut h = vec![0.0; r * r];
-    let (mut state_x, mut nu_x) = (vec![0.0; r], vec![0.0; r]);
-    for d in 0..m {
-        let share = remainder.share[d];
-        let (sq, white) = (share.sqrt(), 1.0 - share);
-        // The AR state's estimate from y and from each column of x, and its variance.
-        let mut state_y = 0.0;
-        state_x.fill(0.0);
-        let mut p = 1.0;
-        for k in 0..len {
-            let sd = rows_sd[k * m + d];
-            let y = trial.eps[k * m + d] / sd;
-            let x = &rows_x[(k * m + d) * r..(k * m + d + 1) * r];
-            let s = share * p + white;
-            let nu_y = y - sq * state_y;
-            for a in 0..r {
-                nu_x[a] = x[a] - sq * state_x[a];
-            }
-            c0 -= 0.5 * (nu_y * nu_y / s + LN_2PI + s.ln()) + sd.ln();
-            for a in 0..r {
-                g[a] += nu_x[a] * nu_y / s;
-                for b in 0..r {
-                    h[a * r + b] += nu_x[a] * nu_x[b] / s;
-                }
-            }
-            if share > 0.0 && k + 1 < len {
-                let gain = p * sq / s;
-                let rho = (-remainder.rate[d] * (trial.times[k + 1] - trial.times[k])).exp();
-                state_y = rho * (state_y + gain * nu_y);
-                for a in 0..r {
-                    state_x[a] = rho * (state_x[a] + gain * nu_x[a]);
-                }
-                p = rho * rho * (p - gain * sq * p) + (1.0 - rho * rho);
-            }
-        }
-    }
-    let base = c0 - trial.log_jacobian;
-    if r == 0 || prior.is_empty() {
-        return base;
-    }
-    let (mut lp, mut mm, mut lm) = (vec![0.0; r * r], vec![0.0; r * r], vec![0.0; r * r]);
-    let (mut v, mut q, mut hlp) = (vec![0.0; r], vec![0.0; r], vec![0.0; r * r]);
-    let terms: Vec<f64> = prior
-        .iter()
-        .map(|c| {
-            // int N(f; mu, P) exp(g^T f - f^T H f / 2) df with P = Lp Lp^T:
-            // exp(g^T mu - mu^T H mu / 2) |I + Lp^T H Lp|^-1/2 exp(q^T q / 2),
-            // q = Lm^-1 Lp^T (g - H mu), Lm Lm^T = I + Lp^T H Lp.
-            if !cholesky(&c.cov, r, &mut lp) {
-                gmm_core::linalg::semidefinite_cholesky(&c.cov, r, &mut lp);
-            }
-            let mu = &c.mean;
-            let mut quad = 0.0;
-            for a in 0..r {
-                let hm: f64 = (0..r).map(|b| h[a * r + b] * mu[b]).sum();
-                v[a] = g[a] - hm;
-                quad += mu[a] * (g[a] - 0.5 * hm);
-            }
-            for a in 0..r {
-                for b in 0..r {
-                    hlp[a * r + b] = (0..r).map(|k| h[a * r + k] * lp[k * r + b]).sum();
-                }
-            }
-            for a in 0..r {
-                for b in 0..r {
-                    mm[a * r + b] = (0..r).map(|k| lp[k * r + a] * hlp[k * r + b]).sum::<f64>() + f64::from(a == b);
-                }
-            }
-            if !cholesky(&mm, r, &mut lm) {
-                return f64::NEG_INFINITY;
-            }
-            for a in 0..r {
-                q[a] = (0..r).map(|k| lp[k * r + a] * v[k]).sum();
-            }
-            solve_lower_in_place(&lm, r, &mut q);
-            let qq: f64 = q.iter().map(|x| x * x).sum();
-            c.weight.ln() + quad - 0.5 * log_det_from_cholesky(&lm, r) + 0.5 * qq
-        })
-        .collect();
-    base + log_sum_exp(&terms)
-}
-
 /// Quarter points of a trial, and integral orders, of [`integral_log_score`].
 const QUARTERS: usize = 4;
 const ORDERS: usize = 3;
@@ -164,7 +47,11 @@ fn functionals(trial: &ResidualTrial, step: f64) -> Vec<Vec<f64>> {
         for q in 1..=QUARTERS {
             let end = (len * q).div_ceil(QUARTERS).max(1);
             let te = trial.times[end - 1] + dt[end - 1];
-            out.push((0..len).map(|k| if k < end { dt[k] * (te - trial.times[k]).powi(o as i32 - 1) / fact } else { 0.0 }).collect());
+            out.push(
+                (0..len)
+                    .map(|k| if k < end { dt[k] * (te - trial.times[k]).powi(o as i32 - 1) / fact } else { 0.0 })
+                    .collect(),
+            );
         }
     }
     out
@@ -222,9 +109,20 @@ pub(crate) fn integral_log_score(
             rows_sd[k * m + q] = psi[q].sqrt();
         }
     }
-    let rho: Vec<Vec<f64>> = (0..m)
-        .map(|q| (0..len).map(|k| if k + 1 < len { (-remainder.rate[q] * (trial.times[k + 1] - trial.times[k])).exp() } else { 0.0 }).collect())
-        .collect();
+    let rho: Vec<Vec<f64>> =
+        (0..m)
+            .map(|q| {
+                (0..len)
+                    .map(|k| {
+                        if k + 1 < len {
+                            (-remainder.rate[q] * (trial.times[k + 1] - trial.times[k])).exp()
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
     let mut totals = vec![0.0; priors.len()];
     let mut g = vec![0.0; r];
     let mut beta = vec![0.0; len];
@@ -283,64 +181,13 @@ pub(crate) fn integral_log_score(
 mod tests {
     use super::*;
 
-    /// Against the dense Gaussian: with one factor and an AR(1) remainder, the trial's
-    /// residuals are jointly Gaussian with covariance `x P x^T + R` (R the remainder's
-    /// AR + white covariance, scaled by sd); the filter must give its log-density.
-    #[test]
-    fn the_filtered_score_equals_the_dense_gaussian_log_density() {
-        let knots = Knots { times: vec![0.0, 1.0] };
-        let fit = FactorFit {
-            r: 1,
-            loadings: vec![0.5, 1.5],
-            variance: vec![0.4, 0.9],
-            post_mean: vec![],
-            post_cov: vec![],
-        };
-        let times = vec![0.0, 0.2, 0.3, 0.7, 1.0];
-        let eps = vec![0.3, -0.2, 0.5, 1.1, 0.4];
-        let trial = ResidualTrial {
-            times: times.clone(),
-            eps: eps.clone(),
-            log_jacobian: 0.25,
-            independent_log_score: 0.0,
-            u: vec![],
-            mean: vec![],
-            chol: vec![],
-        };
-        let rem = Remainder { rate: vec![2.0], share: vec![0.7] };
-        let prior = [PriorComponent { weight: 1.0, mean: vec![0.2], cov: vec![1.5] }];
-        let got = trial_log_score(&trial, &knots, &fit, &rem, &prior, 1);
-        let n = times.len();
-        let (mut lam, mut psi) = (vec![0.0], vec![0.0]);
-        let mut x = vec![0.0; n];
-        let mut sd = vec![0.0; n];
-        for k in 0..n {
-            fit.at(&knots, 1, times[k], &mut lam, &mut psi);
-            x[k] = lam[0];
-            sd[k] = psi[0].sqrt();
-        }
-        let mut cov = vec![0.0; n * n];
-        for i in 0..n {
-            for j in 0..n {
-                let ar = 0.7 * (-2.0 * (times[i] - times[j]).abs()).exp() + if i == j { 0.3 } else { 0.0 };
-                cov[i * n + j] = x[i] * 1.5 * x[j] + sd[i] * sd[j] * ar;
-            }
-        }
-        let mut l = vec![0.0; n * n];
-        assert!(cholesky(&cov, n, &mut l));
-        let mut z: Vec<f64> = (0..n).map(|k| eps[k] - x[k] * 0.2).collect();
-        solve_lower_in_place(&l, n, &mut z);
-        let want = -0.5 * (z.iter().map(|v| v * v).sum::<f64>() + log_det_from_cholesky(&l, n) + n as f64 * LN_2PI)
-            - 0.25;
-        assert!((got - want).abs() < 1e-12, "{got} vs {want}");
-    }
-
     /// The integral score against the dense Gaussian of one functional: one input, one
     /// factor, an AR(1) remainder; the functional's mean and variance written out.
     #[test]
     fn the_integral_score_equals_the_dense_functionals() {
         let knots = Knots { times: vec![0.0, 1.0] };
-        let fit = FactorFit { r: 1, loadings: vec![0.5, 1.5], variance: vec![0.4, 0.9], post_mean: vec![], post_cov: vec![] };
+        let fit =
+            FactorFit { r: 1, loadings: vec![0.5, 1.5], variance: vec![0.4, 0.9], post_mean: vec![], post_cov: vec![] };
         let times = vec![0.0, 0.2, 0.3, 0.7, 1.0, 1.1, 1.3, 1.6];
         let n = times.len();
         let u: Vec<f64> = (0..n).map(|k| 0.3 * k as f64 - 0.5).collect();
@@ -349,8 +196,6 @@ mod tests {
         let trial = ResidualTrial {
             times: times.clone(),
             eps: vec![0.0; n],
-            log_jacobian: 0.0,
-            independent_log_score: 0.0,
             u: u.clone(),
             mean: mean.clone(),
             chol: chol.clone(),

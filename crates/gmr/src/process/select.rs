@@ -1,8 +1,8 @@
 //! Choosing the input process: candidates scored by their held-out log score across
 //! trials (k-fold over trials), the winner refitted on every trial.
 
-use super::fit::{FactorFit, Knots, Residuals, fit_factors, remainder_ar};
-use super::score::{PriorComponent, Remainder, independent_integral_score, integral_log_score, trial_log_score};
+use super::fit::{FactorFit, Knots, PrincipalStart, Residuals, fit_factors, remainder_ar};
+use super::score::{PriorComponent, Remainder, independent_integral_score, integral_log_score};
 use super::trials::Trials;
 use super::{InputProcess, LatentProcess, LatentProcessParts};
 use crate::condition::Conditioner;
@@ -39,7 +39,7 @@ impl Default for ProcessParams {
             ar_remainder: true,
             folds: 5,
             max_knots: 40,
-            em_iterations: 30,
+            em_iterations: 20,
         }
     }
 }
@@ -89,10 +89,6 @@ pub struct Candidate {
     /// own, under the candidate fitted without the trial; summed and divided by the
     /// number of such integrals (nats per integral).
     pub cv_integral_score: f64,
-    /// The held-out log score of the input sequence: `ln p(u_1..u_K)` of each held-out
-    /// trial under the candidate fitted without it, divided by the rows (nats per row).
-    /// Reported beside the integral score: it rewards getting each next step right.
-    pub cv_log_score: f64,
 }
 
 /// What the fit chose and why.
@@ -182,28 +178,28 @@ impl ValidProcessParams {
                 }
             }
         }
-        let per_fold = |f: usize| -> Result<Vec<(f64, f64)>, GmrError> {
+        let per_fold = |f: usize| -> Result<Vec<f64>, GmrError> {
             let train: Vec<usize> = (0..n).filter(|&j| fold_of(j) != f).collect();
             let test: Vec<usize> = (0..n).filter(|&j| fold_of(j) == f).collect();
-            // Per candidate: (integral score, sequence score).
-            let mut totals = vec![(0.0, 0.0); specs.len()];
+            let mut totals = vec![0.0; specs.len()];
+            let start = PrincipalStart::new(&res, &train, &knots);
             for &r in &ranks {
-                let fit = fit_factors(&res, &train, &knots, r, p.em_iterations)?;
+                let fit = fit_factors(&res, &train, &knots, r, p.em_iterations, &start)?;
                 let (rate, share) = remainder_ar(&res, &train, &knots, &fit, step);
                 for ar in [false, true] {
-                    let picked: Vec<usize> = (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].ar == ar).collect();
+                    let picked: Vec<usize> =
+                        (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].ar == ar).collect();
                     if picked.is_empty() {
                         continue;
                     }
-                    let rem = if ar { Remainder { rate: rate.clone(), share: share.clone() } } else { Remainder::white(m) };
+                    let rem =
+                        if ar { Remainder { rate: rate.clone(), share: share.clone() } } else { Remainder::white(m) };
                     let priors: Vec<Vec<PriorComponent>> =
                         picked.iter().map(|&s| prior_components(&fit, specs[s].bandwidth)).collect();
                     for &j in &test {
-                        let trial = &res.trials[j];
-                        let integral = integral_log_score(trial, &knots, &fit, &rem, &priors, m, step);
+                        let integral = integral_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
                         for (i, &s) in picked.iter().enumerate() {
-                            totals[s].0 += integral[i];
-                            totals[s].1 += trial_log_score(trial, &knots, &fit, &rem, &priors[i], m);
+                            totals[s] += integral[i];
                         }
                     }
                 }
@@ -211,38 +207,34 @@ impl ValidProcessParams {
             Ok(totals)
         };
         #[cfg(feature = "rayon")]
-        let fold_totals: Vec<Result<Vec<(f64, f64)>, GmrError>> = {
+        let fold_totals: Vec<Result<Vec<f64>, GmrError>> = {
             use rayon::prelude::*;
             (0..folds).into_par_iter().map(per_fold).collect()
         };
         #[cfg(not(feature = "rayon"))]
-        let fold_totals: Vec<Result<Vec<(f64, f64)>, GmrError>> = (0..folds).map(per_fold).collect();
-        let mut totals = vec![(0.0, 0.0); specs.len()];
+        let fold_totals: Vec<Result<Vec<f64>, GmrError>> = (0..folds).map(per_fold).collect();
+        let mut totals = vec![0.0; specs.len()];
         for f in fold_totals {
             for (t, v) in totals.iter_mut().zip(f?) {
-                t.0 += v.0;
-                t.1 += v.1;
+                *t += v;
             }
         }
-        let rows = res.trials.iter().map(|t| t.times.len()).sum::<usize>() as f64;
+        let rows = res.trials.iter().map(|t| t.times.len()).sum::<usize>();
         let integrals = (n * m * 12) as f64;
-        let independent: f64 = res.trials.iter().map(|t| t.independent_log_score).sum();
-        let independent_integral: f64 = res.trials.iter().map(|t| independent_integral_score(t, m, step)).sum();
+        let independent: f64 = res.trials.iter().map(|t| independent_integral_score(t, m, step)).sum();
         let mut candidates = vec![Candidate {
             name: "independent".into(),
             factors: None,
             bandwidth: None,
             ar_remainder: false,
-            cv_integral_score: independent_integral / integrals,
-            cv_log_score: independent / rows,
+            cv_integral_score: independent / integrals,
         }];
         candidates.extend(specs.iter().zip(&totals).map(|(s, t)| Candidate {
             name: s.name(),
             factors: Some(s.factors),
             bandwidth: s.bandwidth,
             ar_remainder: s.ar,
-            cv_integral_score: t.0 / integrals,
-            cv_log_score: t.1 / rows,
+            cv_integral_score: t / integrals,
         }));
         // The first best wins: candidates are listed simplest first.
         let chosen = (0..candidates.len()).fold(0, |best, i| {
@@ -250,9 +242,9 @@ impl ValidProcessParams {
         });
         let process = match chosen {
             0 => InputProcess::Independent,
-            i => InputProcess::Latent(refit(&res, &knots, step, specs[i - 1], p.em_iterations)?),
+            i => InputProcess::Latent(Box::new(refit(&res, &knots, step, specs[i - 1], p.em_iterations)?)),
         };
-        let report = ProcessReport { candidates, chosen, folds, trials: n, rows: rows as usize, knots: knots.len() };
+        let report = ProcessReport { candidates, chosen, folds, trials: n, rows, knots: knots.len() };
         Ok(FittedProcess { process, report })
     }
 }
@@ -320,7 +312,7 @@ fn prior_components(fit: &FactorFit, bandwidth: Option<f64>) -> Vec<PriorCompone
 /// The chosen candidate fitted on every trial.
 fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, iterations: usize) -> Result<LatentProcess, GmrError> {
     let all: Vec<usize> = (0..res.trials.len()).collect();
-    let fit = fit_factors(res, &all, knots, spec.factors, iterations)?;
+    let fit = fit_factors(res, &all, knots, spec.factors, iterations, &PrincipalStart::new(res, &all, knots))?;
     let m = res.m;
     let (ar_rate, ar_share) =
         if spec.ar { remainder_ar(res, &all, knots, &fit, step) } else { (vec![1.0 / step; m], vec![0.0; m]) };

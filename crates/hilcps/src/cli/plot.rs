@@ -2,10 +2,10 @@
 
 use anyhow::{Context, Result, bail};
 use hilcps::files::{read_scenario, read_text};
-use hilcps_dynamics::CsvTable;
 use hilcps::plot::{
     ColourScale, DensityPanel, Extent, HdrPanel, SceneOverlay, density_heatmaps, hdr_vs_hull, position_density,
 };
+use hilcps_dynamics::CsvTable;
 use reach_predict::analysis::convex_hull;
 use std::path::{Path, PathBuf};
 

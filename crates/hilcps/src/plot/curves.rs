@@ -31,8 +31,13 @@ pub struct UnitChart<'a> {
 }
 
 /// Curve colours, in order.
-const COLOURS: [RGBColor; 5] =
-    [RGBColor(200, 60, 0), RGBColor(33, 113, 181), RGBColor(0, 150, 136), RGBColor(120, 120, 120), RGBColor(8, 48, 107)];
+const COLOURS: [RGBColor; 5] = [
+    RGBColor(200, 60, 0),
+    RGBColor(33, 113, 181),
+    RGBColor(0, 150, 136),
+    RGBColor(120, 120, 120),
+    RGBColor(8, 48, 107),
+];
 
 struct Fig<'a> {
     chart: UnitChart<'a>,
@@ -53,7 +58,7 @@ pub fn unit_curves(path: &Path, chart: UnitChart<'_>, curves: &[Curve<'_>]) -> R
 
 impl Figure for Fig<'_> {
     fn size(&self) -> (u32, u32) {
-        (720, 40 + KEY_HEIGHT + 640)
+        (980, 40 + KEY_HEIGHT + 720)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>, _target: Target) -> Result<()> {

@@ -7,8 +7,8 @@ use super::scene::{Extent, SceneOverlay, SceneStyle, draw_lanes, draw_obstacle};
 use super::{FONT, Figure, Target, fmt_tick, fmt_time, pe, save};
 use anyhow::{Result, bail};
 use plotters::coord::Shift;
-use reach_predict::analysis::DensityGrid;
 use plotters::prelude::*;
+use reach_predict::analysis::DensityGrid;
 use std::path::Path;
 
 /// One HDR level: the region `{ln density >= log_threshold}` holds `mass` of the

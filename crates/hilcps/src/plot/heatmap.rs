@@ -1,6 +1,5 @@
 //! Fig. 4: the predicted position density as a heat map at several times.
 
-use reach_predict::analysis::DensityGrid;
 use super::layout::{
     Glyph, KEY_HEIGHT, chart_builder, draw_key, draw_title, nice_ticks, panel_cell, panel_grid, split_panel,
 };
@@ -12,6 +11,7 @@ use anyhow::{Result, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
+use reach_predict::analysis::DensityGrid;
 use std::path::Path;
 
 /// How densities map to colours (viridis: dark is low, yellow is high).

@@ -232,6 +232,12 @@ mod tests;
 
 /// The marginal of `mixture` over `dims` (two state coordinates, e.g. a scenario's
 /// `position_dims`) on an `nx x ny` grid over `extent`.
-pub fn position_density(mixture: &gmm_core::Mixture, dims: [usize; 2], extent: Extent, nx: usize, ny: usize) -> Result<DensityGrid> {
+pub fn position_density(
+    mixture: &gmm_core::Mixture,
+    dims: [usize; 2],
+    extent: Extent,
+    nx: usize,
+    ny: usize,
+) -> Result<DensityGrid> {
     Ok(DensityGrid::of_marginal(mixture, dims, extent.x, extent.y, nx, ny)?)
 }

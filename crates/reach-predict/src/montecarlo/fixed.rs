@@ -391,4 +391,3 @@ impl<const N: usize, const M: usize, const W: usize, D: Draw<M>> pulp::WithSimd 
         self.run.run::<N, M, W>(self.rows, self.outs, self.count, self.law);
     }
 }
-

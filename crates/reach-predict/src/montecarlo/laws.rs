@@ -56,7 +56,6 @@ pub(super) fn draw_input<R: Rng>(law: &StepLaw, m: usize, rng: &mut R, z: &mut [
     }
 }
 
-
 /// The latent process's per-step maps for sampling: the input is
 /// `u_k = mean_k + G_k h_k + W_k w_k` (`G_k = S(t_k) C(t_k)`, `W_k = S(t_k) diag(white)`)
 /// and the latent state moves by `h' = F h + sqrt(Q) xi` (`F`, `Q` diagonal).
@@ -113,8 +112,11 @@ impl LatentLaws {
         for zj in z.iter_mut() {
             *zj = StandardNormal.sample(rng);
         }
-        let (mean, gain, white) =
-            (&self.mean[k * m..(k + 1) * m], &self.gain[k * m * p..(k + 1) * m * p], &self.white[k * m * m..(k + 1) * m * m]);
+        let (mean, gain, white) = (
+            &self.mean[k * m..(k + 1) * m],
+            &self.gain[k * m * p..(k + 1) * m * p],
+            &self.white[k * m * m..(k + 1) * m * m],
+        );
         for r in 0..m {
             let mut acc = mean[r];
             for j in 0..p {

@@ -185,7 +185,11 @@ fn simulate_with(
             _ => false,
         };
         if !done {
-            general::run(&general::Run { sys, initial, sparse: &sparse, law: &prepared, mc, slot: &slot, first }, outs, count);
+            general::run(
+                &general::Run { sys, initial, sparse: &sparse, law: &prepared, mc, slot: &slot, first },
+                outs,
+                count,
+            );
         }
         progress(count);
     };
@@ -267,7 +271,8 @@ mod tests {
         ];
         for (law, clip) in laws {
             // The second chunk holds a whole group and a partial one.
-            let mc = MonteCarloParams { grid, samples: CHUNK + 13, seed: 11, record: record.clone(), clip }.check().unwrap();
+            let mc =
+                MonteCarloParams { grid, samples: CHUNK + 13, seed: 11, record: record.clone(), clip }.check().unwrap();
             let run = |general| simulate_with(&sys, &scn.initial, &law, &mc, &|_| {}, general).unwrap();
             let (fixed, general) = (run(false), run(true));
             assert!(fixed.states.iter().flatten().all(|v| v.is_finite()));
@@ -285,9 +290,10 @@ mod tests {
         let x0 = Mixture::single(gmm_core::Gaussian::new(vec![0.0, 1.0, 0.0, 0.5], cov).unwrap());
         let law = InputLaw::Model(HumanModel::new(&model(), 0, 2).unwrap());
         let grid = TimeGrid::new(0.0, 0.04, 20).unwrap();
-        let mc = MonteCarloParams { grid, samples: 101, seed: 2, record: vec![0, 20], clip: Some(InputBounds::paper()) }
-            .check()
-            .unwrap();
+        let mc =
+            MonteCarloParams { grid, samples: 101, seed: 2, record: vec![0, 20], clip: Some(InputBounds::paper()) }
+                .check()
+                .unwrap();
         let run = |general| simulate_with(&sys, &x0, &law, &mc, &|_| {}, general).unwrap();
         assert_eq!(run(false), run(true));
     }

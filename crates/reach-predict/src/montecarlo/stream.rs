@@ -161,4 +161,3 @@ impl TryRng for Stream {
         Ok(())
     }
 }
-
