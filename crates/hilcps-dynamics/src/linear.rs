@@ -187,7 +187,9 @@ impl LinearSystem {
     }
 
     /// Advances `N` states (`N x n`, row-major) one step in place, state `i` under input
-    /// row `i` of `inputs` (`N x m`).
+    /// row `i` of `inputs` (`N x m`): [`LinearSystem::step_into`] on each (a
+    /// convenience for tests and small batches; the Monte-Carlo loop of `reach-predict`
+    /// steps with `A`'s and `B`'s non-zeros only).
     pub fn step_batch(&self, states: &mut [f64], inputs: &[f64]) -> Result<()> {
         let count = self.batch_count(states)?;
         if inputs.len() != count * self.m {

@@ -69,3 +69,48 @@ fn default_fit_on_the_training_fixture() {
     assert!(ll >= 2.214362 - 1e-4, "default {ll} misses the good optimum 2.214362");
     assert!(raw <= ll - 0.1, "k-means on the raw data ({raw}) is not in the scale trap");
 }
+
+/// `fixtures/model_m3_latent.json` is `hilcps fit --data fixtures/pilot_train.csv
+/// --columns t,alpha,thrust --components 3 --output fixtures/model_m3_latent.json`
+/// (the default fit with the input process chosen from the trials): the command
+/// reproduces it.
+#[test]
+fn the_latent_fixture_is_what_the_default_fit_writes() {
+    let out = std::env::temp_dir().join(format!("hilcps_latent_{}.json", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_hilcps"))
+        .args(["fit", "--data"])
+        .arg(root().join("fixtures/pilot_train.csv"))
+        .args(["--columns", "t,alpha,thrust", "--components", "3", "--output"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |p: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (got, want) = (read(&out), read(&root().join("fixtures/model_m3_latent.json")));
+    let _ = std::fs::remove_file(&out);
+    assert_eq!(got["input_process"]["selection"]["chosen"], want["input_process"]["selection"]["chosen"]);
+    fn close(a: &serde_json::Value, b: &serde_json::Value, path: &str) {
+        match (a, b) {
+            (serde_json::Value::Number(x), serde_json::Value::Number(y)) => {
+                let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+                assert!((x - y).abs() <= 1e-9 * y.abs().max(1.0), "{path}: {x} vs {y}");
+            }
+            (serde_json::Value::Array(x), serde_json::Value::Array(y)) => {
+                assert_eq!(x.len(), y.len(), "{path}");
+                for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                    close(p, q, &format!("{path}[{i}]"));
+                }
+            }
+            (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+                assert_eq!(x.len(), y.len(), "{path}");
+                for (k, p) in x {
+                    close(p, &y[k], &format!("{path}.{k}"));
+                }
+            }
+            _ => assert_eq!(a, b, "{path}"),
+        }
+    }
+    close(&got, &want, "model");
+}

@@ -101,29 +101,19 @@ fn rich() -> (LinearSystem, HumanModel, Mixture) {
     (sys, human, x0)
 }
 
-/// Merges preserve moments, so the capped prediction's mean and covariance equal the
-/// uncapped one's at every step.
+/// A latent process's components never multiply (one map moves them all), so nothing
+/// is merged: the prediction is the same whatever the cap, 2 state times 3 prior
+/// components at every step.
 #[test]
-fn the_cap_changes_the_shape_not_the_moments() {
+fn the_components_never_multiply_and_nothing_is_merged() {
     let (sys, human, x0) = rich();
     let run = |cap| {
         let params = PredictParams { grid: grid(25), max_components: cap, danger_zone: None }.check().unwrap();
         Predictor::new(&sys, &human, &params, &x0).unwrap().predict().unwrap()
     };
-    let (full, capped) = (run(100), run(2));
-    assert_eq!(full[25].mixture.len(), 6, "2 state x 3 prior components, never more");
-    assert_eq!(capped[25].mixture.len(), 2);
-    for (a, b) in full.iter().zip(&capped) {
-        for (x, y) in a
-            .mixture
-            .mean()
-            .iter()
-            .zip(b.mixture.mean())
-            .chain(a.mixture.covariance().iter().zip(b.mixture.covariance()))
-        {
-            assert!((x - y).abs() < 1e-10 * y.abs().max(1.0), "step {}: {x} vs {y}", a.k);
-        }
-    }
+    let (wide, narrow) = (run(100), run(2));
+    assert_eq!(wide, narrow);
+    assert!(wide.iter().all(|s| s.mixture.len() == 6));
 }
 
 /// Monte-Carlo draws of the same process agree with the analytic mixture's moments.

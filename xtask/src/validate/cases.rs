@@ -130,15 +130,13 @@ pub fn all(root: &Path, quick: bool) -> Result<Vec<Case>, String> {
     let mut c = Case::from_scenario("cap 4", "component cap 4 instead of 16", &small, &model, &times)?;
     c.nise_step = Some(3);
     cases.push(c);
-    let mut c = Case::from_scenario(
+    cases.push(Case::from_scenario(
         "paper, latent process",
-        "eq. 19-20 start with the input process fitted to the training trials (cap 16)",
+        "eq. 19-20 start with the input process fitted to the training trials (carried exactly)",
         &paper,
         &latent,
         &times,
-    )?;
-    c.nise_step = Some(38);
-    cases.push(c);
+    )?);
     cases.push(Case::from_scenario(
         "point-mass start, latent",
         "start known exactly, the fitted input process",
@@ -151,16 +149,13 @@ pub fn all(root: &Path, quick: bool) -> Result<Vec<Case>, String> {
     }
     let mut tight = paper.clone();
     tight.initial = hilcps::calibration::Start::tight().mixture(&x0).map_err(|e| e.to_string())?;
-    let mut c = Case::from_scenario(
-        "known start, latent, cap 4",
-        "start known to ~3 cm, the fitted input process, cap 4",
+    cases.push(Case::from_scenario(
+        "known start, latent",
+        "start known to ~3 cm, the fitted input process",
         &tight,
         &latent,
         &times,
-    )?;
-    c.params.max_components = 4;
-    c.nise_step = Some(75);
-    cases.push(c);
+    )?);
     let mut long = paper.clone();
     long.horizon = 40.0;
     cases.push(Case::from_scenario(

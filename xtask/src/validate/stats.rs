@@ -69,7 +69,7 @@ fn ln_gamma(a: f64) -> f64 {
     let a = a - 1.0;
     let t = a + 7.5;
     let s: f64 = G[0] + (1..9).map(|i| G[i] / (a + i as f64)).sum::<f64>();
-    0.5 * (2.0 * std::f64::consts::PI).ln() + (a + 0.5) * t.ln() - t + s.ln()
+    0.5 * gmm_core::linalg::LN_2PI + (a + 0.5) * t.ln() - t + s.ln()
 }
 
 /// The Kolmogorov distribution's tail `P(sqrt(n) D > lambda)` (asymptotic series).

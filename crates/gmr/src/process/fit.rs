@@ -132,6 +132,9 @@ pub(crate) struct FactorFit {
     /// The fitted trials' posteriors of `f`: means (`r`) and covariances (`r x r`).
     pub post_mean: Vec<Vec<f64>>,
     pub post_cov: Vec<Vec<f64>>,
+    /// `L^-1` (lower, `r x r`) of each posterior precision `L L^T`, so that
+    /// `x^T cov x = |L^-1 x|^2` costs a triangle.
+    pub post_inv_chol: Vec<Vec<f64>>,
 }
 
 /// The smallest remainder variance kept (the residuals are in standard units).
@@ -141,11 +144,14 @@ const MIN_VARIANCE: f64 = 1e-8;
 fn at_row(fit: &FactorFit, m: usize, (i, w): (usize, f64), g: usize, lam: &mut [f64], psi: &mut [f64]) {
     let r = fit.r;
     let j = (i + 1).min(g - 1);
-    for d in 0..m {
-        for f in 0..r {
-            lam[d * r + f] = (1.0 - w) * fit.loadings[(i * m + d) * r + f] + w * fit.loadings[(j * m + d) * r + f];
-        }
-        psi[d] = ((1.0 - w) * fit.variance[i * m + d] + w * fit.variance[j * m + d]).max(MIN_VARIANCE);
+    let (wa, wb) = (1.0 - w, w);
+    let (la, lb) = (&fit.loadings[i * m * r..(i + 1) * m * r], &fit.loadings[j * m * r..(j + 1) * m * r]);
+    for ((out, a), b) in lam[..m * r].iter_mut().zip(la).zip(lb) {
+        *out = wa * a + wb * b;
+    }
+    let (va, vb) = (&fit.variance[i * m..(i + 1) * m], &fit.variance[j * m..(j + 1) * m]);
+    for ((out, a), b) in psi[..m].iter_mut().zip(va).zip(vb) {
+        *out = (wa * a + wb * b).max(MIN_VARIANCE);
     }
 }
 
@@ -250,6 +256,17 @@ impl RowModel {
             at_row(fit, m, h, g, lam, psi);
         }
     }
+
+    /// Only `psi(t_k)`, when the loadings have not changed.
+    fn update_variance(&mut self, fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize) {
+        for (psi, &(i, w)) in self.psi.chunks_exact_mut(m).zip(hats) {
+            let j = (i + 1).min(g - 1);
+            let (va, vb) = (&fit.variance[i * m..(i + 1) * m], &fit.variance[j * m..(j + 1) * m]);
+            for ((out, a), b) in psi.iter_mut().zip(va).zip(vb) {
+                *out = ((1.0 - w) * a + w * b).max(MIN_VARIANCE);
+            }
+        }
+    }
 }
 
 /// Fits the factor model with `r` factors to the trials `subset` by `iterations` EM
@@ -277,21 +294,23 @@ pub(crate) fn fit_factors(
         variance: vec![1.0; g * m],
         post_mean: vec![vec![0.0; r]; subset.len()],
         post_cov: vec![vec![0.0; r * r]; subset.len()],
+        post_inv_chol: vec![vec![0.0; r * r]; subset.len()],
     };
     let em = Em { res, subset, hats: &hats, first: &first, m, g };
     let mut rows = RowModel::new(hats.len(), m, r);
     rows.update(&fit, &hats, m, g);
-    em.update_variance(&rows, &mut fit, true);
+    em.update_variance(&mut fit, true);
     for _ in 0..iterations {
-        rows.update(&fit, &hats, m, g);
+        // The loadings are as the last update left them; only the variance moved.
+        rows.update_variance(&fit, &hats, m, g);
         em.posteriors(&rows, &mut fit)?;
         if r > 0 {
             em.update_loadings(&rows, &mut fit)?;
             rows.update(&fit, &hats, m, g);
         }
-        em.update_variance(&rows, &mut fit, false);
+        em.update_variance(&mut fit, false);
     }
-    rows.update(&fit, &hats, m, g);
+    rows.update_variance(&fit, &hats, m, g);
     em.posteriors(&rows, &mut fit)?;
     Ok(fit)
 }
@@ -320,7 +339,7 @@ impl Em<'_> {
         if r == 0 {
             return Ok(());
         }
-        let (mut prec, mut l, mut inv_l) = (vec![0.0; r * r], vec![0.0; r * r], vec![0.0; r * r]);
+        let (mut prec, mut l) = (vec![0.0; r * r], vec![0.0; r * r]);
         let mut rhs = vec![0.0; r];
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
@@ -329,18 +348,17 @@ impl Em<'_> {
             for a in 0..r {
                 prec[a * r + a] = 1.0;
             }
-            for k in 0..trial.times.len() {
-                let row = base + k;
-                for d in 0..m {
-                    let lam = &rows.lam[(row * m + d) * r..(row * m + d + 1) * r];
-                    let inv = 1.0 / rows.psi[row * m + d];
-                    let e = trial.eps[k * m + d] * inv;
-                    for a in 0..r {
-                        rhs[a] += lam[a] * e;
-                        let la = lam[a] * inv;
-                        for b in 0..=a {
-                            prec[a * r + b] += la * lam[b];
-                        }
+            let len = trial.times.len();
+            let lams = rows.lam[base * m * r..(base + len) * m * r].chunks_exact(r);
+            let rest = rows.psi[base * m..(base + len) * m].iter().zip(&trial.eps[..len * m]);
+            for (lam, (psi, eps)) in lams.zip(rest) {
+                let inv = 1.0 / psi;
+                let e = eps * inv;
+                for (a, &l) in lam.iter().enumerate() {
+                    rhs[a] += l * e;
+                    let la = l * inv;
+                    for (p, &lb) in prec[a * r..=a * r + a].iter_mut().zip(&lam[..=a]) {
+                        *p += la * lb;
                     }
                 }
             }
@@ -352,7 +370,8 @@ impl Em<'_> {
             if !cholesky(&prec, r, &mut l) {
                 return Err(GmrError::TooLittleData("the factor posterior is not positive definite".into()));
             }
-            invert_lower(&l, r, &mut inv_l);
+            let inv_l = &mut fit.post_inv_chol[s];
+            invert_lower(&l, r, inv_l);
             let cov = &mut fit.post_cov[s];
             for a in 0..r {
                 for b in 0..r {
@@ -379,6 +398,11 @@ impl Em<'_> {
         let mut sd = vec![0.0; m * g];
         let mut sl = vec![0.0; m * g];
         let mut eff = vec![0.0; rr];
+        let tri_index: Vec<(usize, usize)> = (0..r).flat_map(|a| (0..=a).map(move |b| (a, b))).collect();
+        let nt = tri_index.len();
+        let mut tri = vec![0.0; nt];
+        let mut diag_tri = vec![0.0; m * g * nt];
+        let mut lower_tri = vec![0.0; m * g.saturating_sub(1) * nt];
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
             sd.fill(0.0);
@@ -413,22 +437,31 @@ impl Em<'_> {
                     eff[a * r + b] = cov[a * r + b] + mu[a] * mu[b];
                 }
             }
+            // E[f f^T] is symmetric, and so is every block it is summed into: the lower
+            // triangles (packed in `tri`) carry all of it.
+            for (t, (a, b)) in tri.iter_mut().zip(tri_index.iter()) {
+                *t = eff[a * r + b];
+            }
             for d in 0..m {
                 for i in 0..g {
                     let (vd, vl) = (sd[d * g + i], sl[d * g + i]);
                     if vd != 0.0 {
-                        for e in 0..rr {
-                            diag[(d * g + i) * rr + e] += vd * eff[e];
+                        let block = &mut diag_tri[(d * g + i) * nt..(d * g + i + 1) * nt];
+                        for (out, t) in block.iter_mut().zip(&tri) {
+                            *out += vd * t;
                         }
                     }
                     if vl != 0.0 {
-                        for e in 0..rr {
-                            lower[(d * (g - 1) + i) * rr + e] += vl * eff[e];
+                        let block = &mut lower_tri[(d * (g - 1) + i) * nt..(d * (g - 1) + i + 1) * nt];
+                        for (out, t) in block.iter_mut().zip(&tri) {
+                            *out += vl * t;
                         }
                     }
                 }
             }
         }
+        unpack_symmetric(&diag_tri, &tri_index, r, &mut diag);
+        unpack_symmetric(&lower_tri, &tri_index, r, &mut lower);
         for d in 0..m {
             // A ridge keeps knots without data (outside a fold's time range) solvable:
             // their loadings go to zero.
@@ -455,33 +488,40 @@ impl Em<'_> {
 
     /// M-step for the remainder variance at each knot: the hat-weighted mean of the
     /// expected squared residual. With `raw`, of the residuals themselves (the start).
-    fn update_variance(&self, rows: &RowModel, fit: &mut FactorFit, raw: bool) {
+    fn update_variance(&self, fit: &mut FactorFit, raw: bool) {
         let (m, g, r) = (self.m, self.g, fit.r);
         let mut num = vec![0.0; g * m];
         let mut den = vec![0.0; g];
-        let mut cl = vec![0.0; r];
+        // Per knot and input: Lambda_i^T mu, and L^-1 Lambda_i; per knot pair (i, i + 1)
+        // the inner products of the latter. A row's loadings interpolate two knots', so
+        // its fitted value and spread lam^T cov lam = |L^-1 lam|^2 follow from these.
+        let mut forms = KnotForms::new(g, m, r);
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
-            let (mu, cov) = (&fit.post_mean[s], &fit.post_cov[s]);
-            for k in 0..trial.times.len() {
+            let len = trial.times.len();
+            let use_model = !raw && r > 0;
+            if use_model {
+                let (lo, hi) = (self.hats[base].0, (self.hats[base + len - 1].0 + 1).min(g - 1));
+                forms.update(fit, m, s, lo..=hi);
+            }
+            for k in 0..len {
                 let (i, w) = self.hats[base + k];
                 let i1 = (i + 1).min(g - 1);
-                den[i] += 1.0 - w;
-                den[i1] += w;
+                let (wa, wb) = (1.0 - w, w);
+                den[i] += wa;
+                den[i1] += wb;
                 for d in 0..m {
-                    let lam = &rows.lam[((base + k) * m + d) * r..((base + k) * m + d + 1) * r];
-                    let e2 = if raw {
-                        trial.eps[k * m + d].powi(2)
+                    let eps = trial.eps[k * m + d];
+                    let e2 = if use_model {
+                        let (a, b) = (i * m + d, i1 * m + d);
+                        let spread =
+                            wa * wa * forms.q_self[a] + 2.0 * wa * wb * forms.q_next[a] + wb * wb * forms.q_self[b];
+                        (eps - (wa * forms.fitted[a] + wb * forms.fitted[b])).powi(2) + spread
                     } else {
-                        let fitted: f64 = (0..r).map(|a| lam[a] * mu[a]).sum();
-                        for a in 0..r {
-                            cl[a] = (0..r).map(|b| cov[a * r + b] * lam[b]).sum();
-                        }
-                        let spread: f64 = (0..r).map(|a| lam[a] * cl[a]).sum();
-                        (trial.eps[k * m + d] - fitted).powi(2) + spread
+                        eps * eps
                     };
-                    num[i * m + d] += (1.0 - w) * e2;
-                    num[i1 * m + d] += w * e2;
+                    num[i * m + d] += wa * e2;
+                    num[i1 * m + d] += wb * e2;
                 }
             }
         }
@@ -492,6 +532,67 @@ impl Em<'_> {
             for d in 0..m {
                 fit.variance[i * m + d] = (num[src * m + d] / den[src]).max(MIN_VARIANCE);
             }
+        }
+    }
+}
+
+/// Per knot `i` and input `d`, for one trial's posterior `N(mu, cov)`, `cov = L^-T L^-1`:
+/// `fitted = Lambda_id^T mu`, `v = L^-1 Lambda_id`, `q_self = |v_id|^2` and `q_next =
+/// v_id . v_(i+1)d` (the last knot pairs with itself). A row's loadings interpolate two
+/// knots', so its fitted value and spread `lam^T cov lam = |L^-1 lam|^2` follow from these
+/// at a fraction of the cost of forming them row by row.
+struct KnotForms {
+    fitted: Vec<f64>,
+    v: Vec<f64>,
+    q_self: Vec<f64>,
+    q_next: Vec<f64>,
+}
+
+impl KnotForms {
+    fn new(g: usize, m: usize, r: usize) -> Self {
+        KnotForms {
+            fitted: vec![0.0; g * m],
+            v: vec![0.0; g * m * r],
+            q_self: vec![0.0; g * m],
+            q_next: vec![0.0; g * m],
+        }
+    }
+
+    /// The forms of trial `s` at the knots `range` (the others keep stale values).
+    fn update(&mut self, fit: &FactorFit, m: usize, s: usize, range: std::ops::RangeInclusive<usize>) {
+        let r = fit.r;
+        let (mu, inv_l) = (&fit.post_mean[s], &fit.post_inv_chol[s]);
+        for i in range.clone() {
+            for d in 0..m {
+                let at = i * m + d;
+                let lam = &fit.loadings[at * r..(at + 1) * r];
+                self.fitted[at] = lam.iter().zip(mu).map(|(l, u)| l * u).sum();
+                let out = &mut self.v[at * r..(at + 1) * r];
+                for (a, (o, row)) in out.iter_mut().zip(inv_l.chunks_exact(r)).enumerate() {
+                    *o = row[..=a].iter().zip(lam).map(|(x, y)| x * y).sum();
+                }
+                self.q_self[at] = out.iter().map(|x| x * x).sum();
+            }
+        }
+        let (lo, hi) = (*range.start(), *range.end());
+        for i in lo..=hi {
+            let j = if i < hi { i + 1 } else { i };
+            for d in 0..m {
+                let (a, b) = (i * m + d, j * m + d);
+                let (va, vb) = (&self.v[a * r..(a + 1) * r], &self.v[b * r..(b + 1) * r]);
+                self.q_next[a] = va.iter().zip(vb).map(|(x, y)| x * y).sum();
+            }
+        }
+    }
+}
+
+/// Writes the packed lower triangles `tri` (`nt` entries each, in `index` order) out
+/// as full symmetric `r x r` blocks into `full`.
+fn unpack_symmetric(tri: &[f64], index: &[(usize, usize)], r: usize, full: &mut [f64]) {
+    for (packed, block) in tri.chunks_exact(index.len().max(1)).zip(full.chunks_exact_mut((r * r).max(1))) {
+        for (&v, &(a, b)) in packed.iter().zip(index) {
+            block[a * r + b] = v;
+            block[b * r + a] = v;
         }
     }
 }

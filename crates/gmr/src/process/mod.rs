@@ -90,7 +90,7 @@ pub struct LatentProcessParts {
     pub prior: Option<Mixture>,
 }
 
-/// A fitted latent input process (see the [module docs](self)).
+/// A fitted latent input process (see the module docs of `gmr::process`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LatentProcess {
     parts: LatentProcessParts,

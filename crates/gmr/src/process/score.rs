@@ -186,8 +186,14 @@ mod tests {
     #[test]
     fn the_integral_score_equals_the_dense_functionals() {
         let knots = Knots { times: vec![0.0, 1.0] };
-        let fit =
-            FactorFit { r: 1, loadings: vec![0.5, 1.5], variance: vec![0.4, 0.9], post_mean: vec![], post_cov: vec![] };
+        let fit = FactorFit {
+            r: 1,
+            loadings: vec![0.5, 1.5],
+            variance: vec![0.4, 0.9],
+            post_mean: vec![],
+            post_cov: vec![],
+            post_inv_chol: vec![],
+        };
         let times = vec![0.0, 0.2, 0.3, 0.7, 1.0, 1.1, 1.3, 1.6];
         let n = times.len();
         let u: Vec<f64> = (0..n).map(|k| 0.3 * k as f64 - 0.5).collect();

@@ -29,17 +29,26 @@ pub struct ProcessParams {
     pub max_knots: usize,
     /// EM iterations of each factor fit.
     pub em_iterations: usize,
+    /// At most this many components in a kernel prior (`None`: one per training
+    /// trial). The kernels are merged by Runnalls' method down to it, and the candidate
+    /// is scored with the merged prior it will predict with. A prediction carries every
+    /// prior component beside each state component, exactly (they never multiply), and
+    /// everything downstream (box probabilities, HDRs, figures) evaluates each: 16, the
+    /// paper's cap, keeps a prediction from a known start at 16 components. On the
+    /// training fixture the merged prior also scores higher than the full one.
+    pub prior_components: Option<usize>,
 }
 
 impl Default for ProcessParams {
     fn default() -> Self {
         ProcessParams {
-            factors: vec![0, 1, 2, 4, 6, 8],
-            bandwidths: vec![None, Some(0.0), Some(0.25), Some(0.5), Some(1.0)],
+            factors: vec![0, 1, 2, 4, 6, 8, 12],
+            bandwidths: vec![None, Some(0.0), Some(0.125), Some(0.25), Some(0.5), Some(1.0)],
             ar_remainder: true,
             folds: 5,
             max_knots: 40,
             em_iterations: 20,
+            prior_components: Some(16),
         }
     }
 }
@@ -67,6 +76,9 @@ impl ProcessParams {
         }
         if self.max_knots == 0 {
             return bad("at least 1 knot is needed".into());
+        }
+        if self.prior_components == Some(0) {
+            return bad("a prior needs at least 1 component".into());
         }
         Ok(ValidProcessParams(self.clone()))
     }
@@ -194,8 +206,10 @@ impl ValidProcessParams {
                     }
                     let rem =
                         if ar { Remainder { rate: rate.clone(), share: share.clone() } } else { Remainder::white(m) };
-                    let priors: Vec<Vec<PriorComponent>> =
-                        picked.iter().map(|&s| prior_components(&fit, specs[s].bandwidth)).collect();
+                    let priors: Vec<Vec<PriorComponent>> = picked
+                        .iter()
+                        .map(|&s| prior_components(&fit, specs[s].bandwidth, p.prior_components))
+                        .collect::<Result<_, _>>()?;
                     for &j in &test {
                         let integral = integral_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
                         for (i, &s) in picked.iter().enumerate() {
@@ -242,7 +256,7 @@ impl ValidProcessParams {
         });
         let process = match chosen {
             0 => InputProcess::Independent,
-            i => InputProcess::Latent(Box::new(refit(&res, &knots, step, specs[i - 1], p.em_iterations)?)),
+            i => InputProcess::Latent(Box::new(refit(&res, &knots, step, specs[i - 1], p)?)),
         };
         let report = ProcessReport { candidates, chosen, folds, trials: n, rows, knots: knots.len() };
         Ok(FittedProcess { process, report })
@@ -270,18 +284,23 @@ fn check_variation(res: &Residuals, trials: &Trials) -> Result<(), GmrError> {
 }
 
 /// The factors' prior: `N(0, I)`, or a kernel density estimate over the fitted trials'
-/// factors (each trial's posterior widened by `h^2` times the spread of their means).
-fn prior_components(fit: &FactorFit, bandwidth: Option<f64>) -> Vec<PriorComponent> {
+/// factors (each trial's posterior widened by `h^2` times the spread of their means),
+/// merged down to at most `most` components.
+fn prior_components(
+    fit: &FactorFit,
+    bandwidth: Option<f64>,
+    most: Option<usize>,
+) -> Result<Vec<PriorComponent>, GmrError> {
     let r = fit.r;
     if r == 0 {
-        return Vec::new();
+        return Ok(Vec::new());
     }
     let Some(h) = bandwidth else {
         let mut cov = vec![0.0; r * r];
         for a in 0..r {
             cov[a * r + a] = 1.0;
         }
-        return vec![PriorComponent { weight: 1.0, mean: vec![0.0; r], cov }];
+        return Ok(vec![PriorComponent { weight: 1.0, mean: vec![0.0; r], cov }]);
     };
     let n = fit.post_mean.len();
     let mut mean = vec![0.0; r];
@@ -298,25 +317,32 @@ fn prior_components(fit: &FactorFit, bandwidth: Option<f64>) -> Vec<PriorCompone
             }
         }
     }
-    fit.post_mean
+    let kernels = fit
+        .post_mean
         .iter()
         .zip(&fit.post_cov)
-        .map(|(mu, cov)| PriorComponent {
-            weight: 1.0 / n as f64,
-            mean: mu.clone(),
-            cov: cov.iter().zip(&spread).map(|(c, s)| c + h * h * s).collect(),
-        })
-        .collect()
+        .map(|(mu, cov)| Gaussian::new(mu.clone(), cov.iter().zip(&spread).map(|(c, s)| c + h * h * s).collect()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut prior = Mixture::new(vec![1.0 / n as f64; n], kernels)?;
+    if let Some(most) = most.filter(|&k| prior.len() > k) {
+        prior = prior.reduce(most)?;
+    }
+    Ok(prior
+        .weights()
+        .iter()
+        .zip(prior.components())
+        .map(|(w, g)| PriorComponent { weight: *w, mean: g.mean().to_vec(), cov: g.covariance().to_vec() })
+        .collect())
 }
 
 /// The chosen candidate fitted on every trial.
-fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, iterations: usize) -> Result<LatentProcess, GmrError> {
+fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, p: &ProcessParams) -> Result<LatentProcess, GmrError> {
     let all: Vec<usize> = (0..res.trials.len()).collect();
-    let fit = fit_factors(res, &all, knots, spec.factors, iterations, &PrincipalStart::new(res, &all, knots))?;
+    let fit = fit_factors(res, &all, knots, spec.factors, p.em_iterations, &PrincipalStart::new(res, &all, knots))?;
     let m = res.m;
     let (ar_rate, ar_share) =
         if spec.ar { remainder_ar(res, &all, knots, &fit, step) } else { (vec![1.0 / step; m], vec![0.0; m]) };
-    let prior = match prior_components(&fit, spec.bandwidth) {
+    let prior = match prior_components(&fit, spec.bandwidth, p.prior_components)? {
         comps if comps.is_empty() => None,
         comps => {
             let weights = comps.iter().map(|c| c.weight).collect();

@@ -18,7 +18,8 @@ Output:
     \"collision_probability\": 0.0}, ...]}
 The model is a joint mixture over [t, inputs...] (the column named t is time, else
 dimension 0) with the input process hilcps fit wrote (\"input_process\"; without one,
-the paper's independent draws). Each step's mixture is over the system's state.
+the paper's independent draws). Each step's mixture is over the system's state, reduced to max_components when a
+latent process carries more (its collision probability is the exact mixture's).
 Without --scenario the default scenario (hilcps scenario) is used; the flags override
 its fields.")]
 pub struct PredictArgs {
@@ -68,13 +69,18 @@ pub fn run_predict(a: PredictArgs) -> Result<()> {
     let human = model.human(sys.input_dim()).with_context(|| format!("cannot predict with {}", a.model.display()))?;
     let mut predictor = reach_predict::scenario::predictor(&scn, &human)
         .with_context(|| format!("cannot predict with {}", a.model.display()))?;
+    // A latent process carries every component exactly (they never multiply); the
+    // file holds each step's mixture reduced to the cap (moment-preserving), the
+    // collision probability is the exact mixture's.
+    let cap = scn.max_components;
     let steps: Vec<serde_json::Value> = predictor
         .predict()?
         .into_iter()
         .map(|s| {
-            json!({"k": s.k, "t": s.t, "mixture": s.mixture.to_json_value(), "collision_probability": s.collision_probability})
+            let mixture = if s.mixture.len() > cap { s.mixture.reduce(cap)? } else { s.mixture };
+            Ok(json!({"k": s.k, "t": s.t, "mixture": mixture.to_json_value(), "collision_probability": s.collision_probability}))
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let out = json!({"dt": scn.dt, "input_process": model.process.kind(), "steps": steps});
     let text = serde_json::to_string(&out)? + "\n";
     emit(a.output.as_deref(), &text)

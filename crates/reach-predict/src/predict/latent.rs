@@ -1,0 +1,270 @@
+//! A latent input process: the state is carried with the process's latent state
+//! `h = [f; a]`, and every step is one linear-Gaussian map of `[x; h]`,
+//!
+//! ```text
+//! x' = A x + G_k h + B m(t_k) + W_k w,   h' = F h + q,   G_k = B S(t_k) C(t_k), W_k = B S(t_k) diag(white)
+//! ```
+//!
+//! the same for every component. So after `k` steps a start `z_0 = [x_0; h_0]` has moved
+//! to `Phi_k z_0 + c_k` plus Gaussian noise `N_k` common to all, and a component that
+//! started as state component `l` beside latent component `c` (independent) is
+//!
+//! ```text
+//! x_k ~ N(Phi_xx m_l + Phi_xh mu_c + c_x,  Phi_xx S_l Phi_xx^T + Phi_xh P_c Phi_xh^T + N_xx)
+//! ```
+//!
+//! The map is advanced once a step (small matrices); each state component and each
+//! latent component is mapped once; the `L K` pairs are sums. Nothing is merged, so
+//! every step is exact: the components never multiply.
+
+use super::Flat;
+use crate::error::PredictError;
+use crate::human::{HumanModel, Moments};
+use gmm_core::Mixture;
+use gmm_core::linalg::{congruence, mat_vec};
+use gmr::LatentProcess;
+use hilcps_dynamics::LinearSystem;
+
+/// The latent process's engine.
+#[derive(Debug, Clone)]
+pub(super) struct Latent {
+    process: LatentProcess,
+    moments: Moments,
+    n: usize,
+    m: usize,
+    p: usize,
+    /// The start: state components (`n`-dimensional) and latent components
+    /// (`p`-dimensional), independent of each other.
+    states: Flat,
+    prior: Flat,
+    /// The map so far: `Phi_xx` (`n x n`), `Phi_xh` (`n x p`), `Phi_hh` (`p x p`), `c_x`,
+    /// and the noise `N_xx`, `N_xh`, `N_hh`.
+    phi_xx: Vec<f64>,
+    phi_xh: Vec<f64>,
+    phi_hh: Vec<f64>,
+    c_x: Vec<f64>,
+    n_xx: Vec<f64>,
+    n_xh: Vec<f64>,
+    n_hh: Vec<f64>,
+    /// One step's matrices: `C(t)` (`m x p`), the white sd (`m`), `F`, `Q_h`, `B S`, `G`.
+    obs: Vec<f64>,
+    white: Vec<f64>,
+    f: Vec<f64>,
+    q: Vec<f64>,
+    bs: Vec<f64>,
+    g: Vec<f64>,
+    /// Scratch for the map's update.
+    s1: Vec<f64>,
+    s2: Vec<f64>,
+    s3: Vec<f64>,
+    /// Each state component's and each latent component's image.
+    state_mean: Vec<f64>,
+    state_cov: Vec<f64>,
+    prior_mean: Vec<f64>,
+    prior_cov: Vec<f64>,
+}
+
+fn flat(m: &Mixture) -> Flat {
+    Flat { weights: m.weights().to_vec(), means: m.flat_means(), covs: m.flat_covariances() }
+}
+
+/// `out = a b` for `a` (`r x k`) and `b` (`k x c`).
+fn mul(a: &[f64], b: &[f64], r: usize, k: usize, c: usize, out: &mut [f64]) {
+    for i in 0..r {
+        for j in 0..c {
+            out[i * c + j] = (0..k).map(|x| a[i * k + x] * b[x * c + j]).sum();
+        }
+    }
+}
+
+/// `out = a b^T` for `a` (`r x k`) and `b` (`c x k`).
+fn mul_t(a: &[f64], b: &[f64], r: usize, k: usize, c: usize, out: &mut [f64]) {
+    for i in 0..r {
+        for j in 0..c {
+            out[i * c + j] = (0..k).map(|x| a[i * k + x] * b[j * k + x]).sum();
+        }
+    }
+}
+
+impl Latent {
+    pub fn new(
+        sys: &LinearSystem,
+        human: &HumanModel,
+        process: &LatentProcess,
+        initial: &Mixture,
+        dt: f64,
+    ) -> Result<Self, PredictError> {
+        let (n, m, p) = (sys.state_dim(), sys.input_dim(), process.latent_dim());
+        let (mut f, mut q) = (vec![0.0; p * p], vec![0.0; p * p]);
+        process.transition_into(dt, &mut f, &mut q);
+        let prior = process.initial()?;
+        let big = n.max(p);
+        let (l, k) = (initial.len(), prior.len());
+        Ok(Latent {
+            process: process.clone(),
+            moments: Moments::new(human)?,
+            n,
+            m,
+            p,
+            states: flat(initial),
+            prior: flat(&prior),
+            phi_xx: vec![0.0; n * n],
+            phi_xh: vec![0.0; n * p],
+            phi_hh: vec![0.0; p * p],
+            c_x: vec![0.0; n],
+            n_xx: vec![0.0; n * n],
+            n_xh: vec![0.0; n * p],
+            n_hh: vec![0.0; p * p],
+            obs: vec![0.0; m * p],
+            white: vec![0.0; m],
+            f,
+            q,
+            bs: vec![0.0; n * m],
+            g: vec![0.0; n * p],
+            s1: vec![0.0; big * big],
+            s2: vec![0.0; big * big],
+            s3: vec![0.0; big * big],
+            state_mean: vec![0.0; l * n],
+            state_cov: vec![0.0; l * n * n],
+            prior_mean: vec![0.0; k * n],
+            prior_cov: vec![0.0; k * n * n],
+        })
+    }
+
+    /// The number of components: state components times latent components.
+    pub fn len(&self) -> usize {
+        self.states.weights.len() * self.prior.weights.len()
+    }
+
+    /// Back to the start: the identity map, and the start's state mixture in `cur`.
+    pub fn restart(&mut self, cur: &mut Flat) {
+        let (n, p) = (self.n, self.p);
+        for v in [
+            &mut self.phi_xx,
+            &mut self.phi_xh,
+            &mut self.phi_hh,
+            &mut self.c_x,
+            &mut self.n_xx,
+            &mut self.n_xh,
+            &mut self.n_hh,
+        ] {
+            v.fill(0.0);
+        }
+        for i in 0..n {
+            self.phi_xx[i * n + i] = 1.0;
+        }
+        for i in 0..p {
+            self.phi_hh[i * p + i] = 1.0;
+        }
+        self.images(cur);
+    }
+
+    /// One step from `t`: the map advances by the step's `T`, then the components.
+    pub fn step(&mut self, sys: &LinearSystem, human: &HumanModel, cur: &mut Flat, t: f64) -> Result<(), PredictError> {
+        let (n, m, p) = (self.n, self.m, self.p);
+        self.moments.at(human, t)?;
+        self.process.observation_into(t, &mut self.obs, &mut self.white);
+        let (a, b) = (sys.a(), sys.b());
+        // B S (n x m) and G = B S C (n x p).
+        mul(b, &self.moments.chol, n, m, m, &mut self.bs);
+        mul(&self.bs, &self.obs, n, m, p, &mut self.g);
+        // N_xx' = A N_xx A^T + A N_xh G^T + G N_xh^T A^T + G N_hh G^T + W W^T.
+        let (s1, s2, s3) = (&mut self.s1, &mut self.s2, &mut self.s3);
+        congruence(a, n, n, &self.n_xx, s1, s2);
+        mul(a, &self.n_xh, n, n, p, s1); // A N_xh (n x p)
+        mul(&self.g, &self.n_hh, n, p, p, s3); // G N_hh (n x p)
+        for i in 0..n {
+            for j in 0..=i {
+                let cross: f64 =
+                    (0..p).map(|x| s1[i * p + x] * self.g[j * p + x] + s1[j * p + x] * self.g[i * p + x]).sum();
+                let latent: f64 = (0..p).map(|x| s3[i * p + x] * self.g[j * p + x]).sum();
+                let white: f64 =
+                    (0..m).map(|x| self.bs[i * m + x] * self.white[x] * self.white[x] * self.bs[j * m + x]).sum();
+                let v = s2[i * n + j] + cross + latent + white;
+                self.n_xx[i * n + j] = v;
+                self.n_xx[j * n + i] = v;
+            }
+        }
+        // N_xh' = (A N_xh + G N_hh) F^T, N_hh' = F N_hh F^T + Q_h.
+        for i in 0..n * p {
+            s1[i] += s3[i];
+        }
+        mul_t(s1, &self.f, n, p, p, &mut self.n_xh);
+        congruence(&self.f, p, p, &self.n_hh, s1, s2);
+        for (v, (x, y)) in self.n_hh.iter_mut().zip(s2.iter().zip(&self.q)) {
+            *v = x + y;
+        }
+        // Phi_xh' = A Phi_xh + G Phi_hh, Phi_xx' = A Phi_xx, Phi_hh' = F Phi_hh.
+        mul(a, &self.phi_xh, n, n, p, s1);
+        mul(&self.g, &self.phi_hh, n, p, p, s3);
+        for i in 0..n * p {
+            self.phi_xh[i] = s1[i] + s3[i];
+        }
+        mul(a, &self.phi_xx, n, n, n, s1);
+        self.phi_xx.copy_from_slice(&s1[..n * n]);
+        mul(&self.f, &self.phi_hh, p, p, p, s1);
+        self.phi_hh.copy_from_slice(&s1[..p * p]);
+        // c_x' = A c_x + B m.
+        mat_vec(a, n, n, &self.c_x, s1);
+        mat_vec(b, n, m, &self.moments.mean, s3);
+        for i in 0..n {
+            self.c_x[i] = s1[i] + s3[i];
+        }
+        self.images(cur);
+        Ok(())
+    }
+
+    /// Every component's state distribution under the map so far, into `cur`.
+    fn images(&mut self, cur: &mut Flat) {
+        let (n, p) = (self.n, self.p);
+        let (l, k) = (self.states.weights.len(), self.prior.weights.len());
+        for s in 0..l {
+            mat_vec(
+                &self.phi_xx,
+                n,
+                n,
+                &self.states.means[s * n..(s + 1) * n],
+                &mut self.state_mean[s * n..(s + 1) * n],
+            );
+            congruence(
+                &self.phi_xx,
+                n,
+                n,
+                &self.states.covs[s * n * n..(s + 1) * n * n],
+                &mut self.s1,
+                &mut self.state_cov[s * n * n..(s + 1) * n * n],
+            );
+        }
+        for c in 0..k {
+            mat_vec(
+                &self.phi_xh,
+                n,
+                p,
+                &self.prior.means[c * p..(c + 1) * p],
+                &mut self.prior_mean[c * n..(c + 1) * n],
+            );
+            congruence(
+                &self.phi_xh,
+                n,
+                p,
+                &self.prior.covs[c * p * p..(c + 1) * p * p],
+                &mut self.s1,
+                &mut self.prior_cov[c * n * n..(c + 1) * n * n],
+            );
+        }
+        cur.weights.clear();
+        cur.means.clear();
+        cur.covs.clear();
+        for s in 0..l {
+            for c in 0..k {
+                cur.weights.push(self.states.weights[s] * self.prior.weights[c]);
+                for r in 0..n {
+                    cur.means.push(self.state_mean[s * n + r] + self.prior_mean[c * n + r] + self.c_x[r]);
+                }
+                for e in 0..n * n {
+                    cur.covs.push(self.state_cov[s * n * n + e] + self.prior_cov[c * n * n + e] + self.n_xx[e]);
+                }
+            }
+        }
+    }
+}
