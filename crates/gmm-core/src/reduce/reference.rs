@@ -1,7 +1,12 @@
 //! The brute-force reference reducer and the property tests that hold the cached
 //! reducer to it (compiled for tests only).
 
+use super::cost::{PackedPair, cost_of, merged_log_det_dyn, merged_log_det_lanes, strides};
+use super::lanes::{Lanes, fixed};
+use super::options::flatten;
 use super::*;
+use crate::error::Result;
+use crate::gaussian::Gaussian;
 use proptest::prelude::*;
 
 /// Reference reduction that recomputes every pair cost before every merge: `O(n^3)`
@@ -16,11 +21,11 @@ fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOp
     let mut r = Reducer::new(components[0].dim());
     let n = w.len();
     r.prepare(&w, &means, &covs);
-    while r.active_count > options.max_components {
+    while r.table.active_count > options.max_components {
         let mut best: Option<(f64, usize, usize)> = None;
         for i in 0..n {
             for j in i + 1..n {
-                if r.active[i] && r.active[j] {
+                if r.table.active[i] && r.table.active[j] {
                     let c = r.pair_cost(&w, i, j);
                     if best.is_none_or(|(bc, _, _)| c < bc) {
                         best = Some((c, i, j));
@@ -55,12 +60,12 @@ impl Reducer {
 
     /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`.
     fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
-        let (r, (ms, cs)) = (self.r, self.strides());
+        let (r, (ms, cs)) = (self.range.r, strides(self.range.r));
         let w = wi + wj;
         let (a, b) = (wi / w, wj / w);
         let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
         let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
-        let delta = self.delta;
+        let delta = self.range.delta;
         macro_rules! one {
             ($r:literal, $p:literal) => {{
                 let load = |e: usize| Lanes([if e < $r { mj[e] } else { sj[e - $r] }]);

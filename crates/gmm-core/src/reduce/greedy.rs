@@ -1,0 +1,357 @@
+//! Runnalls' greedy reduction: merge the cheapest pair until the target count is
+//! reached, with the pair costs cached ([`Reducer`]).
+
+use super::columns::Columns;
+use super::cost::{PackedPair, Row, RowSource, cost_row, merged_packed, strides};
+use super::options::{Merge, ReduceOptions, Reduction, flatten};
+use super::range::CommonRange;
+use super::table::CostTable;
+use crate::error::{GmmError, Result};
+use crate::gaussian::Gaussian;
+use crate::linalg::packed_len;
+use crate::merge::{RawComponent, merge_pair_raw};
+
+/// Greedy Runnalls reduction of weighted components (any positive total weight); the
+/// method, its tie-break and its handling of singular covariances: [`Reducer`].
+pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions) -> Result<Reduction> {
+    let (mut w, mut means, mut covs) = flatten(weights, components, options)?;
+    let mut reducer = Reducer::new(components[0].dim());
+    reducer.reduce_flat(&mut w, &mut means, &mut covs, options)?;
+    Ok(reducer.finish(w, &means, &covs))
+}
+
+/// Runnalls' greedy Kullback–Leibler-bound reduction, as a reusable workspace: after
+/// the first use at a given size it allocates nothing, so a prediction loop can reduce
+/// every step without touching the heap. [`reduce()`](crate::reduce()) and
+/// [`Mixture::reduce`](crate::Mixture::reduce) run it on [`Gaussian`]s.
+///
+/// Runnalls (2007) bounds the KL divergence caused by merging components `i` and `j`
+/// (moment-preserving, see [`merge_pair`](crate::merge_pair)) by
+///
+/// `B(i, j) = 1/2 [ (wi + wj) ln det S_ij - wi ln det S_i - wj ln det S_j ]`
+///
+/// (eq. 18 of the paper, with the factor 1/2 kept). The greedy reduction repeatedly
+/// merges the pair of least cost until the target count is reached.
+///
+/// # Cost of the implementation
+/// Pair costs are cached in a table and each row keeps its best partner; after a merge
+/// only the merged component's costs are recomputed (and the rows whose best partner
+/// was one of the merged pair are rescanned). `ln det` of every component is cached. A
+/// reduction of `n` to `m` components thus costs `O(n^2)` cost evaluations for the
+/// initial table plus `O(n)` per merge.
+///
+/// A cost is one `r x r` merge and `ln det`. The costs of one component against all
+/// others are computed eight at a time, side by side (one component broadcast, the
+/// others read from a lane-blocked copy), with a square-root-free `L D L^T`
+/// factorisation and one `ln` of the product of the pivots. See `docs/decisions.md`
+/// ("Runnalls' cost kernel") for what this buys.
+///
+/// # Tie-break
+/// The pair with the smallest cost is merged; among exactly equal costs, the pair
+/// `(i, j)`, `i < j`, with the smallest `i`, then the smallest `j`. Indices are
+/// *labels*: input positions, the merged component keeping the smaller label. The
+/// survivors are returned in ascending label order.
+///
+/// # Singular covariances
+/// A state known exactly and pushed through `x' = A x + B u` has singular covariances
+/// for several steps (rank 2, 4, 5 for the paper's multi-rotor), so `ln det S = -inf`
+/// and the textbook cost is `NaN`. The costs are therefore evaluated in the *common
+/// range* of the components: the span of the mixture's total covariance, which
+/// contains every component's covariance range and every difference of means. When
+/// that covariance is numerically singular, the components are projected onto the
+/// eigenvectors whose eigenvalues exceed `1e-12` of the largest, and the cost uses the
+/// log pseudo-determinant there. This is exact for propagated point masses (the
+/// mixture lives on an affine subspace, and KL divergences are those on the subspace).
+/// Components that are still singular inside that range (a point mass among spread
+/// components) would make the cost infinite or `NaN`, so every `ln det` in the cost is
+/// taken of `S + delta I` with `delta = 1e-12 x` the largest diagonal entry of the
+/// projected total covariance: a relative perturbation of the cost of order `1e-12`
+/// for well-conditioned components, and a large finite cost for merging a point mass
+/// into a spread component. The merges themselves are always exact and in the full space.
+///
+/// # Memory
+/// Two `n x n` tables of `f64` (the pair costs and their merged `ln det`s),
+/// 18 KB each for `n = 48`, 144 MB together for `n = 3000`.
+#[derive(Debug, Clone)]
+pub struct Reducer {
+    pub(super) d: usize,
+    /// The cost space (common range and regularisation) of the current reduction.
+    pub(super) range: CommonRange,
+    /// Cost-space means (`n x ms`) and packed covariances (`n x cs`), by label, at
+    /// the strides of [`strides`].
+    pub(super) cmeans: Vec<f64>,
+    pub(super) ccovs: Vec<f64>,
+    /// The same components by position, laid out for the lane kernel.
+    columns: Columns,
+    /// Each label's `ln det(S + delta I)` in the cost space.
+    pub(super) log_dets: Vec<f64>,
+    pub(super) table: CostTable,
+    merges: Vec<Merge>,
+    /// One row of results by position, and the merged `ln det`s behind its costs (see
+    /// [`cost_row`]).
+    row: Vec<f64>,
+    row_log_dets: Vec<f64>,
+    scratch_p: Vec<f64>,
+    scratch_m: Vec<f64>,
+    pub(super) scratch_c: Vec<f64>,
+}
+
+impl Reducer {
+    /// A workspace for components of dimension `d`.
+    pub fn new(d: usize) -> Self {
+        Reducer {
+            d,
+            range: CommonRange::new(d),
+            cmeans: Vec::new(),
+            ccovs: Vec::new(),
+            columns: Columns::default(),
+            log_dets: Vec::new(),
+            table: CostTable::default(),
+            merges: Vec::new(),
+            row: Vec::new(),
+            row_log_dets: Vec::new(),
+            scratch_p: vec![0.0; packed_len(d)],
+            scratch_m: vec![0.0; d],
+            scratch_c: vec![0.0; d * d],
+        }
+    }
+
+    /// The merges made by the last call of [`Reducer::reduce_flat`].
+    pub fn merges(&self) -> &[Merge] {
+        &self.merges
+    }
+
+    /// Reduces components stored flat, in place: `weights` (n), `means` (n x d),
+    /// `covs` (n x d x d, row-major). On return the vectors hold the survivors in
+    /// ascending label order. The caller guarantees valid input (finite, symmetric,
+    /// semi-definite, weights `>= 0` with positive total).
+    pub fn reduce_flat(
+        &mut self,
+        weights: &mut Vec<f64>,
+        means: &mut Vec<f64>,
+        covs: &mut Vec<f64>,
+        options: &ReduceOptions,
+    ) -> Result<()> {
+        options.validate()?;
+        let (d, n) = (self.d, weights.len());
+        if means.len() != n * d {
+            return Err(GmmError::DimensionMismatch {
+                what: "flat means (one mean per weight)".into(),
+                expected: n * d,
+                found: means.len(),
+            });
+        }
+        if covs.len() != n * d * d {
+            return Err(GmmError::DimensionMismatch {
+                what: "flat covariances (one d x d matrix per weight)".into(),
+                expected: n * d * d,
+                found: covs.len(),
+            });
+        }
+        self.merges.clear();
+        if n <= options.max_components {
+            return Ok(());
+        }
+        self.prepare(weights, means, covs);
+        self.fill_cost_table();
+        while self.table.active_count > options.max_components {
+            let Some((i, j, cost, log_det)) = self.table.cheapest() else { break };
+            if options.threshold.is_some_and(|t| cost > t) {
+                break;
+            }
+            self.apply_merge(weights, means, covs, Merge { i, j, cost }, log_det);
+            self.update_after_merge(i, j);
+        }
+        self.compact(weights, means, covs);
+        Ok(())
+    }
+
+    /// Sets up the cost space (common range, regularisation), the columns and the
+    /// cached `ln det`s.
+    pub(super) fn prepare(&mut self, weights: &[f64], means: &[f64], covs: &[f64]) {
+        let (d, n) = (self.d, weights.len());
+        self.range.choose(weights, means, covs);
+        let (r, pr, (ms, cs)) = (self.range.r, packed_len(self.range.r), strides(self.range.r));
+        self.cmeans.resize(n * ms, 0.0);
+        self.ccovs.resize(n * cs, 0.0);
+        for k in 0..n {
+            let (m, s) = (&means[k * d..(k + 1) * d], &covs[k * d * d..(k + 1) * d * d]);
+            let cm = &mut self.cmeans[k * ms..k * ms + r];
+            let cc = &mut self.ccovs[k * cs..k * cs + pr];
+            self.range.project(m, s, cm, cc);
+        }
+        self.columns.reset(n, r + pr);
+        for k in 0..n {
+            self.columns.put(k, weights[k], &self.cmeans[k * ms..k * ms + r], &self.ccovs[k * cs..k * cs + pr]);
+        }
+        // Each component's own `ln det`, through the merge kernel (weights 0 and 1 give
+        // the component's covariance exactly), so a cost compares like with like.
+        self.row(0, 0, Row::OwnLogDets);
+        self.log_dets.clear();
+        self.log_dets.extend_from_slice(&self.row[..n]);
+        self.columns.log_dets[..n].copy_from_slice(&self.row[..n]);
+        self.table.activate(n);
+        self.merges.clear();
+    }
+
+    /// [`cost_row`] of label `c` from position `from` into the row buffers.
+    fn row(&mut self, c: usize, from: usize, mode: Row) {
+        if self.row.len() < self.columns.stride {
+            self.row.resize(self.columns.stride, 0.0);
+            self.row_log_dets.resize(self.columns.stride, 0.0);
+        }
+        let src = RowSource {
+            r: self.range.r,
+            delta: self.range.delta,
+            strides: strides(self.range.r),
+            cmeans: &self.cmeans,
+            ccovs: &self.ccovs,
+            log_dets: &self.log_dets,
+            columns: &self.columns,
+        };
+        cost_row(&src, c, from, mode, &mut self.row, &mut self.row_log_dets, &mut self.scratch_c);
+    }
+
+    fn fill_cost_table(&mut self) {
+        let n = self.table.active.len();
+        self.table.reserve_costs();
+        // Row `c` against every position (positions are labels before any merge); the
+        // pairs `(c, k)`, `k > c`, are the table's row `c`.
+        for c in 0..n - 1 {
+            self.row(c, (c + 1) / super::lanes::LANES * super::lanes::LANES, Row::Costs);
+            self.table.set_row(c, &self.row[c + 1..n], &self.row_log_dets[c + 1..n]);
+        }
+        self.table.rescan_all();
+    }
+
+    /// Makes `merge` (`j` into `i`) in the full space and the cost space and records it.
+    /// `log_det` is the merged `ln det` the merge's cost was computed with.
+    pub(super) fn apply_merge(
+        &mut self,
+        weights: &mut [f64],
+        means: &mut [f64],
+        covs: &mut [f64],
+        merge: Merge,
+        log_det: f64,
+    ) {
+        let (d, Merge { i, j, .. }) = (self.d, merge);
+        let (wi, wj) = (weights[i], weights[j]);
+        {
+            let part = |k: usize| RawComponent {
+                weight: weights[k],
+                mean: &means[k * d..(k + 1) * d],
+                cov: &covs[k * d * d..(k + 1) * d * d],
+            };
+            merge_pair_raw(d, part(i), part(j), &mut self.scratch_m, &mut self.scratch_c);
+        }
+        means[i * d..(i + 1) * d].copy_from_slice(&self.scratch_m);
+        covs[i * d * d..(i + 1) * d * d].copy_from_slice(&self.scratch_c);
+        self.merge_cost_space(wi, wj, i, j, log_det);
+        weights[i] = wi + wj;
+        weights[j] = 0.0;
+        let (r, pr, (ms, cs)) = (self.range.r, packed_len(self.range.r), strides(self.range.r));
+        self.columns.put(i, weights[i], &self.cmeans[i * ms..i * ms + r], &self.ccovs[i * cs..i * cs + pr]);
+        let pi = self.columns.pos[i];
+        self.columns.log_dets[pi] = self.log_dets[i];
+        self.columns.remove(j);
+        self.table.remove(j);
+        self.merges.push(merge);
+    }
+
+    /// The cost-space merge, with the arithmetic of the cost kernel; the merged
+    /// component's cached `ln det` is exactly the one its cost used.
+    fn merge_cost_space(&mut self, wi: f64, wj: f64, i: usize, j: usize, log_det: f64) {
+        let (r, pr, (ms, cs)) = (self.range.r, packed_len(self.range.r), strides(self.range.r));
+        let w = wi + wj;
+        let (a, b) = (wi / w, wj / w);
+        {
+            let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
+            let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
+            merged_packed(PackedPair { r, a, b, mi, mj, si, sj }, &mut self.scratch_p[..pr]);
+        }
+        self.ccovs[i * cs..i * cs + pr].copy_from_slice(&self.scratch_p[..pr]);
+        for x in 0..r {
+            self.cmeans[i * ms + x] = a * self.cmeans[i * ms + x] + b * self.cmeans[j * ms + x];
+        }
+        self.log_dets[i] = log_det;
+    }
+
+    /// Recomputes the merged component's costs (one row over the active positions) and
+    /// repairs the best-partner cache.
+    fn update_after_merge(&mut self, i: usize, j: usize) {
+        self.row(i, 0, Row::Costs);
+        for p in 0..self.columns.len {
+            let k = self.columns.label[p];
+            if k != i {
+                self.table.set(k, i, self.row[p], self.row_log_dets[p]);
+            }
+        }
+        self.table.repair_after_merge(i, j);
+    }
+
+    /// Moves the survivors to the front, keeping label order.
+    fn compact(&mut self, weights: &mut Vec<f64>, means: &mut Vec<f64>, covs: &mut Vec<f64>) {
+        let d = self.d;
+        let mut out = 0;
+        for k in 0..self.table.active.len() {
+            if self.table.active[k] {
+                if out != k {
+                    weights[out] = weights[k];
+                    means.copy_within(k * d..(k + 1) * d, out * d);
+                    covs.copy_within(k * d * d..(k + 1) * d * d, out * d * d);
+                }
+                out += 1;
+            }
+        }
+        weights.truncate(out);
+        means.truncate(out * d);
+        covs.truncate(out * d * d);
+    }
+
+    /// Packages the survivors (used by the `Gaussian`-level entry points).
+    pub(super) fn finish(&mut self, mut w: Vec<f64>, means: &[f64], covs: &[f64]) -> Reduction {
+        let d = self.d;
+        let active = &self.table.active;
+        let labels: Vec<usize> =
+            if active.is_empty() { (0..w.len()).collect() } else { (0..active.len()).filter(|&k| active[k]).collect() };
+        let compacted = w.len() == labels.len();
+        let components = labels
+            .iter()
+            .enumerate()
+            .map(|(pos, &k)| {
+                let src = if compacted { pos } else { k };
+                Gaussian::from_valid(
+                    means[src * d..(src + 1) * d].to_vec(),
+                    covs[src * d * d..(src + 1) * d * d].to_vec(),
+                )
+            })
+            .collect();
+        if !compacted {
+            w = labels.iter().map(|&k| w[k]).collect();
+        }
+        Reduction { weights: w, components, labels, merges: std::mem::take(&mut self.merges) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reduce_flat_names_the_buffer_of_the_wrong_length() {
+        let mut r = Reducer::new(2);
+        let opts = ReduceOptions::new(1);
+        let e = r.reduce_flat(&mut vec![0.5, 0.5], &mut vec![0.0; 3], &mut vec![1.0; 8], &opts).unwrap_err();
+        assert!(matches!(e, GmmError::DimensionMismatch { expected: 4, found: 3, .. }), "{e:?}");
+        assert_eq!(e.to_string(), "dimension mismatch in flat means (one mean per weight): expected 4, found 3");
+        // Means right, covariances short: the covariances' own sizes, not the means'.
+        let e = r.reduce_flat(&mut vec![0.5, 0.5], &mut vec![0.0; 4], &mut vec![1.0; 7], &opts).unwrap_err();
+        assert!(matches!(e, GmmError::DimensionMismatch { expected: 8, found: 7, .. }), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "dimension mismatch in flat covariances (one d x d matrix per weight): expected 8, found 7"
+        );
+        let e = r.reduce_flat(&mut vec![1.0], &mut vec![0.0; 2], &mut vec![1.0; 4], &ReduceOptions::new(0));
+        assert!(matches!(e, Err(GmmError::InvalidArgument(m)) if m == "max_components must be at least 1"));
+    }
+}
