@@ -25,15 +25,58 @@ fn fixture(name: &str) -> String {
 /// peers and this benchmark time the same workload.
 fn reduce_48_to_16_6d(c: &mut Criterion) {
     let mix = Mixture::from_json_str(&fixture("bench/mix48_6d.json")).expect("valid fixture");
-    let d = 6;
+    bench_reduce_to_16(c, "reduce_48_to_16_6d", &mix);
+}
+
+/// The 6-D mixture of `reduce_48_to_16_6d` with each state `x` augmented by two latent
+/// coordinates `z = C x + e_k` (a calibrated model's augmented state): `C` a fixed
+/// 2 x 6 coupling, `e_k` independent of `x` with mean `0.5 sin(k + a)` and a correlated
+/// covariance that varies with `k`, so the covariance `[[S, S C^T], [C S, C S C^T + Q_k]]`
+/// couples the latent block to the state and stays positive definite.
+fn mix48_8d() -> Mixture {
+    let mix = Mixture::from_json_str(&fixture("bench/mix48_6d.json")).expect("valid fixture");
+    let c = [[0.5, -0.3, 0.2, 0.0, 0.4, -0.1], [-0.2, 0.1, 0.6, 0.3, -0.5, 0.2]];
+    let components = mix
+        .components()
+        .iter()
+        .enumerate()
+        .map(|(k, g)| {
+            let (m, s) = (g.mean(), g.covariance());
+            let q = [0.2 + 0.1 * (k % 3) as f64, 0.3 + 0.05 * (k % 5) as f64];
+            let mut mean = m.to_vec();
+            mean.extend((0..2).map(|a| (0..6).map(|x| c[a][x] * m[x]).sum::<f64>() + 0.5 * ((k + a) as f64).sin()));
+            let mut cov = vec![0.0; 64];
+            for a in 0..8 {
+                for b in 0..=a {
+                    let v = if a < 6 {
+                        s[a * 6 + b]
+                    } else if b < 6 {
+                        (0..6).map(|x| c[a - 6][x] * s[x * 6 + b]).sum()
+                    } else {
+                        let csc: f64 =
+                            (0..6).map(|x| (0..6).map(|y| c[a - 6][x] * s[x * 6 + y] * c[b - 6][y]).sum::<f64>()).sum();
+                        csc + if a == b { q[a - 6] } else { 0.3 * (q[0] * q[1]).sqrt() }
+                    };
+                    cov[a * 8 + b] = v;
+                    cov[b * 8 + a] = v;
+                }
+            }
+            gmm_core::Gaussian::new(mean, cov).expect("positive definite by construction")
+        })
+        .collect();
+    Mixture::new(mix.weights().to_vec(), components).expect("the fixture's weights")
+}
+
+/// Times one reduction of `mix` to 16 components through a warm [`Reducer`].
+fn bench_reduce_to_16(c: &mut Criterion, name: &str, mix: &Mixture) {
     let weights: Vec<f64> = mix.weights().to_vec();
     let means: Vec<f64> = mix.components().iter().flat_map(|g| g.mean().to_vec()).collect();
     let covs: Vec<f64> = mix.components().iter().flat_map(|g| g.covariance().to_vec()).collect();
-    let mut reducer = Reducer::new(d);
+    let mut reducer = Reducer::new(mix.dim());
     let options = ReduceOptions::new(16);
     let (mut w, mut m, mut s) = (weights.clone(), means.clone(), covs.clone());
-    pool("reduce_48_to_16_6d", 1);
-    c.bench_function("reduce_48_to_16_6d", |b| {
+    pool(name, 1);
+    c.bench_function(name, |b| {
         b.iter(|| {
             w.clone_from(&weights);
             m.clone_from(&means);
@@ -42,6 +85,11 @@ fn reduce_48_to_16_6d(c: &mut Criterion) {
             std::hint::black_box(&w);
         })
     });
+}
+
+/// Runnalls 48 -> 16 in 8-D: [`mix48_8d`].
+fn reduce_48_to_16_8d(c: &mut Criterion) {
+    bench_reduce_to_16(c, "reduce_48_to_16_8d", &mix48_8d());
 }
 
 /// The conditionals `P(u | t)` at the 113 times 0..4.48 s of the 3-component
@@ -176,7 +224,15 @@ fn em_fit_100k_10d(c: &mut Criterion) {
     c.bench_function("em_fit_100k_10d", |b| b.iter(|| std::hint::black_box(params.fit(&data).expect("fit"))));
 }
 
-criterion_group!(benches, reduce_48_to_16_6d, gmr_condition_113, rect_prob_2d, predict_paper_100_steps, em_fit_13k_3d);
+criterion_group!(
+    benches,
+    reduce_48_to_16_6d,
+    reduce_48_to_16_8d,
+    gmr_condition_113,
+    rect_prob_2d,
+    predict_paper_100_steps,
+    em_fit_13k_3d
+);
 criterion_group! {
     name = slow;
     config = Criterion::default().sample_size(10);
