@@ -64,23 +64,19 @@ impl CommonRange {
         let total: f64 = weights.iter().sum();
         let Scratch { shift, total_cov: tc, factor, vectors, values, .. } = &mut self.scratch;
         // Total (law of total covariance) about the first mean, to avoid cancellation.
+        // Only its lower triangle, which is all the Cholesky test reads; the rest only
+        // when the eigen-decomposition needs it.
         shift.fill(0.0);
         for k in 0..n {
-            for a in 0..d {
-                shift[a] += weights[k] / total * (means[k * d + a] - means[a]);
-            }
-        }
-        tc.fill(0.0);
-        for k in 0..n {
             let p = weights[k] / total;
-            for a in 0..d {
-                let da = means[k * d + a] - means[a] - shift[a];
-                for b in 0..d {
-                    let db = means[k * d + b] - means[b] - shift[b];
-                    tc[a * d + b] += p * (covs[k * d * d + a * d + b] + da * db);
-                }
+            for (s, (&m, &m0)) in shift.iter_mut().zip(means[k * d..(k + 1) * d].iter().zip(&means[..d])) {
+                *s += p * (m - m0);
             }
         }
+        // `values` serves as the offsets' scratch until the eigen-decomposition.
+        let da = &mut *values;
+        tc.fill(0.0);
+        total_covariance(weights, means, covs, d, total, shift, da, tc, false);
         if linalg::cholesky(tc, d, factor) {
             self.projected = false;
             self.r = d;
@@ -88,6 +84,7 @@ impl CommonRange {
             self.delta = COST_REGULARISATION * max_diag;
             return;
         }
+        total_covariance(weights, means, covs, d, total, shift, da, tc, true);
         linalg::symmetric_eigen_into(tc, d, factor, vectors, values);
         let max = values.iter().copied().fold(0.0f64, f64::max);
         self.projected = true;
@@ -128,6 +125,36 @@ impl CommonRange {
         for a in 0..r {
             for b in 0..=a {
                 cs[packed_index(a, b)] = (0..d).map(|y| us[a * d + y] * u[b * d + y]).sum();
+            }
+        }
+    }
+}
+
+/// Adds the law-of-total-covariance terms `p_k (S_k + dm_k dm_k^T)` (`p_k = w_k /
+/// total`, `dm_k` the mean's offset from the first mean, less `shift`) to `tc`: its
+/// lower triangle, or its strict upper triangle if `upper`. `da` is a scratch of `d`.
+fn total_covariance(
+    weights: &[f64],
+    means: &[f64],
+    covs: &[f64],
+    d: usize,
+    total: f64,
+    shift: &[f64],
+    da: &mut [f64],
+    tc: &mut [f64],
+    upper: bool,
+) {
+    for k in 0..weights.len() {
+        let p = weights[k] / total;
+        for a in 0..d {
+            da[a] = means[k * d + a] - means[a] - shift[a];
+        }
+        let cov = &covs[k * d * d..(k + 1) * d * d];
+        for a in 0..d {
+            let cols = if upper { a + 1..d } else { 0..a + 1 };
+            let (row, tc_row) = (&cov[a * d..(a + 1) * d], &mut tc[a * d..(a + 1) * d]);
+            for b in cols {
+                tc_row[b] += p * (row[b] + da[a] * da[b]);
             }
         }
     }

@@ -27,6 +27,8 @@ impl CostTable {
         self.active.clear();
         self.active.resize(n, true);
         self.active_count = n;
+        self.best_cost.resize(n, f64::INFINITY);
+        self.best_j.resize(n, NONE);
     }
 
     /// Room for the costs of `n` labels (as [`CostTable::activate`]d).
@@ -34,8 +36,6 @@ impl CostTable {
         let n = self.active.len();
         self.costs.resize(n * n, f64::NAN);
         self.payloads.resize(n * n, f64::NAN);
-        self.best_cost.resize(n, f64::INFINITY);
-        self.best_j.resize(n, NONE);
     }
 
     #[inline(always)]
@@ -69,36 +69,31 @@ impl CostTable {
     /// Best partner `j > i` of row `i` among the active components: the cheapest, the
     /// smallest `j` on ties; merged-away partners hold `NaN` and never win, and an
     /// infinite cost (a failed factorisation) wins only when nothing finite is left.
+    /// A row without a partner gets `NaN` (and [`NONE`]), so [`CostTable::cheapest`]
+    /// skips it.
     fn rescan_row(&mut self, i: usize) {
         let n = self.active.len();
-        let (mut bc, mut bj) = (f64::INFINITY, NONE);
-        for (o, &c) in self.costs[i * n + i + 1..(i + 1) * n].iter().enumerate() {
-            if c < bc || (bj == NONE && c == f64::INFINITY) {
-                bc = c;
-                bj = i + 1 + o;
-            }
+        let row = &self.costs[i * n + i + 1..(i + 1) * n];
+        match first_min(row) {
+            Some((o, c)) => (self.best_cost[i], self.best_j[i]) = (c, i + 1 + o),
+            None => (self.best_cost[i], self.best_j[i]) = (f64::NAN, NONE),
         }
-        self.best_cost[i] = bc;
-        self.best_j[i] = bj;
     }
 
     /// The globally cheapest pair `(i, j, cost, payload)`: the smallest cost, the
-    /// smallest `i` on ties, then the smallest `j`.
+    /// smallest `i` on ties, then the smallest `j` (each row's best partner is its
+    /// smallest `j` among its cheapest). Merged-away rows and rows without a partner
+    /// hold `NaN` and are skipped.
     pub(super) fn cheapest(&self) -> Option<(usize, usize, f64, f64)> {
-        let mut best: Option<usize> = None;
-        for i in 0..self.active.len() {
-            if self.active[i] && self.best_j[i] != NONE && best.is_none_or(|b| self.best_cost[i] < self.best_cost[b]) {
-                best = Some(i);
-            }
-        }
-        let i = best?;
+        let (i, cost) = first_min(&self.best_cost)?;
         let j = self.best_j[i];
-        Some((i, j, self.best_cost[i], self.payloads[self.index(i, j)]))
+        Some((i, j, cost, self.payloads[self.index(i, j)]))
     }
 
     /// Marks label `j` merged away.
     pub(super) fn remove(&mut self, j: usize) {
         self.active[j] = false;
+        (self.best_cost[j], self.best_j[j]) = (f64::NAN, NONE);
         self.active_count -= 1;
     }
 
@@ -110,19 +105,75 @@ impl CostTable {
             self.costs[k * n + j] = f64::NAN;
         }
         for k in 0..n {
-            if !self.active[k] {
+            if !self.active[k] || k == i {
                 continue;
             }
             let bj = self.best_j[k];
-            if k == i || bj == i || bj == j {
-                self.rescan_row(k);
-            } else if k < i {
-                let c = self.costs[self.index(k, i)];
-                if c < self.best_cost[k] || (c == self.best_cost[k] && i < bj) {
-                    self.best_cost[k] = c;
-                    self.best_j[k] = i;
+            if k > i {
+                // Row `k` holds no cost of `i`'s; only losing its best partner matters.
+                if bj == j {
+                    self.rescan_row(k);
                 }
+                continue;
+            }
+            let (c, bc) = (self.costs[self.index(k, i)], self.best_cost[k]);
+            if bj == i || bj == j {
+                // Every other partner costs at least `bc`, and more if its label is
+                // smaller than the best's; so a new cost of `i` of at most `bc` is the
+                // row's best (it also wins the ties: `i < j`, and no partner below the
+                // old best's label had its cost). Otherwise the row is rescanned.
+                if c <= bc {
+                    (self.best_cost[k], self.best_j[k]) = (c, i);
+                } else {
+                    self.rescan_row(k);
+                }
+            } else if bj == NONE || c < bc || (c == bc && i < bj) {
+                (self.best_cost[k], self.best_j[k]) = (c, i);
             }
         }
+        self.rescan_row(i);
+    }
+}
+
+/// The first position of the least value of `v` that is not `NaN` (`+inf` counts), and
+/// that value; `None` when every value is `NaN`. The minimum is found eight lanes at a
+/// time (a compare and a select each, which vectorise), then its first position.
+#[inline]
+fn first_min(v: &[f64]) -> Option<(usize, f64)> {
+    const W: usize = 8;
+    let mut acc = [f64::INFINITY; W];
+    let chunks = v.chunks_exact(W);
+    let mut least = chunks.remainder().iter().fold(f64::INFINITY, |m, &c| if c < m { c } else { m });
+    for chunk in chunks {
+        for (a, &c) in acc.iter_mut().zip(chunk) {
+            *a = if c < *a { c } else { *a };
+        }
+    }
+    for a in acc {
+        least = if a < least { a } else { least };
+    }
+    // `least` is `+inf` when nothing finite is left: the first `+inf` then wins.
+    v.iter().position(|&c| c == least).map(|o| (o, least))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_min_takes_the_first_least_number_and_skips_nan() {
+        let nan = f64::NAN;
+        assert_eq!(first_min(&[]), None);
+        assert_eq!(first_min(&[nan, nan]), None);
+        assert_eq!(first_min(&[nan, f64::INFINITY, 2.0, f64::INFINITY]), Some((2, 2.0)));
+        assert_eq!(first_min(&[nan, f64::INFINITY, nan, f64::INFINITY]), Some((1, f64::INFINITY)));
+        // Ties: the first position, in the eight-lane body and in the remainder alike.
+        let mut v: Vec<f64> = (0..19).map(|k| 10.0 - (k % 7) as f64).collect();
+        assert_eq!(first_min(&v), Some((6, 4.0)));
+        v[17] = -1.0;
+        v[3] = -1.0;
+        assert_eq!(first_min(&v), Some((3, -1.0)));
+        v[3] = nan;
+        assert_eq!(first_min(&v), Some((17, -1.0)));
     }
 }
