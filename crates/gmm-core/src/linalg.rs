@@ -147,37 +147,6 @@ pub fn semidefinite_cholesky(a: &[f64], d: usize, l: &mut [f64]) {
     }
 }
 
-/// Natural logarithm of a positive, finite, normal `x` (musl's `log`, from fdlibm:
-/// error below 1 ulp), written with plain arithmetic and bit operations so that it
-/// inlines into the lane kernels and vectorises there, where `f64::ln` is an opaque
-/// library call. Other inputs give unspecified values: callers check the range.
-#[inline(always)]
-pub(crate) fn ln_normal(x: f64) -> f64 {
-    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
-    const LG1: f64 = f64::from_bits(0x3fe5_5555_5555_5593);
-    const LG2: f64 = f64::from_bits(0x3fd9_9999_9997_fa04);
-    const LG3: f64 = f64::from_bits(0x3fd2_4924_9422_9359);
-    const LG4: f64 = f64::from_bits(0x3fcc_71c5_1d8e_78af);
-    const LG5: f64 = f64::from_bits(0x3fc7_4664_96cb_03de);
-    const LG6: f64 = f64::from_bits(0x3fc3_9a09_d078_c69f);
-    const LG7: f64 = f64::from_bits(0x3fc2_f112_df3e_5244);
-    let bits = x.to_bits();
-    // x = 2^k (1 + f) with 1 + f in [sqrt(2)/2, sqrt(2)).
-    let hx = ((bits >> 32) as u32).wrapping_add(0x3ff0_0000 - 0x3fe6_a09e);
-    let k = (hx >> 20) as i32 - 0x3ff;
-    let hx = (hx & 0x000f_ffff) + 0x3fe6_a09e;
-    let f = f64::from_bits(((hx as u64) << 32) | (bits & 0xffff_ffff)) - 1.0;
-    let hfsq = 0.5 * f * f;
-    let s = f / (2.0 + f);
-    let z = s * s;
-    let w = z * z;
-    let t1 = w * (LG2 + w * (LG4 + w * LG6));
-    let t2 = z * (LG1 + w * (LG3 + w * (LG5 + w * LG7)));
-    let dk = k as f64;
-    s * (hfsq + (t2 + t1)) + dk * LN2_LO - hfsq + f + dk * LN2_HI
-}
-
 /// Eigen-decomposition of a symmetric matrix by cyclic Jacobi rotations.
 ///
 /// Returns the eigenvalues (unsorted) and writes the eigenvectors as the columns of
@@ -417,34 +386,6 @@ mod tests {
     }
 
     /// Distance in units in the last place between two positive finite values.
-    fn ulps(a: f64, b: f64) -> u64 {
-        a.to_bits().abs_diff(b.to_bits())
-    }
-
-    #[test]
-    fn ln_normal_is_within_one_ulp_of_libm() {
-        // Every binade's edges and a deterministic spread of mantissas, from the least
-        // normal number to the largest finite one.
-        let mut worst = 0;
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        for exp in 1..2047u64 {
-            for edge in [0u64, 1, (1 << 52) - 1, 0x6a09e667f3bcc] {
-                let x = f64::from_bits((exp << 52) | edge);
-                worst = worst.max(ulps(ln_normal(x), x.ln()));
-            }
-            for _ in 0..64 {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                let x = f64::from_bits((exp << 52) | (state >> 12));
-                worst = worst.max(ulps(ln_normal(x), x.ln()));
-            }
-        }
-        assert!(worst <= 1, "ln_normal is {worst} ulp from libm");
-        assert_eq!(ln_normal(1.0), 0.0);
-        assert_eq!(ln_normal(std::f64::consts::E), 1.0);
-    }
-
     #[test]
     fn log_sum_exp_is_stable() {
         assert!((log_sum_exp(&[1000.0, 1000.0]) - (1000.0 + 2f64.ln())).abs() < 1e-12);

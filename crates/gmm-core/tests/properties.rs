@@ -82,6 +82,27 @@ proptest! {
     }
 
     #[test]
+    fn the_reducers_cost_is_runnalls_textbook_cost(
+        d in 1usize..11,
+        seed in prop::collection::vec(-1.5f64..1.5, 2 * 100 + 20),
+        wi in 1e-6f64..2.0,
+        wj in 1e-6f64..2.0,
+    ) {
+        // The reducer evaluates `B` from weighted covariances with fused multiply-adds
+        // (8 lanes up to 8 dimensions, one pair at a time above): its cost of a lone pair
+        // must be the textbook one, up to rounding and the `1e-12` regularisation.
+        let gauss = |o: usize| {
+            let mean = seed[o..o + d].iter().map(|v| 2.0 * v).collect();
+            Gaussian::new(mean, spd(&seed[o + 10..o + 10 + d * d], d, 0.05)).unwrap()
+        };
+        let (gi, gj) = (gauss(0), gauss(110));
+        let want = runnalls_cost(wi, &gi, wj, &gj).unwrap();
+        let got = reduce(&[wi, wj], &[gi, gj], &ReduceOptions::new(1)).unwrap().merges[0].cost;
+        let scale = (wi + wj) * (1.0 + want.abs() / (wi + wj));
+        prop_assert!((got - want).abs() <= 1e-10 * scale, "d = {d}: {got} vs {want}");
+    }
+
+    #[test]
     fn cost_is_affine_invariant_and_linear_in_weight(
         (w, c) in components(2..3, 3),
         a in prop::collection::vec(-2.0f64..2.0, 9),

@@ -4,9 +4,10 @@ use super::lanes::{LANES, MAX_FIXED, MAX_PACKED};
 use super::table::NONE;
 
 /// The active cost-space components by *position*, in blocks of [`LANES`] positions:
-/// within a block, entry `e` (the `r` mean coordinates, then the packed covariance) of
-/// its `LANES` components is contiguous, so one block is one lane group of the kernel
-/// and each entry one vector load, where a pair list would gather it value by value.
+/// within a block, entry `e` (the `r` mean coordinates, then the packed weighted
+/// covariance) of its `LANES` components is contiguous, so one block is one lane group
+/// of the kernel and each entry one vector load, where a pair list would gather it
+/// value by value.
 /// Positions `0..len` hold the active components; the last one moves into the place of
 /// a component merged away, so a row of costs covers exactly the active components.
 #[derive(Debug, Clone, Default)]
@@ -14,8 +15,8 @@ pub(super) struct Columns {
     data: Vec<f64>,
     /// Weights by position; zero in the padding, so padded lanes stay finite.
     pub(super) weights: Vec<f64>,
-    /// Cached `ln det(S + delta I)` by position.
-    pub(super) log_dets: Vec<f64>,
+    /// Own terms `w ln det(S + delta I)` by position.
+    pub(super) own: Vec<f64>,
     /// Positions allocated (a whole number of blocks).
     pub(super) stride: usize,
     pub(super) entries: usize,
@@ -37,7 +38,7 @@ impl Columns {
         let room = entries.max(MAX_FIXED + MAX_PACKED) * self.stride;
         self.data.reserve(room.saturating_sub(self.data.len()));
         self.data.resize(entries * self.stride, 0.0);
-        for v in [&mut self.weights, &mut self.log_dets] {
+        for v in [&mut self.weights, &mut self.own] {
             v.resize(self.stride, 0.0);
             v[n..].fill(0.0);
         }
@@ -48,13 +49,18 @@ impl Columns {
         self.pos.extend(0..n);
     }
 
-    /// Writes label `k`'s weight and entries (mean, then packed covariance) in its place.
+    /// Writes label `k`'s weight and entries (mean, then packed weighted covariance) in
+    /// its place.
     pub(super) fn put(&mut self, k: usize, weight: f64, mean: &[f64], cov: &[f64]) {
         let p = self.pos[k];
         self.weights[p] = weight;
         let base = self.index(p, 0);
-        for (e, &v) in mean.iter().chain(cov).enumerate() {
-            self.data[base + e * LANES] = v;
+        let (mean_part, cov_part) = self.data[base..].split_at_mut(mean.len() * LANES);
+        for (slot, &v) in mean_part.iter_mut().step_by(LANES).zip(mean) {
+            *slot = v;
+        }
+        for (slot, &v) in cov_part.iter_mut().step_by(LANES).zip(cov) {
+            *slot = v;
         }
     }
 
@@ -74,12 +80,12 @@ impl Columns {
     pub(super) fn remove(&mut self, k: usize) {
         let (p, last) = (self.pos[k], self.len - 1);
         if p != last {
+            let (to, from) = (self.index(p, 0), self.index(last, 0));
             for e in 0..self.entries {
-                let (to, from) = (self.index(p, e), self.index(last, e));
-                self.data[to] = self.data[from];
+                self.data[to + e * LANES] = self.data[from + e * LANES];
             }
             self.weights[p] = self.weights[last];
-            self.log_dets[p] = self.log_dets[last];
+            self.own[p] = self.own[last];
             let moved = self.label[last];
             self.label[p] = moved;
             self.pos[moved] = p;

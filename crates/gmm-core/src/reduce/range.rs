@@ -105,9 +105,7 @@ impl CommonRange {
         if !self.projected {
             cm.copy_from_slice(m);
             for a in 0..d {
-                for b in 0..=a {
-                    cs[packed_index(a, b)] = s[a * d + b];
-                }
+                cs[packed_index(a, 0)..packed_index(a, a) + 1].copy_from_slice(&s[a * d..a * d + a + 1]);
             }
             return;
         }
@@ -144,17 +142,20 @@ fn total_covariance(
     tc: &mut [f64],
     upper: bool,
 ) {
-    for k in 0..weights.len() {
-        let p = weights[k] / total;
-        for a in 0..d {
-            da[a] = means[k * d + a] - means[a] - shift[a];
+    let da = &mut da[..d];
+    for (k, &w) in weights.iter().enumerate() {
+        let p = w / total;
+        for ((x, &m), (&m0, &s)) in da.iter_mut().zip(&means[k * d..(k + 1) * d]).zip(means.iter().zip(shift)) {
+            *x = m - m0 - s;
         }
         let cov = &covs[k * d * d..(k + 1) * d * d];
         for a in 0..d {
             let cols = if upper { a + 1..d } else { 0..a + 1 };
-            let (row, tc_row) = (&cov[a * d..(a + 1) * d], &mut tc[a * d..(a + 1) * d]);
-            for b in cols {
-                tc_row[b] += p * (row[b] + da[a] * da[b]);
+            let (row, tc_row) =
+                (&cov[a * d + cols.start..a * d + cols.end], &mut tc[a * d + cols.start..a * d + cols.end]);
+            let da_a = da[a];
+            for ((t, &s), &db) in tc_row.iter_mut().zip(row).zip(&da[cols]) {
+                *t += p * (s + da_a * db);
             }
         }
     }

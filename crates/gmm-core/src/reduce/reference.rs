@@ -1,7 +1,7 @@
 //! The brute-force reference reducer and the property tests that hold the cached
 //! reducer to it (compiled for tests only).
 
-use super::cost::{PackedPair, cost_of, merged_log_det_dyn, merged_log_det_lanes, strides};
+use super::cost::{WeightedPair, cost_of, merged_log_det_dyn, merged_log_det_lanes, strides, weight_terms};
 use super::lanes::{Lanes, fixed};
 use super::options::flatten;
 use super::*;
@@ -44,32 +44,25 @@ fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOp
 }
 
 impl Reducer {
-    /// `B(i, j)`, `i < j`, from the merged `ln det`.
-    #[inline(always)]
-    fn cost_from(&self, wi: f64, wj: f64, lij: f64, i: usize, j: usize) -> f64 {
-        cost_of(wi, wj, lij, self.log_dets[i], self.log_dets[j])
-    }
-
     /// The cost of merging active components `i < j` in the cost space, one pair at a
     /// time (the reference reducer's path; the same bits as a lane of a row).
     fn pair_cost(&mut self, weights: &[f64], i: usize, j: usize) -> f64 {
-        let (wi, wj) = (weights[i], weights[j]);
-        let lij = self.merged_log_det(wi, wj, i, j);
-        self.cost_from(wi, wj, lij, i, j)
+        let lij = self.merged_log_det(weights[i], weights[j], i, j);
+        cost_of(weights[i] + weights[j], lij, self.own[i], self.own[j])
     }
 
     /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`.
     fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
         let (r, (ms, cs)) = (self.range.r, strides(self.range.r));
-        let w = wi + wj;
-        let (a, b) = (wi / w, wj / w);
         let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
         let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
-        let delta = self.range.delta;
         macro_rules! one {
             ($r:literal, $p:literal) => {{
-                let load = |e: usize| Lanes([if e < $r { mj[e] } else { sj[e - $r] }]);
-                merged_log_det_lanes::<$r, $p, 1>(Lanes([a]), Lanes([b]), fixed(mi), fixed(si), load, delta)[0]
+                // All eight lanes compute this one pair; lane 0 is taken.
+                let simd = pulp::Scalar512b;
+                let load = |e: usize| Lanes::splat(simd, if e < $r { mj[e] } else { sj[e - $r] });
+                let terms = weight_terms(Lanes::splat(simd, wi), Lanes::splat(simd, wj));
+                merged_log_det_lanes::<_, $r, $p>(terms, fixed(mi), fixed(si), load).to_array()[0]
             }};
         }
         match r {
@@ -81,7 +74,7 @@ impl Reducer {
             6 => one!(6, 21),
             7 => one!(7, 28),
             8 => one!(8, 36),
-            _ => merged_log_det_dyn(PackedPair { r, a, b, mi, mj, si, sj }, delta, &mut self.scratch_c),
+            _ => merged_log_det_dyn(WeightedPair { r, wi, wj, mi, mj, si, sj }, &mut self.scratch_c),
         }
     }
 }
@@ -131,6 +124,51 @@ proptest! {
     fn cached_reducer_matches_brute_force_in_6d_over_several_lane_blocks((w, c) in components(17..34, 6), target in 1usize..12) {
         // Rows span several lane blocks and the column layout is compacted after every
         // merge; the result must still be the brute-force reducer's, bit for bit.
+        let opts = ReduceOptions::new(target);
+        let fast = reduce(&w, &c, &opts).unwrap();
+        let slow = reduce_reference(&w, &c, &opts).unwrap();
+        prop_assert_eq!(fast.merges, slow.merges);
+        prop_assert_eq!(fast.weights, slow.weights);
+        prop_assert_eq!(fast.components, slow.components);
+    }
+
+    #[test]
+    fn cached_reducer_matches_brute_force_in_8d_and_above_the_fixed_kernels(
+        (w, c) in components(9..24, 8),
+        (w10, c10) in components(3..12, 10),
+        target in 1usize..8,
+    ) {
+        // Eight dimensions: the largest fixed-size kernel; ten: the one-pair path.
+        for (w, c) in [(w, c), (w10, c10)] {
+            let opts = ReduceOptions::new(target.min(c.len() - 1));
+            let fast = reduce(&w, &c, &opts).unwrap();
+            let slow = reduce_reference(&w, &c, &opts).unwrap();
+            prop_assert_eq!(fast.merges, slow.merges);
+            prop_assert_eq!(fast.components, slow.components);
+        }
+    }
+
+    #[test]
+    fn cached_reducer_matches_brute_force_with_twins_and_zero_weights(
+        (w, c) in components(6..30, 4),
+        twins in prop::collection::vec((0usize..30, 0usize..30), 1..8),
+        zeros in prop::collection::vec(0usize..30, 0..4),
+        target in 1usize..6,
+    ) {
+        // Copies of components tie exactly (cost zero), and a zero weight merges at
+        // cost zero into anything: the tie-break and the cached rows that lose their
+        // best partner (stale rows) are exercised on every step.
+        let (mut w, mut c) = (w, c);
+        for (a, b) in twins {
+            let (a, b) = (a % c.len(), b % c.len());
+            c[b] = c[a].clone();
+            w[b] = w[a];
+        }
+        for z in zeros {
+            let z = z % w.len();
+            w[z] = 0.0;
+        }
+        prop_assume!(w.iter().sum::<f64>() > 0.0);
         let opts = ReduceOptions::new(target);
         let fast = reduce(&w, &c, &opts).unwrap();
         let slow = reduce_reference(&w, &c, &opts).unwrap();
