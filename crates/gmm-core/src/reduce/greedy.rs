@@ -35,10 +35,11 @@ pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions)
 ///
 /// # Cost of the implementation
 /// Pair costs are cached in a table and each row keeps its best partner; after a merge
-/// only the merged component's costs are recomputed (and the rows whose best partner
-/// was one of the merged pair are rescanned). `ln det` of every component is cached. A
-/// reduction of `n` to `m` components thus costs `O(n^2)` cost evaluations for the
-/// initial table plus `O(n)` per merge.
+/// only the merged component's costs are recomputed. A row whose best partner was
+/// merged away, or became dearer, keeps its old best cost as a lower bound and is
+/// rescanned only if that bound is ever the cheapest in the table. A reduction of `n`
+/// to `m` components thus costs `O(n^2)` cost evaluations for the initial table plus
+/// `O(n)` per merge.
 ///
 /// A cost is one `r x r` merge and `ln det`. The costs of one component against all
 /// others are computed eight at a time, side by side (one component broadcast, the
@@ -292,13 +293,8 @@ impl Reducer {
     /// repairs the best-partner cache.
     fn update_after_merge(&mut self, i: usize, j: usize) {
         self.row(i, 0, Row::Costs);
-        for p in 0..self.columns.len {
-            let k = self.columns.label[p];
-            if k != i {
-                self.table.set(k, i, self.row[p], self.row_log_dets[p]);
-            }
-        }
-        self.table.repair_after_merge(i, j);
+        let len = self.columns.len;
+        self.table.merged(i, j, &self.columns.label[..len], &self.row[..len], &self.row_log_dets[..len]);
     }
 
     /// Moves the survivors to the front, keeping label order.

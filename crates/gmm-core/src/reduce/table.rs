@@ -15,8 +15,13 @@ pub(super) struct CostTable {
     /// What the evaluation of each cost leaves for its merge (Runnalls: the merged
     /// `ln det`), same layout.
     payloads: Vec<f64>,
+    /// Each row's least cost and its partner; for a *stale* row, a lower bound on its
+    /// least cost (the partner is then out of date).
     best_cost: Vec<f64>,
     best_j: Vec<usize>,
+    /// Rows whose best partner was lost or became dearer, left to be rescanned when
+    /// their lower bound is the cheapest of the table (most never are).
+    stale: Vec<bool>,
     pub(super) active: Vec<bool>,
     pub(super) active_count: usize,
 }
@@ -29,6 +34,8 @@ impl CostTable {
         self.active_count = n;
         self.best_cost.resize(n, f64::INFINITY);
         self.best_j.resize(n, NONE);
+        self.stale.clear();
+        self.stale.resize(n, false);
     }
 
     /// Room for the costs of `n` labels (as [`CostTable::activate`]d).
@@ -51,14 +58,6 @@ impl CostTable {
         self.payloads[c * n + c + 1..(c + 1) * n].copy_from_slice(payloads);
     }
 
-    /// Sets the cost of the pair of labels `k` and `i` (in either order).
-    #[inline(always)]
-    pub(super) fn set(&mut self, k: usize, i: usize, cost: f64, payload: f64) {
-        let at = if k < i { self.index(k, i) } else { self.index(i, k) };
-        self.costs[at] = cost;
-        self.payloads[at] = payload;
-    }
-
     /// Every row's best partner (after the whole table is set).
     pub(super) fn rescan_all(&mut self) {
         for i in 0..self.active.len() {
@@ -78,16 +77,26 @@ impl CostTable {
             Some((o, c)) => (self.best_cost[i], self.best_j[i]) = (c, i + 1 + o),
             None => (self.best_cost[i], self.best_j[i]) = (f64::NAN, NONE),
         }
+        self.stale[i] = false;
     }
 
     /// The globally cheapest pair `(i, j, cost, payload)`: the smallest cost, the
     /// smallest `i` on ties, then the smallest `j` (each row's best partner is its
     /// smallest `j` among its cheapest). Merged-away rows and rows without a partner
-    /// hold `NaN` and are skipped.
-    pub(super) fn cheapest(&self) -> Option<(usize, usize, f64, f64)> {
-        let (i, cost) = first_min(&self.best_cost)?;
-        let j = self.best_j[i];
-        Some((i, j, cost, self.payloads[self.index(i, j)]))
+    /// hold `NaN` and are skipped. A stale row found cheapest is rescanned and the
+    /// search repeated: its bound is at most its least cost, so no row it hides can
+    /// have been the cheapest, and on a tie of bound and cost the smaller row wins
+    /// either way.
+    pub(super) fn cheapest(&mut self) -> Option<(usize, usize, f64, f64)> {
+        loop {
+            let (i, cost) = first_min(&self.best_cost)?;
+            if self.stale[i] {
+                self.rescan_row(i);
+                continue;
+            }
+            let j = self.best_j[i];
+            return Some((i, j, cost, self.payloads[self.index(i, j)]));
+        }
     }
 
     /// Marks label `j` merged away.
@@ -97,41 +106,61 @@ impl CostTable {
         self.active_count -= 1;
     }
 
-    /// After `j` was merged into `i` and row `i` was set again: clears `j`'s costs and
-    /// repairs the best partners.
-    pub(super) fn repair_after_merge(&mut self, i: usize, j: usize) {
+    /// After `j` was merged into `i`: clears `j`'s costs, sets `i`'s new costs (`costs`
+    /// and `payloads` by position, `labels` the label at each position, `i` among them)
+    /// and repairs the best partners, all in one pass over the active components.
+    pub(super) fn merged(&mut self, i: usize, j: usize, labels: &[usize], costs: &[f64], payloads: &[f64]) {
         let n = self.active.len();
         for k in 0..j {
             self.costs[k * n + j] = f64::NAN;
         }
-        for k in 0..n {
-            if !self.active[k] || k == i {
+        // Row `i`'s best, found on the way: the least cost, the smallest label on ties
+        // (positions are not in label order), `+inf` only when nothing is finite.
+        let (mut bi_cost, mut bi_j) = (f64::INFINITY, NONE);
+        for ((&k, &c), &payload) in labels.iter().zip(costs).zip(payloads) {
+            if k == i {
                 continue;
             }
-            let bj = self.best_j[k];
             if k > i {
-                // Row `k` holds no cost of `i`'s; only losing its best partner matters.
-                if bj == j {
-                    self.rescan_row(k);
+                self.costs[i * n + k] = c;
+                self.payloads[i * n + k] = payload;
+                if c < bi_cost || (c == bi_cost && k < bi_j) {
+                    (bi_cost, bi_j) = (c, k);
+                }
+                // Row `k` holds no cost of `i`'s; only losing its best partner matters,
+                // and the lost cost bounds what is left from below.
+                if self.best_j[k] == j {
+                    self.stale[k] = true;
                 }
                 continue;
             }
-            let (c, bc) = (self.costs[self.index(k, i)], self.best_cost[k]);
-            if bj == i || bj == j {
+            self.costs[k * n + i] = c;
+            self.payloads[k * n + i] = payload;
+            let (bj, bc) = (self.best_j[k], self.best_cost[k]);
+            if self.stale[k] {
+                // Below the row's bound, `i`'s new cost is its least; otherwise the
+                // bound still holds (the other costs are unchanged).
+                if c < bc {
+                    (self.best_cost[k], self.best_j[k], self.stale[k]) = (c, i, false);
+                }
+            } else if bj == i || bj == j {
                 // Every other partner costs at least `bc`, and more if its label is
                 // smaller than the best's; so a new cost of `i` of at most `bc` is the
                 // row's best (it also wins the ties: `i < j`, and no partner below the
-                // old best's label had its cost). Otherwise the row is rescanned.
+                // old best's label had its cost). Otherwise `bc` bounds the row.
                 if c <= bc {
                     (self.best_cost[k], self.best_j[k]) = (c, i);
                 } else {
-                    self.rescan_row(k);
+                    self.stale[k] = true;
                 }
             } else if bj == NONE || c < bc || (c == bc && i < bj) {
                 (self.best_cost[k], self.best_j[k]) = (c, i);
             }
         }
-        self.rescan_row(i);
+        if bi_j == NONE {
+            bi_cost = f64::NAN;
+        }
+        (self.best_cost[i], self.best_j[i], self.stale[i]) = (bi_cost, bi_j, false);
     }
 }
 
