@@ -233,10 +233,11 @@ impl LaneOp for MergeOp<'_, '_> {
 /// pivots are summed (no overflow, underflow or loss of precision in subnormals).
 const PRODUCT_RANGE: (f64, f64) = (1e-290, 1e290);
 
-/// When every pivot of a lane lies in this range, the product of its at most
-/// [`MAX_FIXED`] pivots lies in [`PRODUCT_RANGE`] and one `ln` of the product is exact
-/// enough; otherwise the `ln`s of the pivots are summed.
-const PIVOT_RANGE: (f64, f64) = (1e-36, 1e36);
+/// When every pivot of a lane is at least this, no partial product of its at most
+/// [`MAX_FIXED`] pivots underflows (each is at least `1e-288`), and one `ln` of the
+/// product is exact enough if the product is finite (an overflow is `+inf` from there
+/// on); otherwise the `ln`s of the pivots are summed.
+const PIVOT_MIN: f64 = 1e-36;
 
 /// `(1 / w, g)` of merges of weights `wc` and `wk`: `w = wc + wk`, `g = wc wk (1 / w)`
 /// (symmetric in the two). One division serves both; a row computes them for all its
@@ -290,11 +291,11 @@ fn log_det_lanes<S: Isa, const R: usize, const P: usize>(mut m: [Lanes<S>; P], s
     // `m` keeps the unscaled column entries `u_ij = L_ij d_j`, `unit` the factor `L_ij`.
     let mut unit = [splat(0.0); P];
     let mut pivots = [splat(1.0); R];
-    // The scaled pivots' range, tracked by min and max so the checks vectorise with
-    // the rest; a lane is looked at alone only when one is off. A failed lane (a pivot
-    // `<= 0` or `NaN`) goes on with its pivot: its result is discarded, and a `NaN`
-    // reaches the product, which is checked.
-    let (mut low, mut high) = (splat(1.0), splat(1.0));
+    // The least scaled pivot, tracked so the check vectorises with the rest; a lane is
+    // looked at alone only when it is off. A failed lane (a pivot `<= 0` or `NaN`) goes
+    // on with its pivot: its result is discarded, and a `NaN` reaches the product,
+    // which is checked.
+    let mut low = splat(1.0);
     unroll!(j < R => {
         let jj = j * (j + 1) / 2;
         let mut pivot = m[jj + j];
@@ -312,7 +313,7 @@ fn log_det_lanes<S: Isa, const R: usize, const P: usize>(mut m: [Lanes<S>; P], s
             unit[ii + j] = s * inv;
         }
         let pivot = pivot * scale;
-        (low, high) = (low.min(pivot), high.max(pivot));
+        low = low.min(pivot);
         pivots[j] = pivot;
     });
     let mut prod = pivots[0];
@@ -320,18 +321,20 @@ fn log_det_lanes<S: Isa, const R: usize, const P: usize>(mut m: [Lanes<S>; P], s
         prod = prod * *p;
     }
     let out = prod.ln_normal();
-    let plain = splat(PIVOT_RANGE.0).le(low).and(high.le(splat(PIVOT_RANGE.1))).and(prod.is_number());
+    // Not `NaN`, not `+inf`.
+    let finite = |v: Lanes<S>| v.lt(splat(f64::INFINITY));
+    let plain = splat(PIVOT_MIN).le(low).and(finite(prod));
     if plain.all() {
         return out;
     }
     let (out, pivots) = (out.to_array(), pivots.map(Lanes::to_array));
-    let (low, high, prod) = (low.to_array(), high.to_array(), prod.to_array());
+    let (low, prod) = (low.to_array(), prod.to_array());
     Lanes::from_array(
         simd,
         std::array::from_fn(|l| {
             if pivots.iter().any(|p| !(p[l] > 0.0)) {
                 f64::INFINITY
-            } else if low[l] >= PIVOT_RANGE.0 && high[l] <= PIVOT_RANGE.1 && !prod[l].is_nan() {
+            } else if low[l] >= PIVOT_MIN && prod[l] < f64::INFINITY {
                 out[l]
             } else {
                 pivots.iter().map(|p| p[l].ln()).sum()

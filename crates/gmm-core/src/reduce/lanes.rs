@@ -206,6 +206,11 @@ impl<S: Isa> Lanes<S> {
     }
 
     #[inline(always)]
+    pub(super) fn lt(self, o: Self) -> Mask<S> {
+        Mask(self.0, self.0.less_than_f64s(self.1, o.1))
+    }
+
+    #[inline(always)]
     pub(super) fn le(self, o: Self) -> Mask<S> {
         Mask(self.0, self.0.less_than_or_equal_f64s(self.1, o.1))
     }
@@ -221,13 +226,6 @@ impl<S: Isa> Lanes<S> {
     #[inline(always)]
     pub(super) fn min(self, o: Self) -> Self {
         Lanes(self.0, self.0.min_f64s(self.1, o.1))
-    }
-
-    /// The larger of the two; which one where they are unordered may depend on the
-    /// instruction set (callers do not rely on it).
-    #[inline(always)]
-    pub(super) fn max(self, o: Self) -> Self {
-        Lanes(self.0, self.0.max_f64s(self.1, o.1))
     }
 }
 
