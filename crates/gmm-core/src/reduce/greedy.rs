@@ -2,7 +2,7 @@
 //! reached, with the pair costs cached ([`Reducer`]).
 
 use super::columns::Columns;
-use super::cost::{Row, RowSource, WeightedPair, cost_row, merge_weighted, strides};
+use super::cost::{PackedPair, Row, RowSource, cost_row, merged_packed, strides};
 use super::options::{Merge, ReduceOptions, Reduction, flatten};
 use super::range::CommonRange;
 use super::table::CostTable;
@@ -42,12 +42,10 @@ pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions)
 /// `O(n)` per merge.
 ///
 /// A cost is one `r x r` merge and `ln det`. The costs of one component against all
-/// others are computed eight at a time, side by side (one component broadcast, the
-/// others read from a lane-blocked copy), with the components' weighted covariances
-/// `w (S + delta I)` (a merged entry is one addition and one fused multiply-add), a
-/// square-root-free `L D L^T` factorisation with fused multiply-adds, and one `ln` of
-/// the product of the pivots, all in vector registers (AVX2 and FMA where the CPU has
-/// them). See `docs/decisions.md` ("Runnalls' cost kernel") for what this buys.
+/// others are computed eight at a time, side by side in vector registers (one
+/// component broadcast, the others read from a lane-blocked copy), with a
+/// square-root-free `L D L^T` factorisation and one `ln` of the product of the pivots.
+/// See `docs/decisions.md` ("Runnalls' cost kernel") for what this buys.
 ///
 /// # Tie-break
 /// The pair with the smallest cost is merged; among exactly equal costs, the pair
@@ -80,14 +78,14 @@ pub struct Reducer {
     pub(super) d: usize,
     /// The cost space (common range and regularisation) of the current reduction.
     pub(super) range: CommonRange,
-    /// Cost-space means (`n x ms`) and packed weighted covariances `w (S + delta I)`
-    /// (`n x cs`), by label, at the strides of [`strides`].
+    /// Cost-space means (`n x ms`) and packed covariances (`n x cs`), by label, at
+    /// the strides of [`strides`].
     pub(super) cmeans: Vec<f64>,
     pub(super) ccovs: Vec<f64>,
     /// The same components by position, laid out for the lane kernel.
     columns: Columns,
-    /// Each label's own term `w ln det(S + delta I)` in the cost space.
-    pub(super) own: Vec<f64>,
+    /// Each label's `ln det(S + delta I)` in the cost space.
+    pub(super) log_dets: Vec<f64>,
     pub(super) table: CostTable,
     merges: Vec<Merge>,
     /// One row of results by position, and the merged `ln det`s behind its costs (see
@@ -108,7 +106,7 @@ impl Reducer {
             cmeans: Vec::new(),
             ccovs: Vec::new(),
             columns: Columns::default(),
-            own: Vec::new(),
+            log_dets: Vec::new(),
             table: CostTable::default(),
             merges: Vec::new(),
             row: Vec::new(),
@@ -183,27 +181,16 @@ impl Reducer {
             let cc = &mut self.ccovs[k * cs..k * cs + pr];
             self.range.project(m, s, cm, cc);
         }
-        // Weighted: `W = w (S + delta I)` (see `cost_row`, "Arithmetic").
-        let delta = self.range.delta;
-        for k in 0..n {
-            let cc = &mut self.ccovs[k * cs..k * cs + pr];
-            for x in 0..r {
-                cc[packed_len(x + 1) - 1] += delta;
-            }
-            for v in cc {
-                *v *= weights[k];
-            }
-        }
         self.columns.reset(n, r + pr);
         for k in 0..n {
             self.columns.put(k, weights[k], &self.cmeans[k * ms..k * ms + r], &self.ccovs[k * cs..k * cs + pr]);
         }
-        // Each component's own term through the kernel's own factorisation, so that a
-        // cost compares like with like (twins merge at a cost of exactly zero).
+        // Each component's own `ln det`, through the merge kernel (weights 0 and 1 give
+        // the component's covariance exactly), so a cost compares like with like.
         self.row(0, 0, Row::OwnLogDets);
-        self.own.clear();
-        self.own.extend_from_slice(&self.row[..n]);
-        self.columns.own[..n].copy_from_slice(&self.row[..n]);
+        self.log_dets.clear();
+        self.log_dets.extend_from_slice(&self.row[..n]);
+        self.columns.log_dets[..n].copy_from_slice(&self.row[..n]);
         self.table.activate(n);
         self.merges.clear();
     }
@@ -216,10 +203,11 @@ impl Reducer {
         }
         let src = RowSource {
             r: self.range.r,
+            delta: self.range.delta,
             strides: strides(self.range.r),
             cmeans: &self.cmeans,
             ccovs: &self.ccovs,
-            own: &self.own,
+            log_dets: &self.log_dets,
             columns: &self.columns,
         };
         cost_row(&src, c, from, mode, &mut self.row, &mut self.row_log_dets, &mut self.scratch_c);
@@ -265,28 +253,28 @@ impl Reducer {
         let (r, pr, (ms, cs)) = (self.range.r, packed_len(self.range.r), strides(self.range.r));
         self.columns.put(i, weights[i], &self.cmeans[i * ms..i * ms + r], &self.ccovs[i * cs..i * cs + pr]);
         let pi = self.columns.pos[i];
-        self.columns.own[pi] = self.own[i];
+        self.columns.log_dets[pi] = self.log_dets[i];
         self.columns.remove(j);
         self.table.remove(j);
         self.merges.push(merge);
     }
 
     /// The cost-space merge, with the arithmetic of the cost kernel; the merged
-    /// component's own term uses exactly the `ln det` its cost used.
+    /// component's cached `ln det` is exactly the one its cost used.
     fn merge_cost_space(&mut self, wi: f64, wj: f64, i: usize, j: usize, log_det: f64) {
         let (r, pr, (ms, cs)) = (self.range.r, packed_len(self.range.r), strides(self.range.r));
         let w = wi + wj;
+        let (a, b) = (wi / w, wj / w);
         {
             let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
             let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
-            merge_weighted(WeightedPair { r, wi, wj, mi, mj, si, sj }, &mut self.scratch_p[..pr]);
+            merged_packed(PackedPair { r, a, b, mi, mj, si, sj }, &mut self.scratch_p[..pr]);
         }
         self.ccovs[i * cs..i * cs + pr].copy_from_slice(&self.scratch_p[..pr]);
-        let (a, b) = (wi / w, wj / w);
         for x in 0..r {
             self.cmeans[i * ms + x] = a * self.cmeans[i * ms + x] + b * self.cmeans[j * ms + x];
         }
-        self.own[i] = w * log_det;
+        self.log_dets[i] = log_det;
     }
 
     /// Recomputes the merged component's costs (one row over the active positions) and

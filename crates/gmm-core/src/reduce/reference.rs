@@ -1,7 +1,7 @@
 //! The brute-force reference reducer and the property tests that hold the cached
 //! reducer to it (compiled for tests only).
 
-use super::cost::{WeightedPair, cost_of, merged_log_det_dyn, merged_log_det_lanes, strides, weight_terms};
+use super::cost::{PackedPair, cost_of, merged_log_det_dyn, merged_log_det_lanes, strides};
 use super::lanes::{Lanes, fixed};
 use super::options::flatten;
 use super::*;
@@ -44,25 +44,35 @@ fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOp
 }
 
 impl Reducer {
+    /// `B(i, j)`, `i < j`, from the merged `ln det`.
+    #[inline(always)]
+    fn cost_from(&self, wi: f64, wj: f64, lij: f64, i: usize, j: usize) -> f64 {
+        cost_of(wi, wj, lij, self.log_dets[i], self.log_dets[j])
+    }
+
     /// The cost of merging active components `i < j` in the cost space, one pair at a
     /// time (the reference reducer's path; the same bits as a lane of a row).
     fn pair_cost(&mut self, weights: &[f64], i: usize, j: usize) -> f64 {
-        let lij = self.merged_log_det(weights[i], weights[j], i, j);
-        cost_of(weights[i] + weights[j], lij, self.own[i], self.own[j])
+        let (wi, wj) = (weights[i], weights[j]);
+        let lij = self.merged_log_det(wi, wj, i, j);
+        self.cost_from(wi, wj, lij, i, j)
     }
 
     /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`.
     fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
         let (r, (ms, cs)) = (self.range.r, strides(self.range.r));
+        let w = wi + wj;
+        let (a, b) = (wi / w, wj / w);
         let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
         let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
+        let delta = self.range.delta;
         macro_rules! one {
             ($r:literal, $p:literal) => {{
                 // All eight lanes compute this one pair; lane 0 is taken.
                 let simd = pulp::Scalar512b;
                 let load = |e: usize| Lanes::splat(simd, if e < $r { mj[e] } else { sj[e - $r] });
-                let terms = weight_terms(Lanes::splat(simd, wi), Lanes::splat(simd, wj));
-                merged_log_det_lanes::<_, $r, $p>(terms, fixed(mi), fixed(si), load).to_array()[0]
+                let ab = (Lanes::splat(simd, a), Lanes::splat(simd, b));
+                merged_log_det_lanes::<_, $r, $p>(ab, fixed(mi), fixed(si), load, delta).to_array()[0]
             }};
         }
         match r {
@@ -74,7 +84,7 @@ impl Reducer {
             6 => one!(6, 21),
             7 => one!(7, 28),
             8 => one!(8, 36),
-            _ => merged_log_det_dyn(WeightedPair { r, wi, wj, mi, mj, si, sj }, &mut self.scratch_c),
+            _ => merged_log_det_dyn(PackedPair { r, a, b, mi, mj, si, sj }, delta, &mut self.scratch_c),
         }
     }
 }
