@@ -1,7 +1,12 @@
 //! The brute-force reference reducer and the property tests that hold the cached
 //! reducer to it (compiled for tests only).
 
+use super::cost::{PackedPair, cost_of, merged_log_det_dyn, merged_log_det_lanes, strides};
+use super::lanes::{Lanes, fixed};
+use super::options::flatten;
 use super::*;
+use crate::error::Result;
+use crate::gaussian::Gaussian;
 use proptest::prelude::*;
 
 /// Reference reduction that recomputes every pair cost before every merge: `O(n^3)`
@@ -16,11 +21,11 @@ fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOp
     let mut r = Reducer::new(components[0].dim());
     let n = w.len();
     r.prepare(&w, &means, &covs);
-    while r.active_count > options.max_components {
+    while r.table.active_count > options.max_components {
         let mut best: Option<(f64, usize, usize)> = None;
         for i in 0..n {
             for j in i + 1..n {
-                if r.active[i] && r.active[j] {
+                if r.table.active[i] && r.table.active[j] {
                     let c = r.pair_cost(&w, i, j);
                     if best.is_none_or(|(bc, _, _)| c < bc) {
                         best = Some((c, i, j));
@@ -55,16 +60,19 @@ impl Reducer {
 
     /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`.
     fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
-        let (r, (ms, cs)) = (self.r, self.strides());
+        let (r, (ms, cs)) = (self.range.r, strides(self.range.r));
         let w = wi + wj;
         let (a, b) = (wi / w, wj / w);
         let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
         let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
-        let delta = self.delta;
+        let delta = self.range.delta;
         macro_rules! one {
             ($r:literal, $p:literal) => {{
-                let load = |e: usize| Lanes([if e < $r { mj[e] } else { sj[e - $r] }]);
-                merged_log_det_lanes::<$r, $p, 1>(Lanes([a]), Lanes([b]), fixed(mi), fixed(si), load, delta)[0]
+                // All eight lanes compute this one pair; lane 0 is taken.
+                let simd = pulp::Scalar512b;
+                let load = |e: usize| Lanes::splat(simd, if e < $r { mj[e] } else { sj[e - $r] });
+                let ab = (Lanes::splat(simd, a), Lanes::splat(simd, b));
+                merged_log_det_lanes::<_, $r, $p>(ab, fixed(mi), fixed(si), load, delta).to_array()[0]
             }};
         }
         match r {
@@ -126,6 +134,51 @@ proptest! {
     fn cached_reducer_matches_brute_force_in_6d_over_several_lane_blocks((w, c) in components(17..34, 6), target in 1usize..12) {
         // Rows span several lane blocks and the column layout is compacted after every
         // merge; the result must still be the brute-force reducer's, bit for bit.
+        let opts = ReduceOptions::new(target);
+        let fast = reduce(&w, &c, &opts).unwrap();
+        let slow = reduce_reference(&w, &c, &opts).unwrap();
+        prop_assert_eq!(fast.merges, slow.merges);
+        prop_assert_eq!(fast.weights, slow.weights);
+        prop_assert_eq!(fast.components, slow.components);
+    }
+
+    #[test]
+    fn cached_reducer_matches_brute_force_in_8d_and_above_the_fixed_kernels(
+        (w, c) in components(9..24, 8),
+        (w10, c10) in components(3..12, 10),
+        target in 1usize..8,
+    ) {
+        // Eight dimensions: the largest fixed-size kernel; ten: the one-pair path.
+        for (w, c) in [(w, c), (w10, c10)] {
+            let opts = ReduceOptions::new(target.min(c.len() - 1));
+            let fast = reduce(&w, &c, &opts).unwrap();
+            let slow = reduce_reference(&w, &c, &opts).unwrap();
+            prop_assert_eq!(fast.merges, slow.merges);
+            prop_assert_eq!(fast.components, slow.components);
+        }
+    }
+
+    #[test]
+    fn cached_reducer_matches_brute_force_with_twins_and_zero_weights(
+        (w, c) in components(6..30, 4),
+        twins in prop::collection::vec((0usize..30, 0usize..30), 1..8),
+        zeros in prop::collection::vec(0usize..30, 0..4),
+        target in 1usize..6,
+    ) {
+        // Copies of components tie exactly (cost zero), and a zero weight merges at
+        // cost zero into anything: the tie-break and the cached rows that lose their
+        // best partner (stale rows) are exercised on every step.
+        let (mut w, mut c) = (w, c);
+        for (a, b) in twins {
+            let (a, b) = (a % c.len(), b % c.len());
+            c[b] = c[a].clone();
+            w[b] = w[a];
+        }
+        for z in zeros {
+            let z = z % w.len();
+            w[z] = 0.0;
+        }
+        prop_assume!(w.iter().sum::<f64>() > 0.0);
         let opts = ReduceOptions::new(target);
         let fast = reduce(&w, &c, &opts).unwrap();
         let slow = reduce_reference(&w, &c, &opts).unwrap();
