@@ -76,7 +76,8 @@ impl CommonRange {
         // `values` serves as the offsets' scratch until the eigen-decomposition.
         let da = &mut *values;
         tc.fill(0.0);
-        total_covariance(weights, means, covs, d, total, shift, da, tc, false);
+        let set = ComponentSet { weights, means, covs, d, total };
+        total_covariance(&set, shift, da, tc, false);
         if linalg::cholesky(tc, d, factor) {
             self.projected = false;
             self.r = d;
@@ -84,7 +85,7 @@ impl CommonRange {
             self.delta = COST_REGULARISATION * max_diag;
             return;
         }
-        total_covariance(weights, means, covs, d, total, shift, da, tc, true);
+        total_covariance(&set, shift, da, tc, true);
         linalg::symmetric_eigen_into(tc, d, factor, vectors, values);
         let max = values.iter().copied().fold(0.0f64, f64::max);
         self.projected = true;
@@ -128,20 +129,21 @@ impl CommonRange {
     }
 }
 
+/// The components a common range is chosen for (flat, row-major) and their total weight.
+#[derive(Clone, Copy)]
+struct ComponentSet<'a> {
+    weights: &'a [f64],
+    means: &'a [f64],
+    covs: &'a [f64],
+    d: usize,
+    total: f64,
+}
+
 /// Adds the law-of-total-covariance terms `p_k (S_k + dm_k dm_k^T)` (`p_k = w_k /
 /// total`, `dm_k` the mean's offset from the first mean, less `shift`) to `tc`: its
 /// lower triangle, or its strict upper triangle if `upper`. `da` is a scratch of `d`.
-fn total_covariance(
-    weights: &[f64],
-    means: &[f64],
-    covs: &[f64],
-    d: usize,
-    total: f64,
-    shift: &[f64],
-    da: &mut [f64],
-    tc: &mut [f64],
-    upper: bool,
-) {
+fn total_covariance(set: &ComponentSet<'_>, shift: &[f64], da: &mut [f64], tc: &mut [f64], upper: bool) {
+    let ComponentSet { weights, means, covs, d, total } = *set;
     let da = &mut da[..d];
     for (k, &w) in weights.iter().enumerate() {
         let p = w / total;

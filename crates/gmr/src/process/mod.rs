@@ -31,6 +31,7 @@
 //! processes (the independent model, factor counts, factor priors, white or AR(1)
 //! remainder) by their held-out log score across trials ([`ProcessReport`]).
 
+mod factor_em;
 mod fit;
 #[cfg(feature = "serde")]
 mod json;

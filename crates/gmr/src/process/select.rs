@@ -1,7 +1,8 @@
 //! Choosing the input process: candidates scored by their held-out log score across
 //! trials (k-fold over trials), the winner refitted on every trial.
 
-use super::fit::{FactorFit, Knots, PrincipalStart, Residuals, fit_factors, remainder_ar};
+use super::factor_em::fit_factors;
+use super::fit::{FactorFit, Knots, PrincipalStart, Residuals, remainder_ar};
 use super::score::{PriorComponent, Remainder, independent_integral_score, integral_log_score};
 use super::trials::Trials;
 use super::{InputProcess, LatentProcess, LatentProcessParts};

@@ -1,0 +1,365 @@
+//! The factor model's EM: each trial's posterior of its factors (E-step), then the
+//! knots' loadings (block-tridiagonal normal equations) and remainder variances.
+
+use super::fit::{FactorFit, Knots, MIN_VARIANCE, PrincipalStart, ResidualTrial, Residuals, at_row};
+use crate::error::GmrError;
+use gmm_core::linalg::{cholesky, invert_lower, solve_block_tridiagonal};
+/// Every fitted row's `Lambda(t_k)` (`m x r`) and `psi(t_k)` (`m`), computed once per
+/// EM half-step and shared by the steps that read them.
+struct RowModel {
+    lam: Vec<f64>,
+    psi: Vec<f64>,
+}
+
+impl RowModel {
+    fn new(rows: usize, m: usize, r: usize) -> Self {
+        RowModel { lam: vec![0.0; rows * m * r], psi: vec![0.0; rows * m] }
+    }
+
+    fn update(&mut self, fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize) {
+        let r = fit.r;
+        for (k, &h) in hats.iter().enumerate() {
+            let (lam, psi) = (&mut self.lam[k * m * r..(k + 1) * m * r], &mut self.psi[k * m..(k + 1) * m]);
+            at_row(fit, m, h, g, lam, psi);
+        }
+    }
+
+    /// Only `psi(t_k)`, when the loadings have not changed.
+    fn update_variance(&mut self, fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize) {
+        for (psi, &(i, w)) in self.psi.chunks_exact_mut(m).zip(hats) {
+            let j = (i + 1).min(g - 1);
+            let (va, vb) = (&fit.variance[i * m..(i + 1) * m], &fit.variance[j * m..(j + 1) * m]);
+            for ((out, a), b) in psi.iter_mut().zip(va).zip(vb) {
+                *out = ((1.0 - w) * a + w * b).max(MIN_VARIANCE);
+            }
+        }
+    }
+}
+
+/// Fits the factor model with `r` factors to the trials `subset` by `iterations` EM
+/// steps, from the principal-component `start` of the same trials (deterministic).
+pub(crate) fn fit_factors(
+    res: &Residuals,
+    subset: &[usize],
+    knots: &Knots,
+    r: usize,
+    iterations: usize,
+    start: &PrincipalStart,
+) -> Result<FactorFit, GmrError> {
+    let (m, g) = (res.m, knots.len());
+    // All fitted rows in order, and where each trial's rows begin.
+    let mut hats = Vec::new();
+    let mut first = Vec::with_capacity(subset.len() + 1);
+    for &j in subset {
+        first.push(hats.len());
+        hats.extend(res.trials[j].times.iter().map(|&t| knots.hat(t)));
+    }
+    first.push(hats.len());
+    let mut fit = FactorFit {
+        r,
+        loadings: start.loadings(r),
+        variance: vec![1.0; g * m],
+        post_mean: vec![vec![0.0; r]; subset.len()],
+        post_cov: vec![vec![0.0; r * r]; subset.len()],
+        post_inv_chol: vec![vec![0.0; r * r]; subset.len()],
+    };
+    let em = Em { res, subset, hats: &hats, first: &first, m, g };
+    let mut rows = RowModel::new(hats.len(), m, r);
+    rows.update(&fit, &hats, m, g);
+    em.update_variance(&mut fit, true);
+    for _ in 0..iterations {
+        // The loadings are as the last update left them; only the variance moved.
+        rows.update_variance(&fit, &hats, m, g);
+        em.posteriors(&rows, &mut fit)?;
+        if r > 0 {
+            em.update_loadings(&rows, &mut fit)?;
+            rows.update(&fit, &hats, m, g);
+        }
+        em.update_variance(&mut fit, false);
+    }
+    rows.update_variance(&fit, &hats, m, g);
+    em.posteriors(&rows, &mut fit)?;
+    Ok(fit)
+}
+
+/// The fixed inputs of the EM steps.
+struct Em<'a> {
+    res: &'a Residuals,
+    subset: &'a [usize],
+    /// Every fitted row's hat weights, trial after trial.
+    hats: &'a [(usize, f64)],
+    /// Trial `s`'s rows are `first[s]..first[s + 1]`.
+    first: &'a [usize],
+    m: usize,
+    g: usize,
+}
+
+impl Em<'_> {
+    /// Trial `s` of the subset, and the index of its first row.
+    fn trial(&self, s: usize) -> (&ResidualTrial, usize) {
+        (&self.res.trials[self.subset[s]], self.first[s])
+    }
+
+    /// E-step: each trial's posterior of `f`, `N((I + H)^-1 g, (I + H)^-1)`.
+    fn posteriors(&self, rows: &RowModel, fit: &mut FactorFit) -> Result<(), GmrError> {
+        let (m, r) = (self.m, fit.r);
+        if r == 0 {
+            return Ok(());
+        }
+        let (mut prec, mut l) = (vec![0.0; r * r], vec![0.0; r * r]);
+        let mut rhs = vec![0.0; r];
+        for s in 0..self.subset.len() {
+            let (trial, base) = self.trial(s);
+            prec.fill(0.0);
+            rhs.fill(0.0);
+            for a in 0..r {
+                prec[a * r + a] = 1.0;
+            }
+            let len = trial.times.len();
+            let lams = rows.lam[base * m * r..(base + len) * m * r].chunks_exact(r);
+            let rest = rows.psi[base * m..(base + len) * m].iter().zip(&trial.eps[..len * m]);
+            for (lam, (psi, eps)) in lams.zip(rest) {
+                let inv = 1.0 / psi;
+                let e = eps * inv;
+                for (a, &l) in lam.iter().enumerate() {
+                    rhs[a] += l * e;
+                    let la = l * inv;
+                    for (p, &lb) in prec[a * r..=a * r + a].iter_mut().zip(&lam[..=a]) {
+                        *p += la * lb;
+                    }
+                }
+            }
+            for a in 0..r {
+                for b in 0..a {
+                    prec[b * r + a] = prec[a * r + b];
+                }
+            }
+            if !cholesky(&prec, r, &mut l) {
+                return Err(GmrError::TooLittleData("the factor posterior is not positive definite".into()));
+            }
+            let inv_l = &mut fit.post_inv_chol[s];
+            invert_lower(&l, r, inv_l);
+            let cov = &mut fit.post_cov[s];
+            for a in 0..r {
+                for b in 0..r {
+                    cov[a * r + b] = (a.max(b)..r).map(|k| inv_l[k * r + a] * inv_l[k * r + b]).sum();
+                }
+            }
+            let mean = &mut fit.post_mean[s];
+            for a in 0..r {
+                mean[a] = (0..r).map(|b| cov[a * r + b] * rhs[b]).sum();
+            }
+        }
+        Ok(())
+    }
+
+    /// M-step for the loadings: per input, the normal equations in the knots' loadings
+    /// are block-tridiagonal (a row touches two neighbouring knots).
+    fn update_loadings(&self, rows: &RowModel, fit: &mut FactorFit) -> Result<(), GmrError> {
+        let (m, g, r) = (self.m, self.g, fit.r);
+        let rr = r * r;
+        let mut diag = vec![0.0; m * g * rr];
+        let mut lower = vec![0.0; m * g.saturating_sub(1) * rr];
+        let mut rhs = vec![0.0; m * g * r];
+        // Per trial: the scalar sums of w_i w_j / psi for each knot pair, then times E[f f^T].
+        let mut sd = vec![0.0; m * g];
+        let mut sl = vec![0.0; m * g];
+        let mut eff = vec![0.0; rr];
+        let tri_index: Vec<(usize, usize)> = (0..r).flat_map(|a| (0..=a).map(move |b| (a, b))).collect();
+        let nt = tri_index.len();
+        let mut tri = vec![0.0; nt];
+        let mut diag_tri = vec![0.0; m * g * nt];
+        let mut lower_tri = vec![0.0; m * g.saturating_sub(1) * nt];
+        for s in 0..self.subset.len() {
+            let (trial, base) = self.trial(s);
+            sd.fill(0.0);
+            sl.fill(0.0);
+            let mu = &fit.post_mean[s];
+            for k in 0..trial.times.len() {
+                let (i, w) = self.hats[base + k];
+                let i1 = (i + 1).min(g - 1);
+                for d in 0..m {
+                    let inv = 1.0 / rows.psi[(base + k) * m + d];
+                    let e = trial.eps[k * m + d] * inv;
+                    let (wa, wb) = (1.0 - w, w);
+                    if i1 != i {
+                        sd[d * g + i] += wa * wa * inv;
+                        sd[d * g + i1] += wb * wb * inv;
+                        sl[d * g + i] += wa * wb * inv;
+                        for a in 0..r {
+                            rhs[(d * g + i) * r + a] += wa * e * mu[a];
+                            rhs[(d * g + i1) * r + a] += wb * e * mu[a];
+                        }
+                    } else {
+                        sd[d * g + i] += inv;
+                        for a in 0..r {
+                            rhs[(d * g + i) * r + a] += e * mu[a];
+                        }
+                    }
+                }
+            }
+            let cov = &fit.post_cov[s];
+            for a in 0..r {
+                for b in 0..r {
+                    eff[a * r + b] = cov[a * r + b] + mu[a] * mu[b];
+                }
+            }
+            // E[f f^T] is symmetric, and so is every block it is summed into: the lower
+            // triangles (packed in `tri`) carry all of it.
+            for (t, (a, b)) in tri.iter_mut().zip(tri_index.iter()) {
+                *t = eff[a * r + b];
+            }
+            for d in 0..m {
+                for i in 0..g {
+                    let (vd, vl) = (sd[d * g + i], sl[d * g + i]);
+                    if vd != 0.0 {
+                        let block = &mut diag_tri[(d * g + i) * nt..(d * g + i + 1) * nt];
+                        for (out, t) in block.iter_mut().zip(&tri) {
+                            *out += vd * t;
+                        }
+                    }
+                    if vl != 0.0 {
+                        let block = &mut lower_tri[(d * (g - 1) + i) * nt..(d * (g - 1) + i + 1) * nt];
+                        for (out, t) in block.iter_mut().zip(&tri) {
+                            *out += vl * t;
+                        }
+                    }
+                }
+            }
+        }
+        unpack_symmetric(&diag_tri, &tri_index, r, &mut diag);
+        unpack_symmetric(&lower_tri, &tri_index, r, &mut lower);
+        for d in 0..m {
+            // A ridge keeps knots without data (outside a fold's time range) solvable:
+            // their loadings go to zero.
+            let dg = &mut diag[d * g * rr..(d + 1) * g * rr];
+            let scale = (0..g).map(|i| (0..r).map(|a| dg[i * rr + a * r + a]).fold(0.0, f64::max)).fold(0.0, f64::max);
+            for i in 0..g {
+                for a in 0..r {
+                    dg[i * rr + a * r + a] += 1e-9 * scale.max(1.0);
+                }
+            }
+            let lw = &mut lower[d * g.saturating_sub(1) * rr..(d + 1) * g.saturating_sub(1) * rr];
+            let b = &mut rhs[d * g * r..(d + 1) * g * r];
+            if !solve_block_tridiagonal(dg, lw, r, g, b) {
+                return Err(GmrError::TooLittleData("the loadings' normal equations are singular".into()));
+            }
+            for i in 0..g {
+                for a in 0..r {
+                    fit.loadings[(i * m + d) * r + a] = b[i * r + a];
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// M-step for the remainder variance at each knot: the hat-weighted mean of the
+    /// expected squared residual. With `raw`, of the residuals themselves (the start).
+    fn update_variance(&self, fit: &mut FactorFit, raw: bool) {
+        let (m, g, r) = (self.m, self.g, fit.r);
+        let mut num = vec![0.0; g * m];
+        let mut den = vec![0.0; g];
+        // Per knot and input: Lambda_i^T mu, and L^-1 Lambda_i; per knot pair (i, i + 1)
+        // the inner products of the latter. A row's loadings interpolate two knots', so
+        // its fitted value and spread lam^T cov lam = |L^-1 lam|^2 follow from these.
+        let mut forms = KnotForms::new(g, m, r);
+        for s in 0..self.subset.len() {
+            let (trial, base) = self.trial(s);
+            let len = trial.times.len();
+            let use_model = !raw && r > 0;
+            if use_model {
+                let (lo, hi) = (self.hats[base].0, (self.hats[base + len - 1].0 + 1).min(g - 1));
+                forms.update(fit, m, s, lo..=hi);
+            }
+            for k in 0..len {
+                let (i, w) = self.hats[base + k];
+                let i1 = (i + 1).min(g - 1);
+                let (wa, wb) = (1.0 - w, w);
+                den[i] += wa;
+                den[i1] += wb;
+                for d in 0..m {
+                    let eps = trial.eps[k * m + d];
+                    let e2 = if use_model {
+                        let (a, b) = (i * m + d, i1 * m + d);
+                        let spread =
+                            wa * wa * forms.q_self[a] + 2.0 * wa * wb * forms.q_next[a] + wb * wb * forms.q_self[b];
+                        (eps - (wa * forms.fitted[a] + wb * forms.fitted[b])).powi(2) + spread
+                    } else {
+                        eps * eps
+                    };
+                    num[i * m + d] += wa * e2;
+                    num[i1 * m + d] += wb * e2;
+                }
+            }
+        }
+        // Knots without data take the nearest knot's variance that has some.
+        let with_data: Vec<usize> = (0..g).filter(|&i| den[i] > 0.0).collect();
+        for i in 0..g {
+            let src = *with_data.iter().min_by_key(|&&k| k.abs_diff(i)).expect("the trials have rows");
+            for d in 0..m {
+                fit.variance[i * m + d] = (num[src * m + d] / den[src]).max(MIN_VARIANCE);
+            }
+        }
+    }
+}
+
+/// Per knot `i` and input `d`, for one trial's posterior `N(mu, cov)`, `cov = L^-T L^-1`:
+/// `fitted = Lambda_id^T mu`, `v = L^-1 Lambda_id`, `q_self = |v_id|^2` and `q_next =
+/// v_id . v_(i+1)d` (the last knot pairs with itself). A row's loadings interpolate two
+/// knots', so its fitted value and spread `lam^T cov lam = |L^-1 lam|^2` follow from these
+/// at a fraction of the cost of forming them row by row.
+struct KnotForms {
+    fitted: Vec<f64>,
+    v: Vec<f64>,
+    q_self: Vec<f64>,
+    q_next: Vec<f64>,
+}
+
+impl KnotForms {
+    fn new(g: usize, m: usize, r: usize) -> Self {
+        KnotForms {
+            fitted: vec![0.0; g * m],
+            v: vec![0.0; g * m * r],
+            q_self: vec![0.0; g * m],
+            q_next: vec![0.0; g * m],
+        }
+    }
+
+    /// The forms of trial `s` at the knots `range` (the others keep stale values).
+    fn update(&mut self, fit: &FactorFit, m: usize, s: usize, range: std::ops::RangeInclusive<usize>) {
+        let r = fit.r;
+        let (mu, inv_l) = (&fit.post_mean[s], &fit.post_inv_chol[s]);
+        for i in range.clone() {
+            for d in 0..m {
+                let at = i * m + d;
+                let lam = &fit.loadings[at * r..(at + 1) * r];
+                self.fitted[at] = lam.iter().zip(mu).map(|(l, u)| l * u).sum();
+                let out = &mut self.v[at * r..(at + 1) * r];
+                for (a, (o, row)) in out.iter_mut().zip(inv_l.chunks_exact(r)).enumerate() {
+                    *o = row[..=a].iter().zip(lam).map(|(x, y)| x * y).sum();
+                }
+                self.q_self[at] = out.iter().map(|x| x * x).sum();
+            }
+        }
+        let (lo, hi) = (*range.start(), *range.end());
+        for i in lo..=hi {
+            let j = if i < hi { i + 1 } else { i };
+            for d in 0..m {
+                let (a, b) = (i * m + d, j * m + d);
+                let (va, vb) = (&self.v[a * r..(a + 1) * r], &self.v[b * r..(b + 1) * r]);
+                self.q_next[a] = va.iter().zip(vb).map(|(x, y)| x * y).sum();
+            }
+        }
+    }
+}
+
+/// Writes the packed lower triangles `tri` (`nt` entries each, in `index` order) out
+/// as full symmetric `r x r` blocks into `full`.
+fn unpack_symmetric(tri: &[f64], index: &[(usize, usize)], r: usize, full: &mut [f64]) {
+    for (packed, block) in tri.chunks_exact(index.len().max(1)).zip(full.chunks_exact_mut((r * r).max(1))) {
+        for (&v, &(a, b)) in packed.iter().zip(index) {
+            block[a * r + b] = v;
+            block[b * r + a] = v;
+        }
+    }
+}
