@@ -50,7 +50,8 @@ fn fit_reports_the_bad_line() {
 /// least as good as scikit-learn-style k-means on the raw data.
 ///
 /// `fixtures/model_m3.json` is `hilcps fit --data fixtures/pilot_train.csv --columns
-/// t,alpha,thrust --components 3 --output fixtures/model_m3.json`. The good optimum,
+/// t,alpha,thrust --components 3 --input-model independent --output
+/// fixtures/model_m3.json` (the paper's model: the same mixture, no input process). The good optimum,
 /// 2.214362 nats/sample, is scikit-learn's best of 20 standardised k-means fits
 /// (`fixtures/scale_trap.py`, recorded in `fixtures/README.md`).
 #[test]

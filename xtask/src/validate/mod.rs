@@ -334,8 +334,9 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
     let _ = writeln!(
         s,
         "Written by `cargo xtask validate` ({} samples a scenario, seed {}, {:.0} s). The analytic\n\
-         mixture against model-consistent Monte-Carlo (inputs drawn independently from P(u | t_k)\n\
-         each step). **Strict** checks are exact claims (merges preserve moments): {} tests,\n\
+         mixture against model-consistent Monte-Carlo (inputs drawn from the scenario's input\n\
+         process: independently from P(u | t_k) each step, or the latent process's trajectory).\n\
+         **Strict** checks are exact claims (merges preserve moments): {} tests,\n\
          Bonferroni-corrected to a family-wise level of {} (each at {:.2e}). **Approximate** checks\n\
          measure the shape after reduction and fail only beyond the bounds: KS distance <= {KS_BOUND},\n\
          HDR coverage within 3 SE + {HDR_SLACK}, collision probability within the Bonferroni Wilson\n\
