@@ -1,6 +1,8 @@
 //! `cargo xtask`: the project's automation, in Rust so that it runs wherever cargo does.
 //!
-//! - `cargo xtask test`: everything CI checks about behaviour (layers, then the tests).
+//! - `cargo xtask test`: everything CI checks about behaviour (layers, then the tests,
+//!   the Python module's included).
+//! - `cargo xtask python`: only the Python module's tests (see `python`).
 //! - `cargo xtask layers`: fails when a crate depends on one at or above it in the stack.
 //! - `cargo xtask bench [NAME...]`: runs criterion benchmarks, writes `target/bench/results.json`.
 //! - `cargo xtask fixtures [--check]`: writes (or checks) the synthetic pilot logs under `fixtures/`.
@@ -9,6 +11,7 @@
 mod bench;
 mod fixtures;
 mod layers;
+mod python;
 mod validate;
 
 use std::process::{Command, ExitCode};
@@ -18,11 +21,12 @@ fn main() -> ExitCode {
     let result = match args.first().map(String::as_str) {
         Some("layers") => layers::run(),
         Some("test") => test(),
+        Some("python") => python::test(),
         Some("bench") => bench::run(&args[1..]),
         Some("fixtures") => fixtures::run(&args[1..]),
         Some("validate") => validate::run(&args[1..]),
         _ => Err(String::from(
-            "usage: cargo xtask <command>\n  test          layer check and the workspace tests\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n  fixtures [--check]  write (or check) the pilot fixtures\n  validate [--quick] [--samples N] [--seed S] [--figures DIR]\n                analytic prediction vs Monte-Carlo, calibration, figures\n",
+            "usage: cargo xtask <command>\n  test          layer check, the workspace tests, the Python module's tests\n  python        only the Python module's tests (venv in target/pyenv)\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n  fixtures [--check]  write (or check) the pilot fixtures\n  validate [--quick] [--samples N] [--seed S] [--figures DIR]\n                analytic prediction vs Monte-Carlo, calibration, figures\n",
         )),
     };
     match result {
@@ -35,13 +39,14 @@ fn main() -> ExitCode {
 }
 
 /// The project's test command: the layer check, the fixture check, every test of the
-/// workspace, then the quick validation suite.
+/// workspace, the quick validation suite, then the Python module's tests.
 fn test() -> Result<(), String> {
     layers::run()?;
     fixtures::run(&[String::from("--check")])?;
     cargo(&["test", "--workspace", "--all-targets"])?;
     cargo(&["test", "--workspace", "--doc"])?;
-    validate::run(&[String::from("--quick")])
+    validate::run(&[String::from("--quick")])?;
+    python::test()
 }
 
 /// Runs `cargo ARGS` in the workspace root, failing on a non-zero exit.
