@@ -8,7 +8,7 @@
 
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyMemoryError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyDict;
@@ -143,4 +143,17 @@ pub fn seed_or_fresh(py: Python<'_>, seed: Option<u64>) -> PyResult<u64> {
         Some(s) => Ok(s),
         None => py.import("secrets")?.getattr("randbits")?.call1((64,))?.extract(),
     }
+}
+
+/// A zeroed buffer of `rows x cols` values: `ValueError` when the size overflows and
+/// `MemoryError` when it cannot be allocated (Rust would otherwise abort the process).
+pub fn zeroed(rows: usize, cols: usize, what: &str) -> PyResult<Vec<f64>> {
+    let len = rows
+        .checked_mul(cols)
+        .filter(|&n| n <= isize::MAX as usize / std::mem::size_of::<f64>())
+        .ok_or_else(|| PyValueError::new_err(format!("{what}: {rows} x {cols} values are too many")))?;
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| PyMemoryError::new_err(format!("{what}: cannot allocate {len} values")))?;
+    v.resize(len, 0.0);
+    Ok(v)
 }

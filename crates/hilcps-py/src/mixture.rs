@@ -1,9 +1,9 @@
 //! `hilcps.Mixture`: gmm-core's [`Mixture`] with numpy arrays in and out.
 
-use crate::convert::{F64Array, array1, array2, array3, points, seed_or_fresh, shape_text, value_error};
+use crate::convert::{F64Array, array1, array2, array3, points, seed_or_fresh, shape_text, value_error, zeroed};
 use gmm_core::linalg::{LN_2PI, log_sum_exp, solve_lower_in_place};
 use gmm_core::{BoxRegion, Mixture, ReduceOptions};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyMemoryError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use rand::{RngExt, SeedableRng};
@@ -194,9 +194,9 @@ impl PyMixture {
             .enumerate()
             .map(|(c, g)| g.log_det().map_err(|_| PyValueError::new_err(format!("component {c} is singular"))))
             .collect::<PyResult<Vec<f64>>>()?;
-        let out = py.detach(|| {
+        let mut out = zeroed(n, k, "responsibilities")?;
+        let out = py.detach(move || {
             let d = self.inner.dim();
-            let mut out = vec![0.0; n * k];
             let mut z = vec![0.0; d];
             for (x, row) in values.chunks_exact(d).zip(out.chunks_exact_mut(k)) {
                 self.weighted_log_densities(x, &log_dets, &mut z, row);
@@ -224,10 +224,13 @@ impl PyMixture {
         let n = count(n_samples, 0, "n_samples")?;
         let seed = seed_or_fresh(py, random_state)?;
         let d = self.inner.dim();
-        let (out, labels) = py.detach(|| {
+        let mut out = zeroed(n, d, "sample")?;
+        let mut labels: Vec<i64> = Vec::new();
+        if return_labels {
+            labels.try_reserve_exact(n).map_err(|_| PyMemoryError::new_err("sample: cannot allocate the labels"))?;
+        }
+        let (out, labels) = py.detach(move || {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            let mut out = vec![0.0; n * d];
-            let mut labels = Vec::with_capacity(if return_labels { n } else { 0 });
             let mut z = vec![0.0; d];
             let (weights, comps) = (self.inner.weights(), self.inner.components());
             for row in out.chunks_exact_mut(d) {

@@ -227,3 +227,11 @@ def test_help_shows_the_docstrings():
     assert "Runnalls" in hilcps.Mixture.reduce.__doc__
     assert "Gaussian mixture" in hilcps.Mixture.__doc__
     assert "log-sum-exp" in hilcps.Mixture.logpdf.__doc__
+
+
+def test_sizes_that_cannot_be_allocated_raise_instead_of_aborting():
+    m = mix2()
+    with pytest.raises(ValueError, match="too many"):
+        m.sample(2**62)
+    with pytest.raises(MemoryError):
+        m.sample(2**58)

@@ -109,3 +109,10 @@ def test_bad_inputs_raise_value_error(tmp_path):
         hilcps.Model(two_d, columns=["t", "a", "b"])
     with pytest.raises(ValueError, match="\"input_process\""):
         hilcps.Model.from_json(json.dumps({**json.loads(MODEL.read_text()), "input_process": {"kind": "x"}}))
+
+
+def test_an_absurd_horizon_raises_instead_of_overflowing():
+    with pytest.raises(ValueError, match="too many"):
+        hilcps.simulate(samples=1, uniform_inputs=True, horizon=1e300)
+    with pytest.raises(ValueError, match="too many"):
+        hilcps.predict(MODEL, horizon=1e300)
