@@ -57,5 +57,8 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(predict::predict, m)?)?;
     m.add_function(wrap_pyfunction!(predict::simulate, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // "release" for an optimised wheel (pip install), "dev" for `maturin develop` with
+    // debug assertions: the benchmark script refuses the latter.
+    m.add("_BUILD_PROFILE", if cfg!(debug_assertions) { "dev" } else { "release" })?;
     Ok(())
 }
