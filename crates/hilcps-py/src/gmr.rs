@@ -9,6 +9,10 @@ use pyo3::exceptions::{PyIndexError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
+/// Batches at least this large go through gmr's `condition_many` (parallel from 2048
+/// values with its rayon feature); smaller ones reuse one buffer.
+const PARALLEL_MIN: usize = 2048;
+
 /// A joint mixture prepared for conditioning on fixed dimensions (GMR).
 ///
 /// Conditioner(mixture, given_dims, clamp=None)
@@ -65,13 +69,26 @@ impl PyConditioner {
         let gmr = &self.inner;
         let (weights, means, mean, covariance) = py
             .detach(|| -> Result<_, gmr::GmrError> {
-                let conds = gmr.condition_many(xs)?;
                 let (mut weights, mut means) = (Vec::with_capacity(n * k), Vec::with_capacity(n * k * q));
                 let (mut mean, mut covariance) = (vec![0.0; n * q], vec![0.0; n * q * q]);
-                for (i, c) in conds.iter().enumerate() {
+                let mut keep = |i: usize, c: &gmr::Conditional| {
                     weights.extend_from_slice(&c.weights);
                     means.extend_from_slice(&c.means);
                     gmr.moments_into(c, &mut mean[i * q..(i + 1) * q], &mut covariance[i * q * q..(i + 1) * q * q]);
+                };
+                if n >= PARALLEL_MIN {
+                    // gmr's batch (in parallel), one conditional a value.
+                    for (i, c) in gmr.condition_many(xs)?.iter().enumerate() {
+                        keep(i, c);
+                    }
+                } else {
+                    // One reused conditional: no allocation a value (the same arithmetic).
+                    let mut c = gmr::Conditional { weights: vec![0.0; k], means: vec![0.0; k * q] };
+                    let mut scratch = vec![0.0; p];
+                    for (i, x) in xs.chunks_exact(p).enumerate() {
+                        gmr.condition_into(x, &mut scratch, &mut c)?;
+                        keep(i, &c);
+                    }
                 }
                 Ok((weights, means, mean, covariance))
             })

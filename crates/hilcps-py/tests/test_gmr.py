@@ -128,3 +128,13 @@ def test_bad_conditioning_raises_value_error():
     singular = hilcps.Mixture([1.0], [[0.0, 0.0]], [[[0.0, 0.0], [0.0, 1.0]]])
     with pytest.raises(ValueError, match="singular"):
         hilcps.Conditioner(singular, [0])
+
+
+def test_large_batches_give_the_same_bits():
+    # From 2048 values gmr's parallel batch is used; below, one reused buffer.
+    ts = np.linspace(-1.0, 6.0, 3000)
+    prepared = hilcps.Conditioner(model(), [0])
+    whole = prepared.condition(ts)
+    parts = [prepared.condition(ts[i:i + 1000]) for i in range(0, 3000, 1000)]
+    for field in ("weights", "means", "mean", "covariance"):
+        assert getattr(whole, field).tobytes() == np.concatenate([getattr(p, field) for p in parts]).tobytes()
