@@ -13,7 +13,7 @@
 //! | Python | Rust |
 //! | --- | --- |
 //! | `Mixture` | [`gmm_core::Mixture`]: densities, sampling, marginals, Runnalls' reduction, box probabilities, ISE, JSON |
-//! | `Conditioner`, `condition`, `Conditionals` | [`gmr::Conditioner`]: GMR batched over values |
+//! | `Conditioner`, `condition`, `Conditionals` | [`::gmr::Conditioner`]: GMR batched over values |
 //! | `GaussianMixture` (Python), `_fit_gmm` | [`gmm_em::GmmParams`]: EM |
 //! | `Scenario`, `Model`, `predict`, `simulate` | [`hilcps_dynamics::Scenario`], [`reach_predict`] |
 //!

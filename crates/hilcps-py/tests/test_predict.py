@@ -116,3 +116,15 @@ def test_an_absurd_horizon_raises_instead_of_overflowing():
         hilcps.simulate(samples=1, uniform_inputs=True, horizon=1e300)
     with pytest.raises(ValueError, match="too many"):
         hilcps.predict(MODEL, horizon=1e300)
+
+
+def test_postcard_models_load_as_the_cli_writes_them(cli, tmp_path):
+    path = tmp_path / "model.postcard"
+    cli("reduce", "--input", MODEL, "--max-components", 2, "--output", path)
+    m = hilcps.Model.load(path)
+    assert m.input_process == "independent" and m.columns is None
+    assert m.mixture == hilcps.Model.load(MODEL).mixture.reduce(2) and m.mixture.n_components == 2
+    bad = tmp_path / "bad.postcard"
+    bad.write_bytes(b"\x01\x02")
+    with pytest.raises(ValueError, match=f"invalid mixture in {bad}"):
+        hilcps.Model.load(bad)
