@@ -156,6 +156,36 @@ fn predict_calibrated_100_steps(c: &mut Criterion) {
     c.bench_function("predict_calibrated_100_steps", |b| b.iter(|| std::hint::black_box(predict_once(&scn, &human))));
 }
 
+/// One online update with the calibrated model and a 4 s horizon (100 steps): the
+/// latent state conditioned on the input just applied, then the collision probability
+/// at every step and two look-ahead mixtures, after warm-up. Each iteration starts a
+/// trial afresh and updates at its first step with an input, so every one does the
+/// same work (a Kalman update of the 16 latent components and the prediction).
+fn watch_update_4s(c: &mut Criterion) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/model_m3_latent.json");
+    let human = hilcps::files::read_model(&path).expect("the latent fixture").human(2).expect("valid model");
+    let (sys, params) = reach_predict::scenario::setup(&hilcps_dynamics::Scenario::paper_default()).expect("scenario");
+    let params =
+        reach_predict::OnlineParams { predict: params.params().clone(), ahead: vec![0.52, 1.0], threshold: 0.05 }
+            .check()
+            .expect("valid settings");
+    let mut online = reach_predict::OnlinePredictor::new(&sys, &human, &params).expect("online predictor");
+    let x = [0.0, 0.0, 0.0, 0.0, 1.0, 0.0];
+    let cov: Vec<f64> = (0..36).map(|e| if e % 7 == 0 { 1e-3 } else { 0.0 }).collect();
+    let obs = reach_predict::Observation {
+        t: 0.04,
+        state: reach_predict::StateEstimate::Gaussian { mean: &x, covariance: &cov },
+        input: Some(&[0.01, 0.02]),
+    };
+    pool("watch_update_4s", 1);
+    c.bench_function("watch_update_4s", |b| {
+        b.iter(|| {
+            online.reset();
+            std::hint::black_box(online.update(&obs).expect("update").max_collision)
+        })
+    });
+}
+
 /// 1e6 model-consistent Monte-Carlo samples over 100 steps, final positions only, on
 /// two threads.
 fn mc_1e6_100_steps(c: &mut Criterion) {
@@ -248,6 +278,7 @@ criterion_group!(
     rect_prob_2d,
     predict_paper_100_steps,
     predict_calibrated_100_steps,
+    watch_update_4s,
     em_fit_13k_3d
 );
 criterion_group! {

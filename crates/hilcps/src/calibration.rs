@@ -74,13 +74,15 @@ impl Start {
     }
 }
 
-/// One held-out trial: its states, row `k` at step `k` from its start.
+/// One held-out trial: its states and inputs, row `k` at step `k` from its start.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HeldOutTrial {
     /// The trial's id.
     pub id: usize,
     /// `x_0, x_1, ..`.
     pub states: Vec<Vec<f64>>,
+    /// `u_0, u_1, ..` (`u_k` applied after `x_k`).
+    pub inputs: Vec<Vec<f64>>,
 }
 
 /// The trials of a log, in order.
@@ -88,8 +90,11 @@ pub fn trials_of(rows: &[LogRow]) -> Vec<HeldOutTrial> {
     let mut out: Vec<HeldOutTrial> = Vec::new();
     for r in rows {
         match out.last_mut() {
-            Some(t) if t.id == r.trial => t.states.push(r.state.to_vec()),
-            _ => out.push(HeldOutTrial { id: r.trial, states: vec![r.state.to_vec()] }),
+            Some(t) if t.id == r.trial => {
+                t.states.push(r.state.to_vec());
+                t.inputs.push(r.input.to_vec());
+            }
+            _ => out.push(HeldOutTrial { id: r.trial, states: vec![r.state.to_vec()], inputs: vec![r.input.to_vec()] }),
         }
     }
     out
@@ -178,6 +183,129 @@ pub fn evaluate(
         }
     }
     Ok(Calibration { times: times.iter().map(|&t| scenario.time_of(scenario.step_of(t))).collect(), verdicts })
+}
+
+/// Look-ahead predictions issued mid-trial by the online predictor: `verdicts[issue][ahead][trial]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LookAhead {
+    /// The times the predictions are issued at (on the step grid), s.
+    pub issue_times: Vec<f64>,
+    /// How far ahead each looks (on the step grid), s.
+    pub aheads: Vec<f64>,
+    /// The verdicts.
+    pub verdicts: Vec<Vec<Vec<Verdict>>>,
+}
+
+impl LookAhead {
+    /// The verdicts at issue time `issue` and look-ahead `ahead` (`None`: all pooled).
+    fn pick(&self, issue: Option<usize>, ahead: Option<usize>) -> Vec<&Verdict> {
+        let issues: Vec<usize> = issue.map_or_else(|| (0..self.issue_times.len()).collect(), |i| vec![i]);
+        let aheads: Vec<usize> = ahead.map_or_else(|| (0..self.aheads.len()).collect(), |a| vec![a]);
+        issues.iter().flat_map(|&i| aheads.iter().flat_map(move |&a| self.verdicts[i][a].iter())).collect()
+    }
+
+    /// The fraction of truths inside the `a`-HDR.
+    pub fn coverage(&self, issue: Option<usize>, ahead: Option<usize>, a: f64) -> f64 {
+        let pick = self.pick(issue, ahead);
+        pick.iter().filter(|v| v.level <= a).count() as f64 / pick.len().max(1) as f64
+    }
+
+    /// The mean of `f` over the verdicts.
+    pub fn mean(&self, issue: Option<usize>, ahead: Option<usize>, f: impl Fn(&Verdict) -> f64) -> f64 {
+        let pick = self.pick(issue, ahead);
+        pick.iter().map(|v| f(v)).sum::<f64>() / pick.len().max(1) as f64
+    }
+}
+
+/// What [`evaluate_online`] issues and how it judges.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LookAheadPlan<'a> {
+    /// When the predictions are issued, s after the start (rounded to the step grid).
+    pub issue_times: &'a [f64],
+    /// How far ahead each looks, s (rounded to the step grid).
+    pub aheads: &'a [f64],
+    /// Draws for each verdict.
+    pub draws: usize,
+    /// The draws' seed.
+    pub seed: u64,
+}
+
+/// Runs the online predictor along every trial (`hilcps watch`'s loop): at each step
+/// a state estimate as `start` says, and the input applied over the previous step; at
+/// each issue time the predictions ahead are judged against the trial's true position
+/// then. With [`Start::Known`] the estimate is honest: its mean is the logged state
+/// plus an error drawn from its own covariance (seeded), as a sensor's would be, so
+/// that the estimate's spread is neither missing nor free. (The batch evaluation's
+/// start is the logged state itself: there the horizon is long enough that it makes no
+/// difference, mid-trial half a second ahead it does.)
+pub fn evaluate_online(
+    human: &HumanModel,
+    scenario: &Scenario,
+    trials: &[HeldOutTrial],
+    start: &Start,
+    plan: &LookAheadPlan<'_>,
+) -> Result<LookAhead> {
+    let LookAheadPlan { issue_times, aheads, draws, seed } = *plan;
+    let grid = scenario.time_grid();
+    let issue_steps: Vec<usize> = issue_times.iter().map(|&t| grid.step_of(t)).collect();
+    let ahead_steps: Vec<usize> = aheads.iter().map(|&a| grid.step_of(a)).collect();
+    let sys = scenario.linear_system()?;
+    let predict = reach_predict::PredictParams {
+        grid: hilcps_dynamics::TimeGrid { steps: ahead_steps.iter().copied().max().unwrap_or(1), ..grid },
+        max_components: scenario.max_components,
+        danger_zone: None,
+    };
+    let params = reach_predict::OnlineParams {
+        predict,
+        ahead: ahead_steps.iter().map(|&k| k as f64 * grid.dt).collect(),
+        threshold: 1.0,
+    }
+    .check()?;
+    let mut online = reach_predict::OnlinePredictor::new(&sys, human, &params)?;
+    let dims = scenario.position_dims;
+    let last = issue_steps.iter().copied().max().unwrap_or(0);
+    let mut verdicts = vec![vec![Vec::with_capacity(trials.len()); aheads.len()]; issue_times.len()];
+    for (j, trial) in trials.iter().enumerate() {
+        online.reset();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed ^ ((j as u64) << 32));
+        for k in 0..=last {
+            let logged = trial.states.get(k).with_context(|| format!("trial {} ends before step {k}", trial.id))?;
+            let estimate: Vec<f64> = match start {
+                Start::Known(sd) => logged
+                    .iter()
+                    .zip(sd)
+                    .map(|(x, s)| {
+                        x + s * rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng)
+                    })
+                    .collect(),
+                Start::Paper => logged.clone(),
+            };
+            let state = start.mixture(&estimate)?;
+            let input = (k > 0).then(|| trial.inputs[k - 1].as_slice());
+            let obs = reach_predict::Observation {
+                t: grid.time(k),
+                state: reach_predict::StateEstimate::Mixture(&state),
+                input,
+            };
+            let a = online.update(&obs).with_context(|| format!("trial {} at step {k}", trial.id))?;
+            for (ii, _) in issue_steps.iter().enumerate().filter(|(_, s)| **s == k) {
+                for (ai, &h) in ahead_steps.iter().enumerate() {
+                    let truth = trial
+                        .states
+                        .get(k + h)
+                        .with_context(|| format!("trial {} ends before step {}", trial.id, k + h))?;
+                    let pos = a.ahead[ai].mixture()?.marginal(&dims)?;
+                    let seed = seed ^ ((j as u64) << 20) ^ ((k as u64) << 8) ^ h as u64;
+                    verdicts[ii][ai].push(verdict(&pos, &[truth[dims[0]], truth[dims[1]]], draws, seed)?);
+                }
+            }
+        }
+    }
+    Ok(LookAhead {
+        issue_times: issue_steps.iter().map(|&k| grid.time(k)).collect(),
+        aheads: ahead_steps.iter().map(|&k| k as f64 * grid.dt).collect(),
+        verdicts,
+    })
 }
 
 #[cfg(test)]

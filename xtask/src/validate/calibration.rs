@@ -3,7 +3,7 @@
 //! predicted HDR, the mean log score and the sharpness (`hilcps::calibration`). Nothing
 //! here is tuned: both models come from the training trials alone.
 
-use hilcps::calibration::{Calibration, LEVELS, Start, evaluate, trials_of};
+use hilcps::calibration::{Calibration, LEVELS, LookAheadPlan, Start, evaluate, evaluate_online, trials_of};
 use hilcps_dynamics::Scenario;
 use reach_predict::HumanModel;
 use serde_json::{Value, json};
@@ -58,7 +58,9 @@ pub fn run(root: &Path, trials: usize) -> Result<(Value, Vec<Run>), String> {
             runs.push(Run { model: name.into(), start: start.short().into(), calibration: c });
         }
     }
+    let look_ahead = look_ahead(&base, &held, &independent, &latent)?;
     let report = json!({
+        "look_ahead": look_ahead,
         "description": format!(
             "{} held-out trials (fixtures/pilot_heldout.csv) predicted from each trial's logged start with the \
              paper's independent input process (fixtures/model_m3.json) and with the process `hilcps fit` chose \
@@ -75,4 +77,53 @@ pub fn run(root: &Path, trials: usize) -> Result<(Value, Vec<Run>), String> {
 /// The observed coverage at `points` nominal levels, pooled over the report times.
 pub fn reliability(c: &Calibration, points: usize) -> Vec<(f64, f64)> {
     (1..points).map(|i| i as f64 / points as f64).map(|a| (a, c.coverage(None, a))).collect()
+}
+
+/// When the look-ahead predictions are issued (s into the trial) and how far ahead.
+pub const ISSUE_TIMES: [f64; 3] = [0.5, 1.0, 1.5];
+pub const AHEADS: [f64; 2] = [0.5, 1.0];
+
+/// The online predictor along each held-out trial (`hilcps watch`'s loop: at each step
+/// the logged state known to about 3 cm and the input applied over the previous step),
+/// judged at the issue times on its look-ahead predictions.
+fn look_ahead(
+    base: &Scenario,
+    held: &[hilcps::calibration::HeldOutTrial],
+    independent: &HumanModel,
+    latent: &HumanModel,
+) -> Result<Value, String> {
+    let plan = LookAheadPlan { issue_times: &ISSUE_TIMES, aheads: &AHEADS, draws: DRAWS, seed: 2 };
+    let mut rows = Vec::new();
+    for (name, human) in [("independent", independent), ("latent", latent)] {
+        let c = evaluate_online(human, base, held, &Start::tight(), &plan).map_err(|e| format!("{e:#}"))?;
+        let row = |issue: Option<usize>, ahead: Option<usize>| {
+            json!({
+                "model": name,
+                "issued": issue.map_or(json!("all"), |i| json!(c.issue_times[i])),
+                "ahead": ahead.map_or(json!("all"), |a| json!(c.aheads[a])),
+                "coverage": LEVELS.iter().map(|&a| c.coverage(issue, ahead, a)).collect::<Vec<_>>(),
+                "log_score": c.mean(issue, ahead, |v| v.log_score),
+                "hdr90_area": c.mean(issue, ahead, |v| v.hdr90_area),
+            })
+        };
+        for a in 0..c.aheads.len() {
+            for i in 0..c.issue_times.len() {
+                rows.push(row(Some(i), Some(a)));
+            }
+            rows.push(row(None, Some(a)));
+        }
+        rows.push(row(None, None));
+    }
+    Ok(json!({
+        "description": format!(
+            "The online predictor (`hilcps watch`'s loop) run along each of {} held-out trials: at every step the \
+             logged state known to about 3 cm and the input applied over the previous step (with the latent process \
+             it conditions the operator's latent state; the independent model cannot use it). Predictions issued at \
+             {:?} s for {:?} s ahead (rounded to the 0.04 s grid) are judged on the trial's true position then: the \
+             fraction inside each HDR, the mean log score and the HDR-90 area, {DRAWS} draws each.",
+            held.len(), ISSUE_TIMES, AHEADS
+        ),
+        "levels": LEVELS,
+        "rows": rows,
+    }))
 }

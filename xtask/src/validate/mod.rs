@@ -410,6 +410,35 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
         s,
         "\n![Observed against nominal HDR coverage of the held-out trials, all report times together](calibration_reliability.png)"
     );
+    let la = &cal["look_ahead"];
+    let _ = writeln!(s, "\n## Look-ahead calibration of the online predictor\n");
+    let _ = writeln!(s, "{}\n", la["description"].as_str().unwrap_or(""));
+    let _ = writeln!(
+        s,
+        "| process | issued at (s) | ahead (s) | 50 % | 90 % | 95 % | 99 % | log score | HDR-90 area (m^2) |\n|---|---|---|---|---|---|---|---|---|"
+    );
+    let fmt = |v: &Value| match v {
+        Value::String(all) => all.clone(),
+        v => format!("{:.2}", v.as_f64().unwrap_or(f64::NAN)),
+    };
+    for row in la["rows"].as_array().into_iter().flatten() {
+        let cov: Vec<String> = row["coverage"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|v| format!("{:.2}", v.as_f64().unwrap_or(f64::NAN)))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.3} | {:.3} |",
+            row["model"].as_str().unwrap_or(""),
+            fmt(&row["issued"]),
+            fmt(&row["ahead"]),
+            cov.join(" | "),
+            row["log_score"].as_f64().unwrap_or(f64::NAN),
+            row["hdr90_area"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
     s
 }
 

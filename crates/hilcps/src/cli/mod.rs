@@ -9,6 +9,7 @@ mod prob;
 mod progress;
 mod reduce;
 mod simulate;
+mod watch;
 
 use clap::{Parser, Subcommand};
 
@@ -31,6 +32,7 @@ enum Command {
     Predict(predict::PredictArgs),
     Simulate(simulate::Args),
     Scenario(predict::ScenarioArgs),
+    Watch(watch::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -45,5 +47,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Predict(a) => predict::run_predict(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Scenario(a) => predict::run_scenario(a),
+        Command::Watch(a) => watch::run(a),
     }
 }

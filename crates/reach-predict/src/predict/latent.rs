@@ -17,7 +17,7 @@
 //! latent component is mapped once; the `L K` pairs are sums. Nothing is merged, so
 //! every step is exact: the components never multiply.
 
-use super::Flat;
+use super::{Flat, FlatRef};
 use crate::error::PredictError;
 use crate::human::{HumanModel, Moments};
 use gmm_core::Mixture;
@@ -33,8 +33,12 @@ pub(super) struct Latent {
     n: usize,
     m: usize,
     p: usize,
-    /// The start: state components (`n`-dimensional) and latent components
-    /// (`p`-dimensional), independent of each other.
+    /// The initial state components (`n`-dimensional) and the process's initial latent
+    /// components (`p`-dimensional), independent of each other: where every
+    /// [`Latent::restart`] begins.
+    initial_states: Flat,
+    initial_prior: Flat,
+    /// The current run's start.
     states: Flat,
     prior: Flat,
     /// The map so far: `Phi_xx` (`n x n`), `Phi_xh` (`n x p`), `Phi_hh` (`p x p`), `c_x`,
@@ -106,6 +110,8 @@ impl Latent {
             n,
             m,
             p,
+            initial_states: flat(initial),
+            initial_prior: flat(&prior),
             states: flat(initial),
             prior: flat(&prior),
             phi_xx: vec![0.0; n * n],
@@ -138,6 +144,38 @@ impl Latent {
 
     /// Back to the start: the identity map, and the start's state mixture in `cur`.
     pub fn restart(&mut self, cur: &mut Flat) {
+        self.states.copy_from(&self.initial_states);
+        self.prior.copy_from(&self.initial_prior);
+        self.reset_map();
+        self.images(cur);
+    }
+
+    /// A start of its own: the state components `state` (`n`-dimensional) beside the
+    /// latent components `latent` (`p`-dimensional; `None`: the process's initial
+    /// ones), independent; the identity map, and the start's state mixture in `cur`.
+    /// Allocates only when a start has more components than any before it.
+    pub fn start_from(&mut self, cur: &mut Flat, state: FlatRef<'_>, latent: Option<FlatRef<'_>>) {
+        let (n, p) = (self.n, self.p);
+        debug_assert_eq!(state.means.len(), state.weights.len() * n);
+        state.copy_into(&mut self.states);
+        match latent {
+            Some(latent) => {
+                debug_assert_eq!(latent.means.len(), latent.weights.len() * p);
+                latent.copy_into(&mut self.prior);
+            }
+            None => self.prior.copy_from(&self.initial_prior),
+        }
+        let (l, k) = (self.states.weights.len(), self.prior.weights.len());
+        self.state_mean.resize(l * n, 0.0);
+        self.state_cov.resize(l * n * n, 0.0);
+        self.prior_mean.resize(k * n, 0.0);
+        self.prior_cov.resize(k * n * n, 0.0);
+        self.reset_map();
+        self.images(cur);
+    }
+
+    /// The identity map and no noise.
+    fn reset_map(&mut self) {
         let (n, p) = (self.n, self.p);
         for v in [
             &mut self.phi_xx,
@@ -156,7 +194,6 @@ impl Latent {
         for i in 0..p {
             self.phi_hh[i * p + i] = 1.0;
         }
-        self.images(cur);
     }
 
     /// One step from `t`: the map advances by the step's `T`, then the components.

@@ -19,7 +19,7 @@ use crate::params::ValidPredictParams;
 use gmm_core::region::box_probability_raw;
 use gmm_core::{Mixture, ReduceOptions, Reducer};
 use gmr::InputProcess;
-use hilcps_dynamics::LinearSystem;
+use hilcps_dynamics::{LinearSystem, TimeGrid};
 use independent::Independent;
 use latent::Latent;
 
@@ -77,11 +77,45 @@ impl Flat {
         Flat { weights: m.weights().to_vec(), means: m.flat_means(), covs: m.flat_covariances() }
     }
 
-    fn copy_from(&mut self, other: &Flat) {
+    pub(crate) fn copy_from(&mut self, other: &Flat) {
         self.weights.clone_from(&other.weights);
         self.means.clone_from(&other.means);
         self.covs.clone_from(&other.covs);
     }
+}
+
+/// A borrowed flat mixture: weights, means (`len x dim`), covariances (`len x dim x dim`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FlatRef<'a> {
+    pub weights: &'a [f64],
+    pub means: &'a [f64],
+    pub covs: &'a [f64],
+}
+
+impl FlatRef<'_> {
+    /// Copies into `out`, reusing its buffers.
+    fn copy_into(&self, out: &mut Flat) {
+        for (dst, src) in [(&mut out.weights, self.weights), (&mut out.means, self.means), (&mut out.covs, self.covs)] {
+            dst.clear();
+            dst.extend_from_slice(src);
+        }
+    }
+}
+
+impl Flat {
+    pub(crate) fn as_ref(&self) -> FlatRef<'_> {
+        FlatRef { weights: &self.weights, means: &self.means, covs: &self.covs }
+    }
+}
+
+/// Where a run of its own starts ([`Predictor::run_from`]): a time, the state mixture
+/// and, with a latent input process, the latent state's distribution beside it
+/// (independent of the state; `None`: the process's initial one).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Start<'a> {
+    pub time: f64,
+    pub state: FlatRef<'a>,
+    pub latent: Option<FlatRef<'a>>,
 }
 
 #[derive(Debug, Clone)]
@@ -184,15 +218,48 @@ impl Predictor {
 
     /// Runs `K` steps from the initial state, calling `visit` for k = 0..=K with the
     /// flat state mixture (no allocation between calls). Each call starts afresh.
-    pub fn run(
-        &mut self,
-        mut visit: impl FnMut(&StepView<'_>) -> Result<(), PredictError>,
-    ) -> Result<(), PredictError> {
+    pub fn run(&mut self, visit: impl FnMut(&StepView<'_>) -> Result<(), PredictError>) -> Result<(), PredictError> {
         match &mut self.engine {
             Engine::Independent(e) => self.cur.copy_from(&e.start),
             Engine::Latent(e) => e.restart(&mut self.cur),
         }
         let grid = *self.params.grid();
+        self.steps(grid, visit)
+    }
+
+    /// Runs `steps` steps of the grid's `dt` from `start` instead of the initial state
+    /// (the online predictor's runs). The state mixture may have at most
+    /// `max_components` components. Allocates nothing once a start of as many
+    /// components has been seen.
+    pub(crate) fn run_from(
+        &mut self,
+        start: &Start<'_>,
+        steps: usize,
+        visit: impl FnMut(&StepView<'_>) -> Result<(), PredictError>,
+    ) -> Result<(), PredictError> {
+        let len = start.state.weights.len();
+        match &mut self.engine {
+            Engine::Independent(_) => {
+                if len > self.params.max_components {
+                    return Err(PredictError::Shape(format!(
+                        "the state has {len} components, more than max_components = {}",
+                        self.params.max_components
+                    )));
+                }
+                start.state.copy_into(&mut self.cur);
+            }
+            Engine::Latent(e) => e.start_from(&mut self.cur, start.state, start.latent),
+        }
+        let grid = TimeGrid { start_time: start.time, dt: self.params.grid().dt, steps };
+        self.steps(grid, visit)
+    }
+
+    /// Steps `k = 0..=K` of `grid` from the mixture in `cur`.
+    fn steps(
+        &mut self,
+        grid: TimeGrid,
+        mut visit: impl FnMut(&StepView<'_>) -> Result<(), PredictError>,
+    ) -> Result<(), PredictError> {
         for k in 0..=grid.steps {
             let t = grid.time(k);
             let view = StepView {
