@@ -15,6 +15,7 @@ use gmm_core::{Gaussian, Mixture};
 use hilcps_dynamics::{LogRow, Scenario};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 use reach_predict::HumanModel;
 
 /// The HDR levels reported.
@@ -49,6 +50,18 @@ impl Start {
         match self {
             Start::Paper => "eq. 19-20 start",
             Start::Known(_) => "known start",
+        }
+    }
+
+    /// An honest estimate of the logged state `x`: with [`Start::Known`] the state plus
+    /// an error drawn from the standard deviations (as a sensor's would be); the logged
+    /// state itself for [`Start::Paper`].
+    pub fn draw_estimate(&self, x: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {
+        match self {
+            Start::Known(sd) => {
+                x.iter().zip(sd).map(|(v, s)| v + s * Distribution::<f64>::sample(&StandardNormal, rng)).collect()
+            }
+            Start::Paper => x.to_vec(),
         }
     }
 
@@ -270,17 +283,7 @@ pub fn evaluate_online(
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed ^ ((j as u64) << 32));
         for k in 0..=last {
             let logged = trial.states.get(k).with_context(|| format!("trial {} ends before step {k}", trial.id))?;
-            let estimate: Vec<f64> = match start {
-                Start::Known(sd) => logged
-                    .iter()
-                    .zip(sd)
-                    .map(|(x, s)| {
-                        x + s * rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng)
-                    })
-                    .collect(),
-                Start::Paper => logged.clone(),
-            };
-            let state = start.mixture(&estimate)?;
+            let state = start.mixture(&start.draw_estimate(logged, &mut rng))?;
             let input = (k > 0).then(|| trial.inputs[k - 1].as_slice());
             let obs = reach_predict::Observation {
                 t: grid.time(k),

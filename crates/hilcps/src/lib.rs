@@ -40,3 +40,4 @@ pub mod figures;
 pub mod files;
 pub mod model;
 pub mod plot;
+pub mod safety;

@@ -29,7 +29,12 @@ impl Run {
 }
 
 /// Runs the calibration over the first `trials` held-out trials.
-pub fn run(root: &Path, trials: usize) -> Result<(Value, Vec<Run>), String> {
+/// Also replays the first `safety_trials` through the online predictors (`super::safety`).
+pub fn run(
+    root: &Path,
+    trials: usize,
+    safety_trials: usize,
+) -> Result<(Value, Vec<Run>, Vec<super::safety::Replay>), String> {
     let path = root.join("fixtures/pilot_heldout.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let rows = hilcps_dynamics::parse_log(&text).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -59,8 +64,10 @@ pub fn run(root: &Path, trials: usize) -> Result<(Value, Vec<Run>), String> {
         }
     }
     let look_ahead = look_ahead(&base, &held, &independent, &latent)?;
+    let (safety, replays) = super::safety::run(&base, &held[..safety_trials.min(held.len())], &independent, &latent)?;
     let report = json!({
         "look_ahead": look_ahead,
+        "safety": safety,
         "description": format!(
             "{} held-out trials (fixtures/pilot_heldout.csv) predicted from each trial's logged start with the \
              paper's independent input process (fixtures/model_m3.json) and with the process `hilcps fit` chose \
@@ -71,7 +78,7 @@ pub fn run(root: &Path, trials: usize) -> Result<(Value, Vec<Run>), String> {
         ),
         "trials": held.len(), "rows": out,
     });
-    Ok((report, runs))
+    Ok((report, runs, replays))
 }
 
 /// The observed coverage at `points` nominal levels, pooled over the report times.

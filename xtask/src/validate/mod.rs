@@ -19,6 +19,7 @@
 
 mod calibration;
 mod cases;
+mod safety;
 pub mod stats;
 
 use reach_predict::analysis::{HDR_LEVELS, hdr_log_thresholds};
@@ -111,7 +112,10 @@ pub fn run(args: &[String]) -> Result<(), String> {
         checks.extend(found);
         summaries.push(summary);
     }
-    let (calibration, cal_runs) = calibration::run(&root, if o.quick { 20 } else { 60 })?;
+    let t_cal = Instant::now();
+    let (calibration, cal_runs, replays) =
+        calibration::run(&root, if o.quick { 20 } else { 60 }, if o.quick { 6 } else { 60 })?;
+    println!("  calibration, look-ahead and safety replays, {:.1} s", t_cal.elapsed().as_secs_f64());
     let failed: Vec<&Check> = checks.iter().filter(|c| !c.pass).collect();
     let report = json!({
         "samples": o.samples, "seed": o.seed, "quick": o.quick, "family_alpha": FAMILY_ALPHA,
@@ -127,9 +131,11 @@ pub fn run(args: &[String]) -> Result<(), String> {
     let md = markdown(&report, &checks);
     std::fs::write(out_dir.join("validation.md"), &md).map_err(|e| e.to_string())?;
     reliability_figure(&out_dir.join("calibration_reliability.png"), &cal_runs)?;
+    roc_figure(&out_dir.join("safety_roc.png"), &replays)?;
     if !o.quick {
         std::fs::write(root.join("docs/validation.md"), &md).map_err(|e| e.to_string())?;
         reliability_figure(&root.join("docs/calibration_reliability.png"), &cal_runs)?;
+        roc_figure(&root.join("docs/safety_roc.png"), &replays)?;
     }
     if let Some(dir) = &o.figures {
         figures(dir)?;
@@ -410,6 +416,37 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
         s,
         "\n![Observed against nominal HDR coverage of the held-out trials, all report times together](calibration_reliability.png)"
     );
+    let sf = &cal["safety"];
+    let _ = writeln!(s, "\n## Alarms: the online predictor as a safety layer\n");
+    let _ = writeln!(s, "{}\n", sf["description"].as_str().unwrap_or(""));
+    let _ = writeln!(
+        s,
+        "| predictor | threshold | caught | median lead (s) | min lead (s) | quiet alarmed | step TPR | step FPR |\n|---|---|---|---|---|---|---|---|"
+    );
+    for row in sf["rows"].as_array().into_iter().flatten() {
+        let th = match &row["threshold"] {
+            Value::String(x) => x.clone(),
+            v => format!("{}", v.as_f64().unwrap_or(f64::NAN)),
+        };
+        let lead = |v: &Value| v.as_f64().map_or("-".to_string(), |x| format!("{x:.2}"));
+        let _ = writeln!(
+            s,
+            "| {} | {th} | {}/{} | {} | {} | {}/{} | {:.3} | {:.3} |",
+            row["predictor"].as_str().unwrap_or(""),
+            row["caught"],
+            row["entering"],
+            lead(&row["median_lead_s"]),
+            lead(&row["min_lead_s"]),
+            row["quiet_alarmed"],
+            row["quiet"],
+            row["step_tpr"].as_f64().unwrap_or(f64::NAN),
+            row["step_fpr"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n![Per-step true-positive against false-positive rate of the alarms over the threshold sweep](safety_roc.png)"
+    );
     let la = &cal["look_ahead"];
     let _ = writeln!(s, "\n## Look-ahead calibration of the online predictor\n");
     let _ = writeln!(s, "{}\n", la["description"].as_str().unwrap_or(""));
@@ -444,6 +481,22 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
 
 /// The reliability diagram: observed against nominal coverage, pooled over the report
 /// times, one curve per process and start.
+/// The ROC figure: each predictor's detection rate against its false-alarm rate over
+/// the threshold sweep (the hull is one point).
+fn roc_figure(path: &std::path::Path, replays: &[safety::Replay]) -> Result<(), String> {
+    let base = hilcps_dynamics::Scenario::paper_default();
+    let points: Vec<Vec<(f64, f64)>> = replays.iter().map(|r| safety::roc(r, base.dt, base.horizon)).collect();
+    let curves: Vec<hilcps::plot::Curve<'_>> =
+        replays.iter().zip(&points).map(|(r, points)| hilcps::plot::Curve { label: r.name, points }).collect();
+    let chart = hilcps::plot::UnitChart {
+        title: "Alarms on held-out trials, step by step",
+        x: "false-positive rate (steps whose trial does not enter within the horizon)",
+        y: "true-positive rate (steps whose trial enters within the horizon)",
+        diagonal: true,
+    };
+    hilcps::plot::unit_curves(path, chart, &curves).map_err(|e| format!("{e:#}"))
+}
+
 fn reliability_figure(path: &std::path::Path, runs: &[calibration::Run]) -> Result<(), String> {
     let points: Vec<Vec<(f64, f64)>> = runs.iter().map(|r| calibration::reliability(&r.calibration, 20)).collect();
     let labels: Vec<String> = runs.iter().map(calibration::Run::label).collect();
