@@ -25,6 +25,9 @@ fn main() {
     println!("fit: {:.3} s", start.elapsed().as_secs_f64());
     for (i, c) in fitted.report.candidates.iter().enumerate() {
         let mark = if i == fitted.report.chosen { "*" } else { " " };
-        println!("{mark} {:<50} {:>9.4}", c.name, c.cv_integral_score);
+        println!(
+            "{mark} {:<50} {:>9.4} {:>9.4} {:>9.4}",
+            c.name, c.cv_integral_score, c.cv_lookahead_score, c.cv_score
+        );
     }
 }

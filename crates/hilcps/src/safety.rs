@@ -15,6 +15,7 @@ use gmm_core::BoxRegion;
 use hilcps_dynamics::Scenario;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use reach_predict::analysis::convex_hull;
 use reach_predict::{
     HumanModel, InputLaw, MonteCarloParams, Observation, OnlineParams, OnlinePredictor, StateEstimate,
@@ -157,26 +158,31 @@ pub fn replay_model(
     let zone = zone(scenario)?;
     let (sys, params) = reach_predict::scenario::setup(scenario)?;
     let params = OnlineParams { predict: params.params().clone(), ahead: vec![], threshold: 1.0 }.check()?;
-    let mut online = OnlinePredictor::new(&sys, human, &params)?;
+    let online = OnlinePredictor::new(&sys, human, &params)?;
     let grid = scenario.time_grid();
+    // Trials in parallel, each with its own predictor and seed: the same results for
+    // any thread count.
     trials
-        .iter()
+        .par_iter()
         .enumerate()
-        .map(|(j, trial)| {
-            let entry = entry(trial, zone, grid.dt);
-            let end = entry.map_or(trial.states.len(), |(k, _)| k);
-            let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ((j as u64) << 32));
-            online.reset();
-            let mut risk = Vec::with_capacity(end);
-            for k in 0..end {
-                let state = start.mixture(&start.draw_estimate(&trial.states[k], &mut rng))?;
-                let input = (k > 0).then(|| trial.inputs[k - 1].as_slice());
-                let obs = Observation { t: grid.time(k), state: StateEstimate::Mixture(&state), input };
-                let a = online.update(&obs).with_context(|| format!("trial {} at step {k}", trial.id))?;
-                risk.push(a.max_collision.unwrap_or(0.0));
-            }
-            Ok(TrialRisk { id: trial.id, entry, risk })
-        })
+        .map_init(
+            || online.clone(),
+            |online, (j, trial)| {
+                let entry = entry(trial, zone, grid.dt);
+                let end = entry.map_or(trial.states.len(), |(k, _)| k);
+                let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ((j as u64) << 32));
+                online.reset();
+                let mut risk = Vec::with_capacity(end);
+                for k in 0..end {
+                    let state = start.mixture(&start.draw_estimate(&trial.states[k], &mut rng))?;
+                    let input = (k > 0).then(|| trial.inputs[k - 1].as_slice());
+                    let obs = Observation { t: grid.time(k), state: StateEstimate::Mixture(&state), input };
+                    let a = online.update(&obs).with_context(|| format!("trial {} at step {k}", trial.id))?;
+                    risk.push(a.max_collision.unwrap_or(0.0));
+                }
+                Ok(TrialRisk { id: trial.id, entry, risk })
+            },
+        )
         .collect()
 }
 
@@ -201,7 +207,7 @@ pub fn replay_hull(
     }
     let law = InputLaw::Uniform(bounds);
     trials
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(j, trial)| {
             let entry = entry(trial, zone, grid.dt);

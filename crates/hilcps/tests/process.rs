@@ -70,11 +70,15 @@ fn a_single_integrator_gets_a_fitted_process_and_predicts_with_it() {
     assert_eq!(sel["trials"], 12);
     let candidates = sel["candidates"].as_array().unwrap();
     assert_eq!(candidates[0]["name"], "independent");
-    assert!(candidates.iter().all(|c| c["cv_integral_score"].as_f64().is_some_and(f64::is_finite)));
-    // The chosen candidate has the best held-out score.
-    let best = candidates.iter().map(|c| c["cv_integral_score"].as_f64().unwrap()).fold(f64::NEG_INFINITY, f64::max);
+    for key in ["cv_integral_score", "cv_lookahead_score", "cv_score"] {
+        assert!(candidates.iter().all(|c| c[key].as_f64().is_some_and(f64::is_finite)), "{key}");
+    }
+    // The chosen candidate has the best held-out score, the mean of the two.
+    let best = candidates.iter().map(|c| c["cv_score"].as_f64().unwrap()).fold(f64::NEG_INFINITY, f64::max);
     let chosen = candidates.iter().find(|c| c["name"] == sel["chosen"]).unwrap();
-    assert_eq!(chosen["cv_integral_score"].as_f64().unwrap(), best);
+    assert_eq!(chosen["cv_score"].as_f64().unwrap(), best);
+    let (a, b) = (chosen["cv_integral_score"].as_f64().unwrap(), chosen["cv_lookahead_score"].as_f64().unwrap());
+    assert!((best - 0.5 * (a + b)).abs() < 1e-12);
     // A 2-D single integrator x' = x + dt u, from the first demonstration's start.
     let scn = dir.join("scenario.json");
     std::fs::write(

@@ -60,8 +60,7 @@ pub fn run(
              and the input applied over the previous step), until the trial enters the zone or ends. A model \
              predictor's risk is its maximum collision probability over the 4 s horizon; an alarm is a risk above \
              the threshold. The uniform-input hull ({HULL_SAMPLES} samples from the estimate, inputs uniform in the \
-             scenario's bounds) alarms when its convex hull at some step of the horizon meets the zone. Detection: \
-             caught: the alarm on at the last step before the entry; lead: the entry time minus the start of that \
+             scenario's bounds) alarms when its convex hull at some step of the horizon meets the zone. Caught: the alarm on at the last step before the entry; lead: the entry time minus the start of that \
              uninterrupted alarm; quiet alarmed: trials that never enter with an alarm at some step (at the start \
              every pilot is on a collision course, so most are). Per step, a step is positive when its trial \
              enters within the horizon from it; TPR and FPR are the alarmed shares of positive and negative steps \

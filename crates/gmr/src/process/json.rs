@@ -97,10 +97,12 @@ fn latent(o: &Map<String, Value>) -> Result<LatentProcess, GmrError> {
 }
 
 impl Candidate {
-    /// `{"name", "factors", "bandwidth", "ar_remainder", "cv_integral_score"}`.
+    /// `{"name", "factors", "bandwidth", "ar_remainder", "cv_integral_score",
+    /// "cv_lookahead_score", "cv_score"}`.
     pub fn to_json_value(&self) -> Value {
         json!({"name": self.name, "factors": self.factors, "bandwidth": self.bandwidth,
-               "ar_remainder": self.ar_remainder, "cv_integral_score": self.cv_integral_score})
+               "ar_remainder": self.ar_remainder, "cv_integral_score": self.cv_integral_score,
+               "cv_lookahead_score": self.cv_lookahead_score, "cv_score": self.cv_score})
     }
 }
 

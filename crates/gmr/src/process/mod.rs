@@ -35,6 +35,7 @@ mod factor_em;
 mod fit;
 #[cfg(feature = "serde")]
 mod json;
+mod lookahead;
 mod score;
 mod select;
 mod trials;

@@ -9,12 +9,49 @@
 use super::fit::{FactorFit, Knots, ResidualTrial};
 use gmm_core::linalg::{LN_2PI, log_sum_exp};
 
-/// One component of a factor prior: weight, mean (`r`) and covariance (`r x r`).
+/// One component of a factor prior: weight, mean (`r`) and covariance (`r x r`), with
+/// what conditioning on it needs: a (semi-definite) Cholesky factor of the covariance
+/// and, when it is positive definite, its precision, the precision times the mean and
+/// its log-determinant.
 #[derive(Debug, Clone)]
 pub(crate) struct PriorComponent {
     pub weight: f64,
     pub mean: Vec<f64>,
     pub cov: Vec<f64>,
+    pub chol: Vec<f64>,
+    pub info: Option<PriorInformation>,
+}
+
+/// The information form of a positive-definite prior component.
+#[derive(Debug, Clone)]
+pub(crate) struct PriorInformation {
+    pub prec: Vec<f64>,
+    pub prec_mean: Vec<f64>,
+    pub log_det_cov: f64,
+}
+
+impl PriorComponent {
+    pub fn new(weight: f64, mean: Vec<f64>, cov: Vec<f64>) -> Self {
+        let r = mean.len();
+        let mut chol = vec![0.0; r * r];
+        let info = if gmm_core::linalg::cholesky(&cov, r, &mut chol) {
+            let mut inv_l = vec![0.0; r * r];
+            gmm_core::linalg::invert_lower(&chol, r, &mut inv_l);
+            // P^-1 = L^-T L^-1.
+            let prec: Vec<f64> = (0..r * r)
+                .map(|e| {
+                    let (a, b) = (e / r, e % r);
+                    (a.max(b)..r).map(|k| inv_l[k * r + a] * inv_l[k * r + b]).sum()
+                })
+                .collect();
+            let prec_mean = (0..r).map(|a| (0..r).map(|b| prec[a * r + b] * mean[b]).sum()).collect();
+            Some(PriorInformation { prec, prec_mean, log_det_cov: gmm_core::linalg::log_det_from_cholesky(&chol, r) })
+        } else {
+            gmm_core::linalg::semidefinite_cholesky(&cov, r, &mut chol);
+            None
+        };
+        PriorComponent { weight, mean, cov, chol, info }
+    }
 }
 
 /// The remainder's AR(1) per input: rate (1/s) and share of its variance.
@@ -77,7 +114,7 @@ pub(crate) fn independent_integral_score(trial: &ResidualTrial, m: usize, step: 
     total
 }
 
-fn normal_log_density(x: f64, var: f64) -> f64 {
+pub(crate) fn normal_log_density(x: f64, var: f64) -> f64 {
     -0.5 * (x * x / var + LN_2PI + var.ln())
 }
 
@@ -207,7 +244,7 @@ mod tests {
             chol: chol.clone(),
         };
         let rem = Remainder { rate: vec![2.0], share: vec![0.7] };
-        let prior = vec![PriorComponent { weight: 1.0, mean: vec![0.2], cov: vec![1.5] }];
+        let prior = vec![PriorComponent::new(1.0, vec![0.2], vec![1.5])];
         let step = 0.3;
         let got = integral_log_score(&trial, &knots, &fit, &rem, std::slice::from_ref(&prior), 1, step)[0];
         let (mut lam, mut psi) = (vec![0.0], vec![0.0]);

@@ -3,6 +3,7 @@
 
 use super::factor_em::fit_factors;
 use super::fit::{FactorFit, Knots, PrincipalStart, Residuals, remainder_ar};
+use super::lookahead::{independent_lookahead_score, lookahead_count, lookahead_log_score};
 use super::score::{PriorComponent, Remainder, independent_integral_score, integral_log_score};
 use super::trials::Trials;
 use super::{InputProcess, LatentProcess, LatentProcessParts};
@@ -102,12 +103,20 @@ pub struct Candidate {
     /// own, under the candidate fitted without the trial; summed and divided by the
     /// number of such integrals (nats per integral).
     pub cv_integral_score: f64,
+    /// The held-out log score of predictions issued mid-trial: at a quarter and half
+    /// of each held-out trial, given its inputs so far (the latent state conditioned
+    /// on them exactly), the log density of each input's integrals of order 1 and 2
+    /// over the next quarter of the trial, at its half and end (nats per integral).
+    pub cv_lookahead_score: f64,
+    /// What the fit chooses by: the mean of the two scores, predictions from the start
+    /// and mid-trial weighing the same.
+    pub cv_score: f64,
 }
 
 /// What the fit chose and why.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProcessReport {
-    /// Every candidate, in the order tried; the chosen one has the highest score.
+    /// Every candidate, in the order tried; the chosen one has the highest `cv_score`.
     pub candidates: Vec<Candidate>,
     /// The index of the chosen candidate.
     pub chosen: usize,
@@ -129,6 +138,9 @@ pub struct FittedProcess {
     /// The candidates' scores.
     pub report: ProcessReport,
 }
+
+/// One fold's held-out totals per candidate: from the start, and mid-trial.
+type FoldScores = (Vec<f64>, Vec<f64>);
 
 /// A latent candidate's structure.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -191,10 +203,11 @@ impl ValidProcessParams {
                 }
             }
         }
-        let per_fold = |f: usize| -> Result<Vec<f64>, GmrError> {
+        let per_fold = |f: usize| -> Result<FoldScores, GmrError> {
             let train: Vec<usize> = (0..n).filter(|&j| fold_of(j) != f).collect();
             let test: Vec<usize> = (0..n).filter(|&j| fold_of(j) == f).collect();
             let mut totals = vec![0.0; specs.len()];
+            let mut ahead = vec![0.0; specs.len()];
             let start = PrincipalStart::new(&res, &train, &knots);
             for &r in &ranks {
                 let fit = fit_factors(&res, &train, &knots, r, p.em_iterations, &start)?;
@@ -213,48 +226,61 @@ impl ValidProcessParams {
                         .collect::<Result<_, _>>()?;
                     for &j in &test {
                         let integral = integral_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
+                        let look = lookahead_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
                         for (i, &s) in picked.iter().enumerate() {
                             totals[s] += integral[i];
+                            ahead[s] += look[i];
                         }
                     }
                 }
             }
-            Ok(totals)
+            Ok((totals, ahead))
         };
         #[cfg(feature = "rayon")]
-        let fold_totals: Vec<Result<Vec<f64>, GmrError>> = {
+        let fold_totals: Vec<Result<FoldScores, GmrError>> = {
             use rayon::prelude::*;
             (0..folds).into_par_iter().map(per_fold).collect()
         };
         #[cfg(not(feature = "rayon"))]
-        let fold_totals: Vec<Result<Vec<f64>, GmrError>> = (0..folds).map(per_fold).collect();
+        let fold_totals: Vec<Result<FoldScores, GmrError>> = (0..folds).map(per_fold).collect();
         let mut totals = vec![0.0; specs.len()];
+        let mut ahead = vec![0.0; specs.len()];
         for f in fold_totals {
-            for (t, v) in totals.iter_mut().zip(f?) {
-                *t += v;
+            let (t, a) = f?;
+            for (sum, v) in totals.iter_mut().zip(t) {
+                *sum += v;
+            }
+            for (sum, v) in ahead.iter_mut().zip(a) {
+                *sum += v;
             }
         }
         let rows = res.trials.iter().map(|t| t.times.len()).sum::<usize>();
         let integrals = (n * m * 12) as f64;
         let independent: f64 = res.trials.iter().map(|t| independent_integral_score(t, m, step)).sum();
+        let lookaheads = res.trials.iter().map(|t| lookahead_count(t.times.len(), m)).sum::<usize>().max(1) as f64;
+        let independent_ahead: f64 = res.trials.iter().map(|t| independent_lookahead_score(t, m, step)).sum();
+        let score = |a: f64, b: f64| 0.5 * (a / integrals + b / lookaheads);
         let mut candidates = vec![Candidate {
             name: "independent".into(),
             factors: None,
             bandwidth: None,
             ar_remainder: false,
             cv_integral_score: independent / integrals,
+            cv_lookahead_score: independent_ahead / lookaheads,
+            cv_score: score(independent, independent_ahead),
         }];
-        candidates.extend(specs.iter().zip(&totals).map(|(s, t)| Candidate {
+        candidates.extend(specs.iter().zip(totals.iter().zip(&ahead)).map(|(s, (t, a))| Candidate {
             name: s.name(),
             factors: Some(s.factors),
             bandwidth: s.bandwidth,
             ar_remainder: s.ar,
             cv_integral_score: t / integrals,
+            cv_lookahead_score: a / lookaheads,
+            cv_score: score(*t, *a),
         }));
         // The first best wins: candidates are listed simplest first.
-        let chosen = (0..candidates.len()).fold(0, |best, i| {
-            if candidates[i].cv_integral_score > candidates[best].cv_integral_score { i } else { best }
-        });
+        let chosen = (0..candidates.len())
+            .fold(0, |best, i| if candidates[i].cv_score > candidates[best].cv_score { i } else { best });
         let process = match chosen {
             0 => InputProcess::Independent,
             i => InputProcess::Latent(Box::new(refit(&res, &knots, step, specs[i - 1], p)?)),
@@ -301,7 +327,7 @@ fn prior_components(
         for a in 0..r {
             cov[a * r + a] = 1.0;
         }
-        return Ok(vec![PriorComponent { weight: 1.0, mean: vec![0.0; r], cov }]);
+        return Ok(vec![PriorComponent::new(1.0, vec![0.0; r], cov)]);
     };
     let n = fit.post_mean.len();
     let mut mean = vec![0.0; r];
@@ -332,7 +358,7 @@ fn prior_components(
         .weights()
         .iter()
         .zip(prior.components())
-        .map(|(w, g)| PriorComponent { weight: *w, mean: g.mean().to_vec(), cov: g.covariance().to_vec() })
+        .map(|(w, g)| PriorComponent::new(*w, g.mean().to_vec(), g.covariance().to_vec()))
         .collect())
 }
 

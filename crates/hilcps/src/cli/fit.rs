@@ -175,9 +175,15 @@ fn fit_process(
     let rep = &fitted.report;
     let (best, independent) = (&rep.candidates[rep.chosen], &rep.candidates[0]);
     eprintln!(
-        "input process: {} (held-out log score of the inputs' integrals {:.4} nats each, the independent model's {:.4}; \
-         {} trials, {} folds)",
-        best.name, best.cv_integral_score, independent.cv_integral_score, rep.trials, rep.folds
+        "input process: {} (held-out log score of the inputs' integrals {:.4} nats each from the start and {:.4} \
+         mid-trial, the independent model's {:.4} and {:.4}; {} trials, {} folds)",
+        best.name,
+        best.cv_integral_score,
+        best.cv_lookahead_score,
+        independent.cv_integral_score,
+        independent.cv_lookahead_score,
+        rep.trials,
+        rep.folds
     );
     Ok((fitted.process, fitted.report))
 }

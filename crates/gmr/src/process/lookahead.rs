@@ -1,0 +1,443 @@
+//! The held-out score of predictions issued mid-trial ([`lookahead_log_score`]): at a
+//! quarter and at half of a trial, given the inputs so far, the log density of each
+//! input's integrals of order 1 and 2 over the next stretch (a quarter of the trial),
+//! at its half and its end. An online predictor conditions the operator's latent state
+//! on what it has seen and predicts the next second or two: this scores a process on
+//! exactly that, as [`super::score`] scores it on predictions from the start.
+//!
+//! Given the factors `f`, each AR(1) input's remainder is a scalar Kalman filter whose
+//! state mean is affine in `f` (the filter's gains do not depend on `f`), so the past's
+//! likelihood is a Gaussian function of `f`, `exp(g^T f - f^T H f / 2)`, accumulated
+//! once for every prior; each prior component then has a closed-form posterior and
+//! weight (a two-stage, bias-separated Kalman filter; exact).
+
+use super::fit::{FactorFit, Knots, ResidualTrial};
+use super::score::{PriorComponent, Remainder, normal_log_density};
+use gmm_core::linalg::{
+    cholesky, log_det_from_cholesky, log_sum_exp, solve_lower_in_place, solve_lower_transpose_in_place,
+};
+
+/// The rows predictions are issued at: a quarter and half of the trial (each with
+/// rows before and after it).
+fn issue_rows(len: usize) -> Vec<usize> {
+    [len / 4, len / 2].into_iter().filter(|&k| k >= 1 && k + 2 <= len).collect()
+}
+
+/// The functionals of the stretch after row `ki`: per order `o = 1, 2` and end (half
+/// and all of a quarter of the trial's rows), `w_k = dt_k (t_e - t_k)^(o-1)` for rows
+/// `ki <= k < end` (`dt_k` the row's interval; the last row's is `step`).
+fn window_functionals(trial: &ResidualTrial, step: f64, ki: usize) -> Vec<Vec<f64>> {
+    let len = trial.times.len();
+    let dt: Vec<f64> = (0..len).map(|k| if k + 1 < len { trial.times[k + 1] - trial.times[k] } else { step }).collect();
+    let span = (len / 4).max(2);
+    let mut out = Vec::with_capacity(4);
+    for o in 1..=2 {
+        for end in [ki + span.div_ceil(2), ki + span] {
+            let end = end.min(len);
+            let te = trial.times[end - 1] + dt[end - 1];
+            out.push(
+                (0..len)
+                    .map(|k| if k >= ki && k < end { dt[k] * (te - trial.times[k]).powi(o - 1) } else { 0.0 })
+                    .collect(),
+            );
+        }
+    }
+    out
+}
+
+/// The number of functionals [`lookahead_log_score`] scores for a trial of `len` rows
+/// and `m` inputs.
+pub(crate) fn lookahead_count(len: usize, m: usize) -> usize {
+    issue_rows(len).len() * 4 * m
+}
+
+/// [`lookahead_log_score`] of the independent model: the stretch's inputs are drawn on
+/// their own from `P(u | t_k)` whatever came before (the same Gaussian approximation
+/// as `independent_integral_score`).
+pub(crate) fn independent_lookahead_score(trial: &ResidualTrial, m: usize, step: f64) -> f64 {
+    let mut total = 0.0;
+    for ki in issue_rows(trial.times.len()) {
+        for w in window_functionals(trial, step, ki) {
+            for d in 0..m {
+                let (mut mean, mut var, mut obs) = (0.0, 0.0, 0.0);
+                for (k, wk) in w.iter().enumerate().filter(|(_, w)| **w != 0.0) {
+                    mean += wk * trial.mean[k * m + d];
+                    let s = &trial.chol[k * m * m + d * m..k * m * m + (d + 1) * m];
+                    var += wk * wk * s.iter().map(|v| v * v).sum::<f64>();
+                    obs += wk * trial.u[k * m + d];
+                }
+                total += normal_log_density(obs - mean, var);
+            }
+        }
+    }
+    total
+}
+
+/// One AR(1) input's filter given `f`: the predicted state's mean `m0 - n^T f` and
+/// variance `v`.
+#[derive(Debug, Clone)]
+struct ArState {
+    m0: f64,
+    n: Vec<f64>,
+    v: f64,
+}
+
+/// The past's likelihood as a function of `f`: `exp(g^T f - f^T H f / 2)` up to a
+/// factor common to every prior component.
+#[derive(Debug, Clone)]
+struct PastLikelihood {
+    h: Vec<f64>,
+    g: Vec<f64>,
+}
+
+/// The posterior of one prior component given the past: its log weight (unnormalised),
+/// its mean, and a factor `F` of its covariance (`cov = F F^T`) as the lower Cholesky
+/// factor `la` of a matrix and an optional left factor: `cov = Lambda^-1` with
+/// `Lambda = la la^T` (information form), or `cov = L A^-1 L^T` with `A = la la^T`.
+struct Posterior<'a> {
+    log_w: f64,
+    mean: Vec<f64>,
+    la: Vec<f64>,
+    left: Option<&'a [f64]>,
+}
+
+impl Posterior<'_> {
+    /// The posterior of a model without factors.
+    fn none() -> Self {
+        Posterior { log_w: 0.0, mean: vec![], la: vec![], left: None }
+    }
+
+    /// `beta^T mean` and `beta^T cov beta`.
+    fn project(&self, beta: &[f64], r: usize, scratch: &mut [f64]) -> (f64, f64) {
+        let mean = beta.iter().zip(&self.mean).map(|(a, b)| a * b).sum();
+        match self.left {
+            // cov = L A^-1 L^T: |la^-1 L^T beta|^2.
+            Some(l) => {
+                for (a, s) in scratch.iter_mut().enumerate() {
+                    *s = (0..r).map(|x| l[x * r + a] * beta[x]).sum();
+                }
+            }
+            // cov = Lambda^-1: |la^-1 beta|^2.
+            None => scratch.copy_from_slice(beta),
+        }
+        solve_lower_in_place(&self.la, r, scratch);
+        (mean, scratch.iter().map(|v| v * v).sum())
+    }
+}
+
+/// `c`'s posterior under the past's likelihood `exp(g^T f - f^T H f / 2)`.
+///
+/// With a positive-definite prior, in information form: `Lambda = P^-1 + H`, `eta =
+/// P^-1 mu + g`, mean `Lambda^-1 eta`, weight `w exp(eta^T Lambda^-1 eta / 2 - mu^T P^-1
+/// mu / 2) / sqrt(det P det Lambda)`. Otherwise (a singular prior, `P = L L^T`, `f = mu
+/// + L z`): `A = I + L^T H L`, `b = L^T (g - H mu)`, weight `w exp(g^T mu - mu^T H mu / 2
+/// + b^T A^-1 b / 2) / sqrt(det A)`, mean `mu + L A^-1 b`, covariance `L A^-1 L^T`. Both
+/// weights are the same integral, `w E_prior[exp(g^T f - f^T H f / 2)]`.
+fn posterior<'a>(c: &'a PriorComponent, past: &PastLikelihood, r: usize) -> Posterior<'a> {
+    let mut la = vec![0.0; r * r];
+    if let Some(info) = &c.info {
+        let lambda: Vec<f64> = info.prec.iter().zip(&past.h).map(|(p, h)| p + h).collect();
+        // Lambda >= P^-1 is positive definite.
+        let _ = cholesky(&lambda, r, &mut la);
+        let eta: Vec<f64> = info.prec_mean.iter().zip(&past.g).map(|(a, b)| a + b).collect();
+        let mut y = eta.clone();
+        solve_lower_in_place(&la, r, &mut y);
+        let quad: f64 = y.iter().map(|v| v * v).sum();
+        let mut mean = y;
+        solve_lower_transpose_in_place(&la, r, &mut mean);
+        let mu_p_mu: f64 = c.mean.iter().zip(&info.prec_mean).map(|(a, b)| a * b).sum();
+        let log_w =
+            c.weight.ln() + 0.5 * quad - 0.5 * mu_p_mu - 0.5 * info.log_det_cov - 0.5 * log_det_from_cholesky(&la, r);
+        return Posterior { log_w, mean, la, left: None };
+    }
+    let l = &c.chol;
+    let hmu: Vec<f64> = (0..r).map(|a| (0..r).map(|b| past.h[a * r + b] * c.mean[b]).sum()).collect();
+    let resid: Vec<f64> = (0..r).map(|a| past.g[a] - hmu[a]).collect();
+    let b: Vec<f64> = (0..r).map(|a| (0..r).map(|x| l[x * r + a] * resid[x]).sum()).collect();
+    let mut hl = vec![0.0; r * r];
+    for x in 0..r {
+        for a in 0..r {
+            hl[x * r + a] = (0..r).map(|y| past.h[x * r + y] * l[y * r + a]).sum();
+        }
+    }
+    let mut big_a = vec![0.0; r * r];
+    for a in 0..r {
+        for bb in 0..=a {
+            let v: f64 = (0..r).map(|x| l[x * r + a] * hl[x * r + bb]).sum::<f64>() + if a == bb { 1.0 } else { 0.0 };
+            big_a[a * r + bb] = v;
+            big_a[bb * r + a] = v;
+        }
+    }
+    // A >= I is positive definite.
+    let _ = cholesky(&big_a, r, &mut la);
+    let mut y = b;
+    solve_lower_in_place(&la, r, &mut y);
+    let quad: f64 = y.iter().map(|v| v * v).sum();
+    let mut ainv_b = y;
+    solve_lower_transpose_in_place(&la, r, &mut ainv_b);
+    let mean: Vec<f64> = (0..r).map(|a| c.mean[a] + (0..r).map(|x| l[a * r + x] * ainv_b[x]).sum::<f64>()).collect();
+    let g_mu: f64 = (0..r).map(|a| past.g[a] * c.mean[a]).sum();
+    let mu_h_mu: f64 = (0..r).map(|a| c.mean[a] * hmu[a]).sum();
+    let log_w = c.weight.ln() + g_mu - 0.5 * mu_h_mu + 0.5 * quad - 0.5 * log_det_from_cholesky(&la, r);
+    Posterior { log_w, mean, la, left: Some(l) }
+}
+
+/// The sum, over each issue row, each functional of [`window_functionals`] and each
+/// input `d`, of `ln p(sum_k w_k u_kd | eps_0, .., eps_(ki-1))` under a latent process,
+/// for each of several factor priors.
+pub(crate) fn lookahead_log_score(
+    trial: &ResidualTrial,
+    knots: &Knots,
+    fit: &FactorFit,
+    remainder: &Remainder,
+    priors: &[Vec<PriorComponent>],
+    m: usize,
+    step: f64,
+) -> Vec<f64> {
+    let (r, len) = (fit.r, trial.times.len());
+    let mut totals = vec![0.0; priors.len()];
+    let issues = issue_rows(len);
+    let Some(&last) = issues.last() else {
+        return totals;
+    };
+    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
+    let mut rows_lam = vec![0.0; len * m * r];
+    let mut rows_sd = vec![0.0; len * m];
+    for (k, &t) in trial.times.iter().enumerate() {
+        fit.at(knots, m, t, &mut lam, &mut psi);
+        rows_lam[k * m * r..(k + 1) * m * r].copy_from_slice(&lam);
+        for q in 0..m {
+            rows_sd[k * m + q] = psi[q].sqrt();
+        }
+    }
+    let rho = |q: usize, k: usize| {
+        if k + 1 < len { (-remainder.rate[q] * (trial.times[k + 1] - trial.times[k])).exp() } else { 0.0 }
+    };
+    let share = &remainder.share;
+    let mut ar: Vec<ArState> = (0..m).map(|_| ArState { m0: 0.0, n: vec![0.0; r], v: 1.0 }).collect();
+    let mut past = PastLikelihood { h: vec![0.0; r * r], g: vec![0.0; r] };
+    let mut big_m = vec![0.0; r];
+    for k in 0..=last {
+        if issues.contains(&k) {
+            score_issue(trial, &rows_lam, &rows_sd, remainder, &ar, &past, priors, m, r, step, k, &rho, &mut totals);
+        }
+        if k == last {
+            break;
+        }
+        // Row k's observation of every input.
+        for q in 0..m {
+            let lam = &rows_lam[(k * m + q) * r..(k * m + q + 1) * r];
+            let sd = rows_sd[k * m + q];
+            let eps = trial.eps[k * m + q];
+            let (nu0, s) = if share[q] > 0.0 {
+                let a = &mut ar[q];
+                let gamma = sd * share[q].sqrt();
+                let s = gamma * gamma * a.v + sd * sd * (1.0 - share[q]);
+                let nu0 = eps - gamma * a.m0;
+                for (mm, (l, n)) in big_m.iter_mut().zip(lam.iter().zip(&a.n)) {
+                    *mm = l - gamma * n;
+                }
+                let gain = gamma * a.v / s;
+                let p = rho(q, k);
+                a.m0 = p * (a.m0 + gain * nu0);
+                for (n, mm) in a.n.iter_mut().zip(&big_m) {
+                    *n = p * (*n + gain * mm);
+                }
+                a.v = p * p * (a.v - gain * gamma * a.v) + (1.0 - p * p);
+                (nu0, s)
+            } else {
+                big_m.copy_from_slice(lam);
+                (eps, sd * sd)
+            };
+            for x in 0..r {
+                past.g[x] += big_m[x] * nu0 / s;
+                for y in 0..r {
+                    past.h[x * r + y] += big_m[x] * big_m[y] / s;
+                }
+            }
+        }
+    }
+    totals
+}
+
+/// The scores of the stretch after issue row `ki`, added to `totals`.
+#[allow(clippy::too_many_arguments)]
+fn score_issue(
+    trial: &ResidualTrial,
+    rows_lam: &[f64],
+    rows_sd: &[f64],
+    remainder: &Remainder,
+    ar: &[ArState],
+    past: &PastLikelihood,
+    priors: &[Vec<PriorComponent>],
+    m: usize,
+    r: usize,
+    step: f64,
+    ki: usize,
+    rho: &dyn Fn(usize, usize) -> f64,
+    totals: &mut [f64],
+) {
+    let len = trial.times.len();
+    let share = &remainder.share;
+    let posteriors: Vec<Vec<Posterior<'_>>> = priors
+        .iter()
+        .map(|prior| {
+            if r == 0 || prior.is_empty() {
+                vec![Posterior::none()]
+            } else {
+                prior.iter().map(|c| posterior(c, past, r)).collect()
+            }
+        })
+        .collect();
+    let norms: Vec<f64> =
+        posteriors.iter().map(|post| log_sum_exp(&post.iter().map(|p| p.log_w).collect::<Vec<_>>())).collect();
+    let mut scratch = vec![0.0; r];
+    let mut terms = Vec::new();
+    for w in window_functionals(trial, step, ki) {
+        for d in 0..m {
+            let (mut base, mut obs) = (0.0, 0.0);
+            for k in ki..len {
+                base += w[k] * trial.mean[k * m + d];
+                obs += w[k] * trial.u[k * m + d];
+            }
+            let mut beta = vec![0.0; r];
+            let mut var = 0.0;
+            for q in 0..=d {
+                let c = share[q];
+                // e: the coefficient of the AR state at ki; its innovations after ki by
+                // the recursion of a unit AR(1) started at 0.
+                let (mut e, mut phi) = (0.0, 1.0);
+                let (mut v_innov, mut cov_run, mut var_run) = (0.0, 0.0, 0.0);
+                for k in ki..len {
+                    if w[k] == 0.0 {
+                        continue;
+                    }
+                    let b = w[k] * trial.chol[k * m * m + d * m + q];
+                    let sd = rows_sd[k * m + q];
+                    for (x, l) in beta.iter_mut().zip(&rows_lam[(k * m + q) * r..(k * m + q + 1) * r]) {
+                        *x += b * l;
+                    }
+                    var += b * b * sd * sd * (1.0 - c);
+                    if c > 0.0 {
+                        let bk = b * sd * c.sqrt();
+                        e += bk * phi;
+                        var_run += bk * bk * v_innov + 2.0 * bk * cov_run;
+                        let p = rho(q, k);
+                        cov_run = p * (cov_run + bk * v_innov);
+                        v_innov = p * p * v_innov + (1.0 - p * p);
+                        phi *= p;
+                    }
+                }
+                if c > 0.0 {
+                    base += e * ar[q].m0;
+                    for (x, n) in beta.iter_mut().zip(&ar[q].n) {
+                        *x -= e * n;
+                    }
+                    var += e * e * ar[q].v + var_run;
+                }
+            }
+            let x = obs - base;
+            for ((total, post), norm) in totals.iter_mut().zip(&posteriors).zip(&norms) {
+                terms.clear();
+                for p in post {
+                    let (mean, spread) = p.project(&beta, r, &mut scratch);
+                    terms.push(p.log_w - norm + normal_log_density(x - mean, var + spread));
+                }
+                *total += log_sum_exp(&terms);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gmm_core::linalg::cholesky;
+
+    /// The look-ahead score against the dense Gaussian of the past and each
+    /// functional, conditioned by hand: one input, one factor with a two-component
+    /// prior (one of them a point mass), an AR(1) remainder.
+    #[test]
+    fn the_lookahead_score_equals_dense_conditioning() {
+        let knots = Knots { times: vec![0.0, 1.0] };
+        let fit = FactorFit {
+            r: 1,
+            loadings: vec![0.5, 1.5],
+            variance: vec![0.4, 0.9],
+            post_mean: vec![],
+            post_cov: vec![],
+            post_inv_chol: vec![],
+        };
+        let times: Vec<f64> = (0..12).map(|k| 0.1 * k as f64 + if k % 3 == 0 { 0.03 } else { 0.0 }).collect();
+        let n = times.len();
+        let u: Vec<f64> = (0..n).map(|k| (0.7 * k as f64).sin()).collect();
+        let mean: Vec<f64> = (0..n).map(|k| 0.1 * k as f64).collect();
+        let chol: Vec<f64> = (0..n).map(|k| 0.8 + 0.05 * k as f64).collect();
+        let eps: Vec<f64> = (0..n).map(|k| (u[k] - mean[k]) / chol[k]).collect();
+        let trial = ResidualTrial {
+            times: times.clone(),
+            eps: eps.clone(),
+            u: u.clone(),
+            mean: mean.clone(),
+            chol: chol.clone(),
+        };
+        let (theta, c) = (2.0, 0.7);
+        let rem = Remainder { rate: vec![theta], share: vec![c] };
+        let prior =
+            vec![PriorComponent::new(0.4, vec![0.2], vec![1.5]), PriorComponent::new(0.6, vec![-0.5], vec![0.0])];
+        let step = 0.1;
+        let got = lookahead_log_score(&trial, &knots, &fit, &rem, std::slice::from_ref(&prior), 1, step)[0];
+
+        let (mut lam, mut psi) = (vec![0.0], vec![0.0]);
+        let (mut l_k, mut sd_k) = (vec![0.0; n], vec![0.0; n]);
+        for k in 0..n {
+            fit.at(&knots, 1, times[k], &mut lam, &mut psi);
+            l_k[k] = lam[0];
+            sd_k[k] = psi[0].sqrt();
+        }
+        let ar = |i: usize, j: usize| c * sd_k[i] * sd_k[j] * (-theta * (times[i] - times[j]).abs()).exp();
+        let mut want = 0.0;
+        let mut count = 0;
+        for ki in issue_rows(n) {
+            for w in window_functionals(&trial, step, ki) {
+                count += 1;
+                let b: Vec<f64> = (0..n).map(|k| w[k] * chol[k]).collect();
+                let (base, obs): (f64, f64) =
+                    ((ki..n).map(|k| w[k] * mean[k]).sum(), (ki..n).map(|k| w[k] * u[k]).sum());
+                let g: f64 = (ki..n).map(|k| b[k] * l_k[k]).sum();
+                let mut logs = Vec::new();
+                for comp in &prior {
+                    let (mu, p) = (comp.mean[0], comp.cov[0]);
+                    let mut cov = vec![0.0; ki * ki];
+                    for i in 0..ki {
+                        for j in 0..ki {
+                            cov[i * ki + j] = l_k[i] * p * l_k[j]
+                                + ar(i, j)
+                                + if i == j { (1.0 - c) * sd_k[i] * sd_k[i] } else { 0.0 };
+                        }
+                    }
+                    let cross: Vec<f64> =
+                        (0..ki).map(|j| g * p * l_k[j] + (ki..n).map(|k| b[k] * ar(k, j)).sum::<f64>()).collect();
+                    let var_y: f64 = g * p * g
+                        + (ki..n).map(|i| (ki..n).map(|j| b[i] * b[j] * ar(i, j)).sum::<f64>()).sum::<f64>()
+                        + (ki..n).map(|k| b[k] * b[k] * (1.0 - c) * sd_k[k] * sd_k[k]).sum::<f64>();
+                    let mut l = vec![0.0; ki * ki];
+                    assert!(cholesky(&cov, ki, &mut l));
+                    let mut resid: Vec<f64> = (0..ki).map(|j| eps[j] - l_k[j] * mu).collect();
+                    solve_lower_in_place(&l, ki, &mut resid);
+                    let mut cr = cross.clone();
+                    solve_lower_in_place(&l, ki, &mut cr);
+                    let log_past =
+                        -0.5 * resid.iter().map(|v| v * v).sum::<f64>() - 0.5 * log_det_from_cholesky(&l, ki);
+                    let cond_mean = base + g * mu + cr.iter().zip(&resid).map(|(a, b)| a * b).sum::<f64>();
+                    let cond_var = var_y - cr.iter().map(|v| v * v).sum::<f64>();
+                    logs.push((comp.weight.ln() + log_past, normal_log_density(obs - cond_mean, cond_var)));
+                }
+                let norm = log_sum_exp(&logs.iter().map(|l| l.0).collect::<Vec<_>>());
+                want += log_sum_exp(&logs.iter().map(|l| l.0 - norm + l.1).collect::<Vec<_>>());
+            }
+        }
+        assert_eq!(count, lookahead_count(n, 1));
+        assert!((got - want).abs() < 1e-9 * want.abs().max(1.0), "{got} vs {want}");
+    }
+}
