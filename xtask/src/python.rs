@@ -51,7 +51,10 @@ pub fn ensure_venv() -> Result<(), String> {
                 .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r"])
                 .arg(&requirements),
             "pip install of the test requirements (needs network access to PyPI)",
-        )?;
+        )
+        .map_err(|e| {
+            format!("{e}\n  if {} is broken (its Python gone, say), remove it to start afresh", venv().display())
+        })?;
         std::fs::write(&stamp, &wanted).map_err(|e| format!("cannot write {}: {e}", stamp.display()))?;
     }
     Ok(())
