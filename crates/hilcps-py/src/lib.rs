@@ -16,6 +16,7 @@
 //! | `Conditioner`, `condition`, `Conditionals` | [`::gmr::Conditioner`]: GMR batched over values |
 //! | `GaussianMixture` (Python), `_fit_gmm` | [`gmm_em::GmmParams`]: EM |
 //! | `Scenario`, `Model`, `predict`, `simulate` | [`hilcps_dynamics::Scenario`], [`reach_predict`] |
+//! | `OnlinePredictor` | [`reach_predict::OnlinePredictor`]: `hilcps watch`'s loop |
 //!
 //! Errors: every Rust error becomes a `ValueError` with the Rust error's message (the
 //! CLI's, with the same file context where a file is read). Input shapes, indices and
@@ -31,6 +32,7 @@ mod convert;
 mod em;
 mod gmr;
 mod mixture;
+mod online;
 mod predict;
 
 use pyo3::prelude::*;
@@ -56,6 +58,7 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<predict::PySamples>()?;
     m.add_function(wrap_pyfunction!(predict::predict, m)?)?;
     m.add_function(wrap_pyfunction!(predict::simulate, m)?)?;
+    m.add_class::<online::PyOnlinePredictor>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // "release" for an optimised wheel (pip install), "dev" for `maturin develop` with
     // debug assertions: the benchmark script refuses the latter.

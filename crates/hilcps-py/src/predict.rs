@@ -184,7 +184,7 @@ impl PyScenario {
 }
 
 /// The scenario with the CLI's overrides applied and validated.
-fn overridden(s: &Scenario, horizon: Option<f64>, max_components: Option<i64>) -> PyResult<Scenario> {
+pub(crate) fn overridden(s: &Scenario, horizon: Option<f64>, max_components: Option<i64>) -> PyResult<Scenario> {
     let mut s = s.clone();
     if let Some(h) = horizon {
         if !(h >= 0.0) || !h.is_finite() {
@@ -265,7 +265,7 @@ impl PyModel {
     }
 
     /// The human model for a system with `inputs` inputs (`ModelFile::human`).
-    fn human(&self, inputs: usize, what: &str) -> PyResult<HumanModel> {
+    pub(crate) fn human(&self, inputs: usize, what: &str) -> PyResult<HumanModel> {
         let time = reach_predict::scenario::time_dimension(self.columns.as_deref());
         HumanModel::new(&self.mixture, time, inputs)
             .and_then(|h| h.with_process(self.process.clone()))
@@ -274,7 +274,7 @@ impl PyModel {
 
     /// A model argument: a Model, a Mixture (the independent model, time in dimension 0)
     /// or the path of a model file.
-    fn from_arg(obj: &Bound<'_, PyAny>) -> PyResult<PyModel> {
+    pub(crate) fn from_arg(obj: &Bound<'_, PyAny>) -> PyResult<PyModel> {
         if let Ok(m) = obj.cast::<PyModel>() {
             return Ok(m.get().clone());
         }
@@ -394,7 +394,7 @@ impl PyStep {
 }
 
 /// A scenario argument: a Scenario, the path of a scenario file, or None (the default).
-fn scenario_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Scenario> {
+pub(crate) fn scenario_arg(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Scenario> {
     match obj {
         None => Ok(Scenario::paper_default()),
         Some(o) if o.is_none() => Ok(Scenario::paper_default()),

@@ -37,8 +37,9 @@ def cli():
         if not path.is_file():
             pytest.skip("no CLI binary: set HILCPS_CLI or build it (cargo build -p hilcps)")
 
-    def run(*args):
-        done = subprocess.run([str(path), *map(str, args)], cwd=ROOT, capture_output=True, text=True)
+    def run(*args, stdin=None):
+        text = Path(stdin).read_text() if stdin is not None else None
+        done = subprocess.run([str(path), *map(str, args)], cwd=ROOT, capture_output=True, text=True, input=text)
         if done.returncode != 0:
             raise AssertionError(f"hilcps {' '.join(map(str, args))} failed: {done.stderr}")
         return done.stdout

@@ -13,6 +13,9 @@ raises ValueError with the Rust crates' messages.
   values; GMM: the gmr library's GMM interface (condition, predict).
 - Scenario, Model, predict, simulate: the paper's prediction (hilcps predict) and
   Monte-Carlo (hilcps simulate).
+- OnlinePredictor: the online loop (hilcps watch): update(t, state, covariance, input)
+  conditions the operator's latent state on the input just applied and predicts the
+  collision risk over the horizon.
 
 Each has a docstring: help(hilcps.Mixture), help(hilcps.predict), ...
 """
@@ -22,6 +25,7 @@ from ._native import (
     Conditioner,
     Mixture,
     Model,
+    OnlinePredictor,
     Samples,
     Scenario,
     Step,
@@ -44,6 +48,7 @@ __all__ = [
     "Mixture",
     "Model",
     "NotFittedError",
+    "OnlinePredictor",
     "Samples",
     "Scenario",
     "Step",
