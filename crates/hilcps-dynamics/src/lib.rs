@@ -75,7 +75,7 @@ pub use log::{Fixture, LOG_HEADER, LOG_STEPS, LogRow, parse_log, write_log};
 pub use multirotor::Multirotor;
 pub use pilot::{NoiseLevel, Pilot, PilotConfig, Trial, TrialParams, Uniform};
 pub use scenario::{
-    PAPER_INITIAL_COVARIANCE_DIAG, PAPER_INITIAL_OFFSETS, PAPER_START_STATE, Scenario, SystemSpec,
+    MAX_STEPS, PAPER_INITIAL_COVARIANCE_DIAG, PAPER_INITIAL_OFFSETS, PAPER_START_STATE, Scenario, SystemSpec,
     paper_initial_mixture,
 };
 pub use time::{TimeGrid, step_of};

@@ -208,6 +208,10 @@ fn bad_values_are_named() {
     assert!(e.to_string().contains("`dt`"), "{e}");
     let e = err(&with(default_value(), "horizon", json!(-1.0)));
     assert!(e.to_string().contains("`horizon`"), "{e}");
+    // A horizon whose step count could not be held is refused, not left to overflow.
+    let e = err(&with(default_value(), "horizon", json!(1e300)));
+    assert!(matches!(&e, DynamicsError::InvalidValue { field, .. } if field == "horizon"), "{e}");
+    assert!(e.to_string().contains("more than 1000000 steps"), "{e}");
     let e = err(&with(default_value(), "max_components", json!(0)));
     assert!(e.to_string().contains("`max_components`"), "{e}");
     let e = err(&with(default_value(), "max_components", json!(2.5)));

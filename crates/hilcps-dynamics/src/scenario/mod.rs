@@ -37,6 +37,9 @@ impl SystemSpec {
     }
 }
 
+/// The most steps a scenario's horizon may have.
+pub const MAX_STEPS: usize = 1_000_000;
+
 /// A complete scenario: system, step, initial uncertainty, horizon, cap and geometry.
 ///
 /// Fields are public so that a caller (the CLI) can override them; [`Scenario::validate`]
@@ -195,6 +198,13 @@ impl Scenario {
             return Err(DynamicsError::InvalidValue {
                 field: "horizon".into(),
                 reason: format!("must be finite and >= 0, found {}", self.horizon),
+            });
+        }
+        // Beyond this a step count no longer fits the buffers a prediction keeps per step.
+        if self.horizon / self.dt > MAX_STEPS as f64 {
+            return Err(DynamicsError::InvalidValue {
+                field: "horizon".into(),
+                reason: format!("{:e} s is more than {MAX_STEPS} steps of {} s", self.horizon, self.dt),
             });
         }
         if self.max_components == 0 {
