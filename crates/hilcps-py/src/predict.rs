@@ -196,16 +196,7 @@ pub(crate) fn overridden(s: &Scenario, horizon: Option<f64>, max_components: Opt
         s.max_components = count(k, 1, "max_components")?;
     }
     s.validate().map_err(|e| PyValueError::new_err(format!("invalid scenario after overrides: {e}")))?;
-    // round(horizon / dt) saturates to the largest usize for an absurd horizon, and the
-    // crates count steps + 1: refuse what cannot be counted (the CLI would panic).
-    if s.horizon_steps() >= u32::MAX as usize {
-        return Err(PyValueError::new_err(format!(
-            "horizon {} s is {} steps of {} s: too many",
-            s.horizon,
-            s.horizon_steps(),
-            s.dt
-        )));
-    }
+    // Scenario::validate refuses a horizon of more than hilcps_dynamics::MAX_STEPS steps.
     Ok(s)
 }
 

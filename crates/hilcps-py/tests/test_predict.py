@@ -112,10 +112,12 @@ def test_bad_inputs_raise_value_error(tmp_path):
 
 
 def test_an_absurd_horizon_raises_instead_of_overflowing():
-    with pytest.raises(ValueError, match="too many"):
+    with pytest.raises(ValueError, match="more than 1000000 steps"):
         hilcps.simulate(samples=1, uniform_inputs=True, horizon=1e300)
-    with pytest.raises(ValueError, match="too many"):
+    with pytest.raises(ValueError, match="more than 1000000 steps"):
         hilcps.predict(MODEL, horizon=1e300)
+    with pytest.raises(ValueError, match="more than 1000000 steps"):
+        hilcps.OnlinePredictor(MODEL, horizon=1e300)
 
 
 def test_postcard_models_load_as_the_cli_writes_them(cli, tmp_path):
