@@ -115,3 +115,51 @@ fn the_latent_fixture_is_what_the_default_fit_writes() {
     }
     close(&got, &want, "model");
 }
+
+/// `--components auto` (and a range) fits every count and keeps the smallest BIC, with
+/// the table in the report; bad ranges and ranges the data cannot support are errors
+/// that write nothing.
+#[test]
+fn components_by_bic_from_a_range() {
+    let out = std::env::temp_dir().join(format!("hilcps_auto_{}.json", std::process::id()));
+    let _ = std::fs::remove_file(&out);
+    let data = root().join("fixtures/pilot_train.csv");
+    let run = |components: &str, data: &std::path::Path| {
+        Command::new(env!("CARGO_BIN_EXE_hilcps"))
+            .args(["fit", "--data", data.to_str().unwrap(), "--columns", "t,alpha,thrust", "--components", components])
+            .args(["--input-model", "independent", "--output", out.to_str().unwrap()])
+            .output()
+            .unwrap()
+    };
+    let o = run("2..4", &data);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let sel = &v["component_selection"];
+    let table = sel["candidates"].as_array().unwrap();
+    assert_eq!(table.iter().map(|c| c["components"].as_u64().unwrap()).collect::<Vec<_>>(), vec![2, 3, 4]);
+    let best = table.iter().min_by(|a, b| a["bic"].as_f64().unwrap().total_cmp(&b["bic"].as_f64().unwrap())).unwrap();
+    assert_eq!(sel["chosen"], best["components"]);
+    assert_eq!(v["weights"].as_array().unwrap().len() as u64, sel["chosen"].as_u64().unwrap());
+    assert_eq!(v["bic"], best["bic"]);
+    // The single count gives the same fit as before, without a table.
+    let o = run("3", &data);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert!(v.get("component_selection").is_none());
+    std::fs::remove_file(&out).unwrap();
+    let tiny = std::env::temp_dir().join(format!("hilcps_tiny_{}.csv", std::process::id()));
+    std::fs::write(&tiny, "t,alpha,thrust\n0,1,2\n1,2,1\n2,2.5,0\n").unwrap();
+    for (components, data, want) in [
+        ("0..3", data.as_path(), "--components must be"),
+        ("4..2", data.as_path(), "--components must be"),
+        ("many", data.as_path(), "--components must be"),
+        ("5..8", tiny.as_path(), "3 samples are fewer than the smallest model's 5 components"),
+    ] {
+        let o = run(components, data);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want), "{components}: {err}");
+        assert!(!out.exists(), "{components}: an output was written");
+    }
+    std::fs::remove_file(&tiny).unwrap();
+}

@@ -26,10 +26,16 @@ The output is the mixture JSON (weights, means, covariances) plus
   \"columns\", \"data_range\": {\"min\": [..], \"max\": [..]}, \"warnings\" and
   \"input_process\": {\"kind\": \"latent\" | \"independent\", .., \"selection\": {..}}.
 
+With --components A..B or auto (1..8) every count in the range is fitted and the
+smallest BIC wins; \"component_selection\": {\"chosen\": K, \"candidates\": [{\"components\",
+\"bic\", \"aic\", \"log_likelihood\"}, ..]} records the table. Counts the data cannot
+support (more components than samples) end the range.
+
 The input process: with a `trial` column, the column named t (else the first of
 --columns) is time and the others are inputs; candidate processes (the paper's
 independent draws, trial-level factors with white or AR(1) remainders) are scored
-by the held-out log score of each trial's inputs over 5 folds of trials, every
+over 5 folds of trials by the held-out log score of the inputs' integrals, of
+predictions from each trial's start and of predictions issued mid-trial; every
 score is reported in \"selection\", and the best is refitted on all trials. Without
 a `trial` column the model is the paper's independent one, with a warning.")]
 pub struct Args {
@@ -39,9 +45,10 @@ pub struct Args {
     /// Comma-separated names of the columns to fit, in order.
     #[arg(long, value_delimiter = ',', required = true)]
     columns: Vec<String>,
-    /// Number of mixture components.
+    /// Number of mixture components: a number, a range `A..B` (inclusive) or `auto`
+    /// (`1..8`), the range chosen by the smallest BIC (the table goes in the report).
     #[arg(long)]
-    components: usize,
+    components: String,
     /// Initialisation: kmeans++, kmeans, random, or params:FILE (a mixture file, a warm start).
     #[arg(long, default_value = "kmeans++")]
     init: String,
@@ -72,6 +79,62 @@ pub struct Args {
     output: PathBuf,
 }
 
+/// The candidate component counts of `--components`: `K`, `A..B` (inclusive) or `auto`.
+fn parse_components(s: &str) -> Result<Vec<usize>> {
+    let bad = || anyhow::anyhow!("--components must be a number >= 1, a range A..B such as 1..8, or auto, not {s:?}");
+    let (lo, hi) = match s.trim() {
+        "auto" => (1, AUTO_MAX_COMPONENTS),
+        t => match t.split_once("..") {
+            Some((a, b)) => (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?),
+            None => {
+                let k: usize = t.parse().map_err(|_| bad())?;
+                (k, k)
+            }
+        },
+    };
+    if lo == 0 || hi < lo {
+        return Err(bad());
+    }
+    Ok((lo..=hi).collect())
+}
+
+/// The largest count `--components auto` tries.
+const AUTO_MAX_COMPONENTS: usize = 8;
+
+/// Fits every candidate count and keeps the smallest BIC; a count the data cannot
+/// support (more components than samples) ends the range, unless it is the first.
+fn fit_components(
+    params: &GmmParams,
+    data: &Dataset,
+    candidates: &[usize],
+) -> Result<(gmm_em::FittedGmm, Option<Value>)> {
+    if let [k] = candidates {
+        return Ok((params.clone().n_components(*k).fit(data).context("EM fit failed")?, None));
+    }
+    let usable: Vec<usize> = candidates.iter().copied().take_while(|&k| k <= data.n_samples()).collect();
+    if usable.is_empty() {
+        bail!(
+            "--components {}..{}: {} samples are fewer than the smallest model's {} components",
+            candidates[0],
+            candidates[candidates.len() - 1],
+            data.n_samples(),
+            candidates[0]
+        );
+    }
+    let selection = gmm_em::select_by_bic(params, data, usable).context("EM fit failed")?;
+    let table: Vec<Value> = selection
+        .fits
+        .iter()
+        .map(|f| {
+            let r = f.report();
+            json!({"components": f.mixture().len(), "bic": r.bic, "aic": r.aic, "log_likelihood": r.log_likelihood})
+        })
+        .collect();
+    let best = selection.best_fit().clone();
+    eprintln!("components: {} by BIC (of {})", best.mixture().len(), table.len());
+    Ok((best, Some(json!({"chosen": selection.best_fit().mixture().len(), "candidates": table}))))
+}
+
 fn parse_init(s: &str) -> Result<Init> {
     Ok(match s {
         "kmeans++" | "k-means++" => Init::KMeansPlusPlus,
@@ -97,14 +160,15 @@ pub fn run(a: Args) -> Result<()> {
     let indices = names.iter().map(|n| table.column(n)).collect::<Result<Vec<_>, _>>().map_err(in_file)?;
     let columns = indices.iter().map(|&c| table.numbers(c)).collect::<Result<Vec<_>, _>>().map_err(in_file)?;
     let data = Dataset::from_columns(&columns).with_context(|| format!("in {}", a.data.display()))?;
-    let params = GmmParams::new(a.components)
+    let candidates = parse_components(&a.components)?;
+    let params = GmmParams::new(candidates[0])
         .init(parse_init(&a.init)?)
         .n_init(a.n_init)
         .seed(a.seed)
         .tol(a.tol)
         .max_iter(a.max_iter)
         .reg_covar(RegCovar::Relative(a.reg_covar));
-    let fit = params.fit(&data).context("EM fit failed")?;
+    let (fit, component_selection) = fit_components(&params, &data, &candidates)?;
     let r = fit.report();
     let mut warnings = r.warnings.clone();
     let trial_col = table.column(&a.trial_column).ok();
@@ -138,6 +202,9 @@ pub fn run(a: Args) -> Result<()> {
     obj.insert("n_samples".into(), json!(data.n_samples()));
     obj.insert("warnings".into(), Value::from(warnings));
     obj.insert("input_process".into(), hilcps::model::process_json(&process.0, process.1.as_ref()));
+    if let Some(sel) = component_selection {
+        obj.insert("component_selection".into(), sel);
+    }
     let mut text = serde_json::to_string_pretty(&out)?;
     text.push('\n');
     write_atomic(&a.output, text.as_bytes())
