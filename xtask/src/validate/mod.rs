@@ -333,6 +333,11 @@ fn nise_check(case: &cases::Case, k: usize, reduced: &PredictedStep) -> Result<C
     })
 }
 
+/// A row's coverage values as table cells, two decimals each.
+fn coverage_cells(coverage: &Value) -> Vec<String> {
+    coverage.as_array().into_iter().flatten().map(|v| format!("{:.2}", v.as_f64().unwrap_or(f64::NAN))).collect()
+}
+
 /// The report as markdown.
 fn markdown(report: &Value, checks: &[Check]) -> String {
     let mut s = String::new();
@@ -392,12 +397,7 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
         "| start | process | t (s) | 50 % | 90 % | 95 % | 99 % | log score | HDR-90 area (m^2) |\n|---|---|---|---|---|---|---|---|---|"
     );
     for row in cal["rows"].as_array().into_iter().flatten() {
-        let cov: Vec<String> = row["coverage"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .map(|v| format!("{:.2}", v.as_f64().unwrap_or(f64::NAN)))
-            .collect();
+        let cov = coverage_cells(&row["coverage"]);
         let t = match &row["t"] {
             Value::String(all) => all.clone(),
             v => format!("{:.2}", v.as_f64().unwrap_or(f64::NAN)),
@@ -459,12 +459,7 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
         v => format!("{:.2}", v.as_f64().unwrap_or(f64::NAN)),
     };
     for row in la["rows"].as_array().into_iter().flatten() {
-        let cov: Vec<String> = row["coverage"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .map(|v| format!("{:.2}", v.as_f64().unwrap_or(f64::NAN)))
-            .collect();
+        let cov = coverage_cells(&row["coverage"]);
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {:.3} | {:.3} |",

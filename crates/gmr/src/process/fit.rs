@@ -103,19 +103,9 @@ impl Knots {
         self.times.len()
     }
 
-    /// `(i, w)`: weight `1 - w` on knot `i`, `w` on knot `i + 1` (clamped at the ends;
-    /// the same rule as [`super::LatentProcess`]'s).
+    /// `(i, w)`: weight `1 - w` on knot `i`, `w` on knot `i + 1` ([`super::hat`]).
     pub fn hat(&self, t: f64) -> (usize, f64) {
-        let k = &self.times;
-        let g = k.len();
-        if g == 1 || !(t > k[0]) {
-            return (0, 0.0);
-        }
-        if t >= k[g - 1] {
-            return (g - 2, 1.0);
-        }
-        let i = k.partition_point(|&x| x <= t) - 1;
-        (i, (t - k[i]) / (k[i + 1] - k[i]))
+        super::hat(&self.times, t)
     }
 }
 

@@ -92,6 +92,21 @@ pub struct LatentProcessParts {
     pub prior: Option<Mixture>,
 }
 
+/// The hat-function weights of `t` on increasing `knots`: `(i, w)` with `t` weighted
+/// `1 - w` on knot `i` and `w` on knot `i + 1` (clamped to the end knots outside them).
+/// The one rule of the fit and of the fitted process.
+pub(crate) fn hat(knots: &[f64], t: f64) -> (usize, f64) {
+    let g = knots.len();
+    if g == 1 || !(t > knots[0]) {
+        return (0, 0.0);
+    }
+    if t >= knots[g - 1] {
+        return (g - 2, 1.0);
+    }
+    let i = knots.partition_point(|&x| x <= t) - 1;
+    (i, (t - knots[i]) / (knots[i + 1] - knots[i]))
+}
+
 /// A fitted latent input process (see the module docs of `gmr::process`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LatentProcess {
@@ -179,19 +194,9 @@ impl LatentProcess {
         self.parts.factors + self.ar_inputs.len()
     }
 
-    /// The hat-function weights of `t` on the knots: `(i, w)` with `t` weighted `1 - w`
-    /// on knot `i` and `w` on knot `i + 1` (clamped to the end knots outside them).
+    /// The hat-function weights of `t` on the knots ([`hat`]).
     fn hat(&self, t: f64) -> (usize, f64) {
-        let k = &self.parts.knots;
-        let g = k.len();
-        if g == 1 || !(t > k[0]) {
-            return (0, 0.0);
-        }
-        if t >= k[g - 1] {
-            return (g - 2, 1.0);
-        }
-        let i = k.partition_point(|&x| x <= t) - 1;
-        (i, (t - k[i]) / (k[i + 1] - k[i]))
+        hat(&self.parts.knots, t)
     }
 
     /// The observation at time `t`: `eps = C h + diag(white) w`, `w ~ N(0, I)`. Writes
