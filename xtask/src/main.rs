@@ -25,8 +25,9 @@ fn main() -> ExitCode {
         Some("bench") => bench::run(&args[1..]),
         Some("fixtures") => fixtures::run(&args[1..]),
         Some("validate") => validate::run(&args[1..]),
+        Some("calibrate") => validate::calibrate(&args[1..]),
         _ => Err(String::from(
-            "usage: cargo xtask <command>\n  test          layer check, the workspace tests, the Python module's tests\n  python        only the Python module's tests (venv in target/pyenv)\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n  fixtures [--check]  write (or check) the pilot fixtures\n  validate [--quick] [--samples N] [--seed S] [--figures DIR]\n                analytic prediction vs Monte-Carlo, calibration, figures\n",
+            "usage: cargo xtask <command>\n  test          layer check, the workspace tests, the Python module's tests\n  python        only the Python module's tests (venv in target/pyenv)\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n  fixtures [--check]  write (or check) the pilot fixtures\n  validate [--quick] [--samples N] [--seed S] [--figures DIR]\n                analytic prediction vs Monte-Carlo, calibration, figures\n  calibrate [MODEL]  one model file's held-out calibration (default fixtures/model_m3_latent.json)\n",
         )),
     };
     match result {

@@ -50,6 +50,6 @@ pub use bands::{Band, bands};
 pub use condition::{Conditional, Conditioner};
 pub use error::GmrError;
 pub use process::{
-    Candidate, FittedProcess, InputProcess, LatentProcess, LatentProcessParts, MIN_TRIAL_ROWS, ProcessParams,
-    ProcessReport, Trial, TrialRow, Trials, ValidProcessParams,
+    Candidate, FactorPrior, FittedProcess, InputProcess, LatentProcess, LatentProcessParts, MIN_TRIAL_ROWS,
+    ProcessParams, ProcessReport, RemainderKind, Trial, TrialRow, Trials, ValidProcessParams,
 };

@@ -28,6 +28,7 @@ fn a_single_factor_integrates_as_written_out_by_hand() {
         remainder_variance: vec![0.25, 0.04],
         ar_rate: vec![1.0],
         ar_share: vec![0.0],
+        ar_slow_rate: vec![0.0],
         prior: Some(Mixture::single(Gaussian::new(vec![0.4], vec![2.0]).unwrap())),
     })
     .unwrap();
@@ -77,8 +78,10 @@ fn rich() -> (LinearSystem, HumanModel, Mixture) {
         loadings: vec![0.8, 0.1, -0.2, 0.5, 0.3, 0.6, 0.4, -0.3, 1.0, 0.0, 0.2, 0.7],
         factors: 2,
         remainder_variance: vec![0.3, 0.5, 0.2, 0.4, 0.25, 0.6],
-        ar_rate: vec![3.0, 1.0],
-        ar_share: vec![0.8, 0.0],
+        // An AR(1) on input 0, the increments on input 1.
+        ar_rate: vec![3.0, 5.0],
+        ar_share: vec![0.8, 0.6],
+        ar_slow_rate: vec![0.0, 0.7],
         prior: Some(prior),
     })
     .unwrap();

@@ -88,6 +88,7 @@ fn scalar_process() -> LatentProcess {
         remainder_variance: vec![0.5, 0.5],
         ar_rate: vec![2.0],
         ar_share: vec![0.5],
+        ar_slow_rate: vec![0.0],
         prior: Some(
             Mixture::new(
                 vec![0.3, 0.7],

@@ -81,6 +81,43 @@ pub fn run(
     Ok((report, runs, replays))
 }
 
+/// `cargo xtask calibrate [MODEL]`: the calibration of one model file (default
+/// `fixtures/model_m3_latent.json`) on all held-out trials from a start known to about
+/// 3 cm, and its look-ahead calibration: for trying a model without the whole suite.
+pub fn calibrate(args: &[String]) -> Result<(), String> {
+    let root = crate::workspace_root();
+    let path = args.first().map_or_else(|| root.join("fixtures/model_m3_latent.json"), std::path::PathBuf::from);
+    let model = hilcps::files::read_model(&path).map_err(|e| format!("{e:#}"))?;
+    let human = model.human(2).map_err(|e| format!("{}: {e:#}", path.display()))?;
+    let heldout = root.join("fixtures/pilot_heldout.csv");
+    let text = std::fs::read_to_string(&heldout).map_err(|e| format!("{}: {e}", heldout.display()))?;
+    let rows = hilcps_dynamics::parse_log(&text).map_err(|e| format!("{}: {e}", heldout.display()))?;
+    let held = trials_of(&rows);
+    let base = Scenario::paper_default();
+    let cells = |f: &dyn Fn(f64) -> f64| LEVELS.iter().map(|&a| format!("{:.3}", f(a))).collect::<Vec<_>>().join(" / ");
+    let c = evaluate(&human, &base, &held, &Start::tight(), &TIMES, DRAWS, 1).map_err(|e| format!("{e:#}"))?;
+    println!("{}: {} held-out trials, known start; coverage at {:?}", path.display(), held.len(), LEVELS);
+    for (ti, t) in c.times.iter().enumerate() {
+        println!(
+            "  t = {t} s: {}  log score {:.3}",
+            cells(&|a| c.coverage(Some(ti), a)),
+            c.mean(Some(ti), |v| v.log_score)
+        );
+    }
+    println!("  pooled:   {}  log score {:.3}", cells(&|a| c.coverage(None, a)), c.mean(None, |v| v.log_score));
+    let plan = LookAheadPlan { issue_times: &ISSUE_TIMES, aheads: &AHEADS, draws: DRAWS, seed: 2 };
+    let o = evaluate_online(&human, &base, &held, &Start::tight(), &plan).map_err(|e| format!("{e:#}"))?;
+    for (a, ahead) in o.aheads.iter().enumerate() {
+        println!("  look-ahead {ahead} s: {}", cells(&|l| o.coverage(None, Some(a), l)));
+    }
+    println!(
+        "  look-ahead pooled: {}  log score {:.3}",
+        cells(&|l| o.coverage(None, None, l)),
+        o.mean(None, None, |v| v.log_score)
+    );
+    Ok(())
+}
+
 /// The observed coverage at `points` nominal levels, pooled over the report times.
 pub fn reliability(c: &Calibration, points: usize) -> Vec<(f64, f64)> {
     (1..points).map(|i| i as f64 / points as f64).map(|a| (a, c.coverage(None, a))).collect()

@@ -18,6 +18,7 @@
 //! A failing check makes the command exit non-zero.
 
 mod calibration;
+pub use calibration::calibrate;
 mod cases;
 mod safety;
 pub mod stats;

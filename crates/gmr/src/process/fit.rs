@@ -1,5 +1,6 @@
 //! Fitting the latent process: standardised residuals, knots, the factor model's
-//! parameters and start (its EM is in `factor_em`), and the remainder's AR(1) by moments.
+//! parameters and start (its EM is in `factor_em`); the remainder's correlation is
+//! fitted in `remainder`.
 
 use super::trials::Trials;
 use crate::condition::Conditioner;
@@ -111,7 +112,7 @@ impl Knots {
 
 /// A factor model of the residuals: `eps_k = Lambda(t_k) f + e_k`, `f ~ N(0, I_r)`,
 /// `e_k ~ N(0, diag psi(t_k))` independent over rows (the remainder's correlation is
-/// fitted afterwards, [`remainder_ar`]).
+/// fitted afterwards, `super::remainder::RemainderFit`).
 #[derive(Debug, Clone)]
 pub(crate) struct FactorFit {
     pub r: usize,
@@ -225,64 +226,6 @@ impl PrincipalStart {
         }
         lam
     }
-}
-
-/// The remainder's AR(1) per input, from the lag-1 and lag-2 autocorrelations of the
-/// standardised remainder `(eps - Lambda mu) / sqrt(psi)` over consecutive rows:
-/// `corr(L) = c rho^L` gives `rho = r2 / r1`, `c = r1^2 / r2`. Returns `(rate, share)`
-/// per input, the rate per second for rows `step` apart; a remainder with no positive
-/// lag-1 correlation is white (share 0).
-pub(crate) fn remainder_ar(
-    res: &Residuals,
-    subset: &[usize],
-    knots: &Knots,
-    fit: &FactorFit,
-    step: f64,
-) -> (Vec<f64>, Vec<f64>) {
-    let (m, r) = (res.m, fit.r);
-    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
-    let (mut s0, mut s1, mut s2) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
-    let (mut n0, mut n1, mut n2) = (0.0, 0.0, 0.0);
-    let mut z = Vec::new();
-    for (s, &j) in subset.iter().enumerate() {
-        let trial = &res.trials[j];
-        let len = trial.times.len();
-        z.clear();
-        for (k, &t) in trial.times.iter().enumerate() {
-            fit.at(knots, m, t, &mut lam, &mut psi);
-            for d in 0..m {
-                let fitted: f64 = (0..r).map(|a| lam[d * r + a] * fit.post_mean[s][a]).sum();
-                z.push((trial.eps[k * m + d] - fitted) / psi[d].sqrt());
-            }
-        }
-        for k in 0..len {
-            for d in 0..m {
-                s0[d] += z[k * m + d] * z[k * m + d];
-                if k + 1 < len {
-                    s1[d] += z[k * m + d] * z[(k + 1) * m + d];
-                }
-                if k + 2 < len {
-                    s2[d] += z[k * m + d] * z[(k + 2) * m + d];
-                }
-            }
-        }
-        n0 += len as f64;
-        n1 += (len - 1) as f64;
-        n2 += (len - 2) as f64;
-    }
-    let mut rate = vec![1.0 / step; m];
-    let mut share = vec![0.0; m];
-    for d in 0..m {
-        let v = s0[d] / n0;
-        let (c1, c2) = (s1[d] / n1 / v, s2[d] / n2 / v);
-        if !(c1 > 0.0) || !(c2 > 0.0) {
-            continue;
-        }
-        let rho = (c2 / c1).clamp(1e-3, 0.999);
-        share[d] = (c1 / rho).clamp(0.0, 1.0);
-        rate[d] = -rho.ln() / step;
-    }
-    (rate, share)
 }
 
 #[cfg(test)]

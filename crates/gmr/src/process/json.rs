@@ -41,7 +41,9 @@ fn nested(v: &Value, field: &str, shape: &[usize]) -> Result<Vec<f64>, GmrError>
 impl InputProcess {
     /// The JSON form: `{"kind": "independent"}` or `{"kind": "latent", "knots", "factors",
     /// "loadings" (knots x inputs x factors), "remainder_variance" (knots x inputs),
-    /// "ar_rate", "ar_share", "prior" (a mixture, or null)}`.
+    /// "ar_rate", "ar_share", "ar_slow_rate", "prior" (a mixture, or null)}`. A file
+    /// without `"ar_slow_rate"` (written before the increments remainder) reads as
+    /// AR(1) remainders.
     pub fn to_json_value(&self) -> Value {
         match self {
             InputProcess::Independent => json!({"kind": "independent"}),
@@ -61,6 +63,7 @@ impl InputProcess {
                     "remainder_variance": variance,
                     "ar_rate": parts.ar_rate,
                     "ar_share": parts.ar_share,
+                    "ar_slow_rate": parts.ar_slow_rate,
                     "prior": parts.prior.as_ref().map(Mixture::to_json_value),
                 })
             }
@@ -89,19 +92,32 @@ fn latent(o: &Map<String, Value>) -> Result<LatentProcess, GmrError> {
     let loadings = nested(get("loadings")?, "loadings", &[g, m, factors])?;
     let remainder_variance = nested(get("remainder_variance")?, "remainder_variance", &[g, m])?;
     let ar_share = numbers(get("ar_share")?, "ar_share")?;
+    let ar_slow_rate = match o.get("ar_slow_rate") {
+        None => vec![0.0; m],
+        Some(v) => numbers(v, "ar_slow_rate")?,
+    };
     let prior = match o.get("prior") {
         None | Some(Value::Null) => None,
         Some(p) => Some(Mixture::from_json_value(p.clone()).map_err(|e| bad("prior", e.to_string()))?),
     };
-    LatentProcess::new(LatentProcessParts { knots, loadings, factors, remainder_variance, ar_rate, ar_share, prior })
+    LatentProcess::new(LatentProcessParts {
+        knots,
+        loadings,
+        factors,
+        remainder_variance,
+        ar_rate,
+        ar_share,
+        ar_slow_rate,
+        prior,
+    })
 }
 
 impl Candidate {
-    /// `{"name", "factors", "bandwidth", "ar_remainder", "cv_integral_score",
+    /// `{"name", "factors", "prior", "remainder", "cv_integral_score",
     /// "cv_lookahead_score", "cv_score"}`.
     pub fn to_json_value(&self) -> Value {
-        json!({"name": self.name, "factors": self.factors, "bandwidth": self.bandwidth,
-               "ar_remainder": self.ar_remainder, "cv_integral_score": self.cv_integral_score,
+        json!({"name": self.name, "factors": self.factors, "prior": self.prior.map(|p| p.name()),
+               "remainder": self.remainder.name(), "cv_integral_score": self.cv_integral_score,
                "cv_lookahead_score": self.cv_lookahead_score, "cv_score": self.cv_score})
     }
 }
@@ -112,8 +128,9 @@ impl ProcessReport {
     pub fn to_json_value(&self) -> Value {
         json!({
             "chosen": self.candidates[self.chosen].name,
-            "score": "held-out log score over k folds of trials of each input's running integrals of order 1-3 \
-                      at the trial's quarters, each on its own; nats per integral",
+            "score": "the mean of two held-out log scores over k folds of trials, in nats per integral: each \
+                      input's running integrals of order 1-3 at the trial's quarters from its start, and of order \
+                      1-2 over the next quarter of the trial given its inputs so far, at a quarter and at half",
             "folds": self.folds, "trials": self.trials, "rows": self.rows, "knots": self.knots,
             "candidates": self.candidates.iter().map(Candidate::to_json_value).collect::<Vec<_>>(),
         })
@@ -135,6 +152,7 @@ mod tests {
                 remainder_variance: vec![0.5, 0.25, 0.5, 0.125],
                 ar_rate: vec![3.0, 1.0],
                 ar_share: vec![0.0, 0.9],
+                ar_slow_rate: vec![0.0, 0.5],
                 prior: Some(Mixture::single(Gaussian::new(vec![0.1], vec![1.0]).unwrap())),
             })
             .unwrap(),

@@ -5,14 +5,15 @@
 //! on what it has seen and predicts the next second or two: this scores a process on
 //! exactly that, as [`super::score`] scores it on predictions from the start.
 //!
-//! Given the factors `f`, each AR(1) input's remainder is a scalar Kalman filter whose
-//! state mean is affine in `f` (the filter's gains do not depend on `f`), so the past's
+//! Given the factors `f`, each correlated input's remainder is a Kalman filter (of one or
+//! two states) whose state mean is affine in `f` (the filter's gains do not depend on `f`), so the past's
 //! likelihood is a Gaussian function of `f`, `exp(g^T f - f^T H f / 2)`, accumulated
 //! once for every prior; each prior component then has a closed-form posterior and
 //! weight (a two-stage, bias-separated Kalman filter; exact).
 
 use super::fit::{FactorFit, Knots, ResidualTrial};
-use super::score::{PriorComponent, Remainder, normal_log_density};
+use super::remainder::Remainder;
+use super::score::{Move, PriorComponent, normal_log_density, transitions};
 use gmm_core::linalg::{
     cholesky, log_det_from_cholesky, log_sum_exp, solve_lower_in_place, solve_lower_transpose_in_place,
 };
@@ -73,13 +74,40 @@ pub(crate) fn independent_lookahead_score(trial: &ResidualTrial, m: usize, step:
     total
 }
 
-/// One AR(1) input's filter given `f`: the predicted state's mean `m0 - n^T f` and
-/// variance `v`.
+/// One correlated input's filter given `f`: the predicted state's mean `m0 - N f`
+/// (`N`: 2 x `r`, row-major) and covariance `v` (2 x 2; a 1-state block uses the
+/// leading entries).
 #[derive(Debug, Clone)]
 struct ArState {
-    m0: f64,
+    m0: [f64; 2],
     n: Vec<f64>,
-    v: f64,
+    v: [f64; 4],
+}
+
+/// `a x` for a row-major 2 x 2 `a`.
+fn mat_vec2(a: &[f64; 4], x: [f64; 2]) -> [f64; 2] {
+    [a[0] * x[0] + a[1] * x[1], a[2] * x[0] + a[3] * x[1]]
+}
+
+/// `a b` for row-major 2 x 2 matrices.
+fn mul2(a: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
+    [a[0] * b[0] + a[1] * b[2], a[0] * b[1] + a[1] * b[3], a[2] * b[0] + a[3] * b[2], a[2] * b[1] + a[3] * b[3]]
+}
+
+/// `f v f^T + q`, symmetrised.
+fn predict2(f: &[f64; 4], v: &[f64; 4], q: &[f64; 4]) -> [f64; 4] {
+    let fv = mul2(f, v);
+    let ft = [f[0], f[2], f[1], f[3]];
+    let mut out = mul2(&fv, &ft);
+    for (o, x) in out.iter_mut().zip(q) {
+        *o += x;
+    }
+    let off = 0.5 * (out[1] + out[2]);
+    [out[0], off, off, out[3]]
+}
+
+fn dot2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
 }
 
 /// The past's likelihood as a function of `f`: `exp(g^T f - f^T H f / 2)` up to a
@@ -210,16 +238,15 @@ pub(crate) fn lookahead_log_score(
             rows_sd[k * m + q] = psi[q].sqrt();
         }
     }
-    let rho = |q: usize, k: usize| {
-        if k + 1 < len { (-remainder.rate[q] * (trial.times[k + 1] - trial.times[k])).exp() } else { 0.0 }
-    };
+    let moves = transitions(trial, remainder);
     let share = &remainder.share;
-    let mut ar: Vec<ArState> = (0..m).map(|_| ArState { m0: 0.0, n: vec![0.0; r], v: 1.0 }).collect();
+    let mut ar: Vec<ArState> =
+        remainder.blocks.iter().map(|b| ArState { m0: [0.0; 2], n: vec![0.0; 2 * r], v: b.stationary() }).collect();
     let mut past = PastLikelihood { h: vec![0.0; r * r], g: vec![0.0; r] };
     let mut big_m = vec![0.0; r];
     for k in 0..=last {
         if issues.contains(&k) {
-            score_issue(trial, &rows_lam, &rows_sd, remainder, &ar, &past, priors, m, r, step, k, &rho, &mut totals);
+            score_issue(trial, &rows_lam, &rows_sd, remainder, &ar, &past, priors, m, r, step, k, &moves, &mut totals);
         }
         if k == last {
             break;
@@ -231,19 +258,35 @@ pub(crate) fn lookahead_log_score(
             let eps = trial.eps[k * m + q];
             let (nu0, s) = if share[q] > 0.0 {
                 let a = &mut ar[q];
-                let gamma = sd * share[q].sqrt();
-                let s = gamma * gamma * a.v + sd * sd * (1.0 - share[q]);
-                let nu0 = eps - gamma * a.m0;
-                for (mm, (l, n)) in big_m.iter_mut().zip(lam.iter().zip(&a.n)) {
-                    *mm = l - gamma * n;
+                let o = remainder.blocks[q].observation();
+                let gamma = [sd * share[q].sqrt() * o[0], sd * share[q].sqrt() * o[1]];
+                let vg = mat_vec2(&a.v, gamma);
+                let s = dot2(gamma, vg) + sd * sd * (1.0 - share[q]);
+                let nu0 = eps - dot2(gamma, a.m0);
+                for (x, mm) in big_m.iter_mut().enumerate() {
+                    *mm = lam[x] - gamma[0] * a.n[x] - gamma[1] * a.n[r + x];
                 }
-                let gain = gamma * a.v / s;
-                let p = rho(q, k);
-                a.m0 = p * (a.m0 + gain * nu0);
-                for (n, mm) in a.n.iter_mut().zip(&big_m) {
-                    *n = p * (*n + gain * mm);
+                let gain = [vg[0] / s, vg[1] / s];
+                // Update, then move to the next row.
+                let m0 = [a.m0[0] + gain[0] * nu0, a.m0[1] + gain[1] * nu0];
+                for x in 0..r {
+                    a.n[x] += gain[0] * big_m[x];
+                    a.n[r + x] += gain[1] * big_m[x];
                 }
-                a.v = p * p * (a.v - gain * gamma * a.v) + (1.0 - p * p);
+                let v = [
+                    a.v[0] - gain[0] * vg[0],
+                    a.v[1] - gain[0] * vg[1],
+                    a.v[2] - gain[1] * vg[0],
+                    a.v[3] - gain[1] * vg[1],
+                ];
+                let (f, qq) = &moves[q][k];
+                a.m0 = mat_vec2(f, m0);
+                for x in 0..r {
+                    let moved = mat_vec2(f, [a.n[x], a.n[r + x]]);
+                    a.n[x] = moved[0];
+                    a.n[r + x] = moved[1];
+                }
+                a.v = predict2(f, &v, qq);
                 (nu0, s)
             } else {
                 big_m.copy_from_slice(lam);
@@ -274,7 +317,7 @@ fn score_issue(
     r: usize,
     step: f64,
     ki: usize,
-    rho: &dyn Fn(usize, usize) -> f64,
+    moves: &[Vec<Move>],
     totals: &mut [f64],
 ) {
     let len = trial.times.len();
@@ -304,10 +347,12 @@ fn score_issue(
             let mut var = 0.0;
             for q in 0..=d {
                 let c = share[q];
-                // e: the coefficient of the AR state at ki; its innovations after ki by
-                // the recursion of a unit AR(1) started at 0.
-                let (mut e, mut phi) = (0.0, 1.0);
-                let (mut v_innov, mut cov_run, mut var_run) = (0.0, 0.0, 0.0);
+                let o = remainder.blocks[q].observation();
+                // e: the functional's coefficients on the remainder state at ki; its
+                // innovations after ki by the recursion of the block started at 0:
+                // vz = cov(z_k), cz = cov(z_k, sum_{j<k} b_j c^T z_j), phi = F^(k - ki).
+                let (mut e, mut phi) = ([0.0; 2], [1.0, 0.0, 0.0, 1.0]);
+                let (mut vz, mut cz, mut var_run) = ([0.0; 4], [0.0; 2], 0.0);
                 for k in ki..len {
                     if w[k] == 0.0 {
                         continue;
@@ -320,20 +365,24 @@ fn score_issue(
                     var += b * b * sd * sd * (1.0 - c);
                     if c > 0.0 {
                         let bk = b * sd * c.sqrt();
-                        e += bk * phi;
-                        var_run += bk * bk * v_innov + 2.0 * bk * cov_run;
-                        let p = rho(q, k);
-                        cov_run = p * (cov_run + bk * v_innov);
-                        v_innov = p * p * v_innov + (1.0 - p * p);
-                        phi *= p;
+                        e[0] += bk * (phi[0] * o[0] + phi[2] * o[1]);
+                        e[1] += bk * (phi[1] * o[0] + phi[3] * o[1]);
+                        var_run += bk * bk * dot2(o, mat_vec2(&vz, o)) + 2.0 * bk * dot2(o, cz);
+                        if k + 1 < len {
+                            let (f, qq) = &moves[q][k];
+                            let vzo = mat_vec2(&vz, o);
+                            cz = mat_vec2(f, [cz[0] + bk * vzo[0], cz[1] + bk * vzo[1]]);
+                            vz = predict2(f, &vz, qq);
+                            phi = mul2(f, &phi);
+                        }
                     }
                 }
                 if c > 0.0 {
-                    base += e * ar[q].m0;
-                    for (x, n) in beta.iter_mut().zip(&ar[q].n) {
-                        *x -= e * n;
+                    base += dot2(e, ar[q].m0);
+                    for (x, bx) in beta.iter_mut().enumerate() {
+                        *bx -= e[0] * ar[q].n[x] + e[1] * ar[q].n[r + x];
                     }
-                    var += e * e * ar[q].v + var_run;
+                    var += dot2(e, mat_vec2(&ar[q].v, e)) + var_run;
                 }
             }
             let x = obs - base;
@@ -352,13 +401,21 @@ fn score_issue(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::process::remainder::RemainderBlock;
     use gmm_core::linalg::cholesky;
 
     /// The look-ahead score against the dense Gaussian of the past and each
     /// functional, conditioned by hand: one input, one factor with a two-component
-    /// prior (one of them a point mass), an AR(1) remainder.
+    /// prior (one of them a point mass), an AR(1) or increments remainder (its
+    /// closed-form correlation).
     #[test]
     fn the_lookahead_score_equals_dense_conditioning() {
+        for block in [RemainderBlock { rate: 2.0, slow: 0.0 }, RemainderBlock { rate: 6.0, slow: 0.8 }] {
+            lookahead_matches_dense(block);
+        }
+    }
+
+    fn lookahead_matches_dense(block: RemainderBlock) {
         let knots = Knots { times: vec![0.0, 1.0] };
         let fit = FactorFit {
             r: 1,
@@ -381,8 +438,8 @@ mod tests {
             mean: mean.clone(),
             chol: chol.clone(),
         };
-        let (theta, c) = (2.0, 0.7);
-        let rem = Remainder { rate: vec![theta], share: vec![c] };
+        let c = 0.7;
+        let rem = Remainder { share: vec![c], blocks: vec![block] };
         let prior =
             vec![PriorComponent::new(0.4, vec![0.2], vec![1.5]), PriorComponent::new(0.6, vec![-0.5], vec![0.0])];
         let step = 0.1;
@@ -395,7 +452,7 @@ mod tests {
             l_k[k] = lam[0];
             sd_k[k] = psi[0].sqrt();
         }
-        let ar = |i: usize, j: usize| c * sd_k[i] * sd_k[j] * (-theta * (times[i] - times[j]).abs()).exp();
+        let ar = |i: usize, j: usize| c * sd_k[i] * sd_k[j] * block.correlation((times[i] - times[j]).abs());
         let mut want = 0.0;
         let mut count = 0;
         for ki in issue_rows(n) {

@@ -14,37 +14,46 @@
 //! as a linear-Gaussian process with a latent state `h`:
 //!
 //! ```text
-//! eps_k   = Lambda(t_k) f + sd(t_k) (sqrt(c) a_k + sqrt(1 - c) w_k)
+//! eps_k   = Lambda(t_k) f + sd(t_k) (sqrt(c) y(t_k) + sqrt(1 - c) w_k)
 //! f       ~ a Gaussian mixture (the trial's factors: constant over the trial)
-//! a_{k+1} = exp(-theta dt) a_k + sqrt(1 - exp(-2 theta dt)) xi_k   (per input, unit variance)
+//! y       a unit-variance stationary process per input, white w_k
 //! ```
 //!
 //! `Lambda(t)` (the factor loadings) and `sd(t)^2` (the remainder's variance) are
-//! piecewise linear between knots; `a` is an AR(1) remainder (an input with `c = 0` has
-//! a white remainder and no state). The latent state is `h = [f; a]`: given it, `eps_k`
-//! and so `u_k = m(t_k) + S(t_k) eps_k` are linear-Gaussian, so a state mixture pushed
-//! through `x' = A x + B u` with `h` carried beside `x` stays an exact Gaussian mixture
+//! piecewise linear between knots. `y` is an AR(1) (`corr(tau) = exp(-a tau)`, one
+//! state) or the increments of a stationary two-rate process (`corr(tau) = (a e^(-a
+//! tau) - b e^(-b tau)) / (a - b)`, two states, no long-run variance); an input with `c
+//! = 0` has a white remainder and no state (see `remainder`). The latent state is `h =
+//! [f; remainder states]`: given it, `eps_k` and so `u_k = m(t_k) + S(t_k) eps_k` are
+//! linear-Gaussian, so a state mixture pushed through `x' = A x + B u` with `h`
+//! carried beside `x` stays an exact Gaussian mixture
 //! ([`LatentProcess::observation_into`], [`LatentProcess::transition_into`] give the
 //! matrices).
 //!
 //! [`ProcessParams`] fits the process to trials ([`Trials`]) and chooses among candidate
-//! processes (the independent model, factor counts, factor priors, white or AR(1)
-//! remainder) by their held-out log score across trials ([`ProcessReport`]).
+//! processes (the independent model, factor counts, factor priors, white, AR(1) or
+//! increments remainder) by their held-out log score across trials
+//! ([`ProcessReport`]).
 
 mod factor_em;
 mod fit;
 #[cfg(feature = "serde")]
 mod json;
 mod lookahead;
+mod prior;
+mod remainder;
 mod score;
 mod select;
 mod trials;
 
+pub use prior::FactorPrior;
+pub use remainder::RemainderKind;
 pub use select::{Candidate, FittedProcess, ProcessParams, ProcessReport, ValidProcessParams};
 pub use trials::{MIN_TRIAL_ROWS, Trial, TrialRow, Trials};
 
 use crate::error::GmrError;
 use gmm_core::{Gaussian, Mixture};
+use remainder::RemainderBlock;
 
 /// How the inputs of a trial are correlated in time.
 #[derive(Debug, Clone, PartialEq)]
@@ -84,10 +93,14 @@ pub struct LatentProcessParts {
     pub factors: usize,
     /// The remainder's variance `sd^2` at each knot: `knots x inputs`.
     pub remainder_variance: Vec<f64>,
-    /// Per input, the AR(1) remainder's rate `theta` (1/s, positive).
+    /// Per input, the correlated remainder's (fast) rate `a` (1/s, positive).
     pub ar_rate: Vec<f64>,
-    /// Per input, the AR(1) share `c` of the remainder's variance, in `[0, 1]`.
+    /// Per input, the correlated remainder's share `c` of the remainder's variance, in
+    /// `[0, 1]` (0: white).
     pub ar_share: Vec<f64>,
+    /// Per input, the slow rate `b` (1/s, `>= 0`) of the increments remainder; 0 is the
+    /// AR(1) of rate `a`.
+    pub ar_slow_rate: Vec<f64>,
     /// The factors' distribution (dimension `factors`; `None` when there are none).
     pub prior: Option<Mixture>,
 }
@@ -107,13 +120,30 @@ pub(crate) fn hat(knots: &[f64], t: f64) -> (usize, f64) {
     (i, (t - knots[i]) / (knots[i + 1] - knots[i]))
 }
 
+/// The remainder's standard deviation of input `d` between knots `i` and `j` at hat
+/// weight `w`.
+fn sd_at(p: &LatentProcess, d: usize, i: usize, j: usize, w: f64) -> f64 {
+    let (m, var) = (p.inputs, &p.parts.remainder_variance);
+    ((1.0 - w) * var[i * m + d] + w * var[j * m + d]).max(0.0).sqrt()
+}
+
+/// Writes a row-major 2 x 2 `block` (its leading `n x n`) at `(at, at)` of a `p x p`
+/// matrix.
+fn place(block: &[f64; 4], n: usize, at: usize, p: usize, out: &mut [f64]) {
+    for a in 0..n {
+        for b in 0..n {
+            out[(at + a) * p + at + b] = block[a * 2 + b];
+        }
+    }
+}
+
 /// A fitted latent input process (see the module docs of `gmr::process`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LatentProcess {
     parts: LatentProcessParts,
     inputs: usize,
-    /// The inputs with an AR(1) state, in order.
-    ar_inputs: Vec<usize>,
+    /// The inputs with a correlated remainder, in order: input, block, first state.
+    blocks: Vec<(usize, RemainderBlock, usize)>,
 }
 
 impl LatentProcess {
@@ -139,6 +169,9 @@ impl LatentProcess {
         if parts.ar_share.len() != m {
             return bad("ar_share", format!("{} entries for {m} inputs", parts.ar_share.len()));
         }
+        if parts.ar_slow_rate.len() != m {
+            return bad("ar_slow_rate", format!("{} entries for {m} inputs", parts.ar_slow_rate.len()));
+        }
         if parts.remainder_variance.len() != g * m {
             return bad(
                 "remainder_variance",
@@ -163,14 +196,25 @@ impl LatentProcess {
         if let Some(i) = parts.ar_share.iter().position(|v| !(*v >= 0.0 && *v <= 1.0)) {
             return bad("ar_share", format!("entry {i} is not in [0, 1]"));
         }
+        if let Some(i) = parts.ar_slow_rate.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            return bad("ar_slow_rate", format!("entry {i} is not a finite rate >= 0"));
+        }
         match (&parts.prior, parts.factors) {
             (None, 0) => {}
             (Some(p), r) if p.dim() == r && r > 0 => {}
             (Some(p), r) => return bad("prior", format!("dimension {} for {r} factors", p.dim())),
             (None, r) => return bad("prior", format!("missing for {r} factors")),
         }
-        let ar_inputs = (0..m).filter(|&d| parts.ar_share[d] > 0.0).collect();
-        Ok(LatentProcess { inputs: m, ar_inputs, parts })
+        let mut next = parts.factors;
+        let blocks = (0..m)
+            .filter(|&d| parts.ar_share[d] > 0.0)
+            .map(|d| {
+                let block = RemainderBlock { rate: parts.ar_rate[d], slow: parts.ar_slow_rate[d] };
+                next += block.dim();
+                (d, block, next - block.dim())
+            })
+            .collect();
+        Ok(LatentProcess { inputs: m, blocks, parts })
     }
 
     /// The parts.
@@ -188,10 +232,10 @@ impl LatentProcess {
         self.parts.factors
     }
 
-    /// The dimension `p` of the latent state `h = [f; a]`: the factors, then one AR(1)
-    /// state per input with a correlated remainder.
+    /// The dimension `p` of the latent state `h`: the factors, then per input with a
+    /// correlated remainder its states (one for an AR(1), two for the increments).
     pub fn latent_dim(&self) -> usize {
-        self.parts.factors + self.ar_inputs.len()
+        self.parts.factors + self.blocks.iter().map(|b| b.1.dim()).sum::<usize>()
     }
 
     /// The hat-function weights of `t` on the knots ([`hat`]).
@@ -206,23 +250,26 @@ impl LatentProcess {
         let (i, w) = self.hat(t);
         let j = (i + 1).min(self.parts.knots.len() - 1);
         let lam = &self.parts.loadings;
-        let var = &self.parts.remainder_variance;
         c[..m * p].fill(0.0);
         for d in 0..m {
             for f in 0..r {
                 c[d * p + f] = (1.0 - w) * lam[(i * m + d) * r + f] + w * lam[(j * m + d) * r + f];
             }
-            let sd = ((1.0 - w) * var[i * m + d] + w * var[j * m + d]).max(0.0).sqrt();
+            let sd = sd_at(self, d, i, j, w);
             let share = self.parts.ar_share[d];
             white[d] = sd * (1.0 - share).sqrt();
-            if let Some(s) = self.ar_inputs.iter().position(|&a| a == d) {
-                c[d * p + r + s] = sd * share.sqrt();
+        }
+        for &(d, block, at) in &self.blocks {
+            let gamma = sd_at(self, d, i, j, w) * self.parts.ar_share[d].sqrt();
+            for (s, o) in block.observation()[..block.dim()].iter().enumerate() {
+                c[d * p + at + s] = gamma * o;
             }
         }
     }
 
     /// The latent transition over a step `dt`: `h' = F h + q`, `q ~ N(0, Q)`. Writes `F`
-    /// and `Q` (`p x p`, row-major; both diagonal).
+    /// and `Q` (`p x p`, row-major; block-diagonal: the identity and zero on the
+    /// factors, then each remainder's block of one or two states).
     pub fn transition_into(&self, dt: f64, f: &mut [f64], q: &mut [f64]) {
         let (r, p) = (self.parts.factors, self.latent_dim());
         f[..p * p].fill(0.0);
@@ -230,16 +277,15 @@ impl LatentProcess {
         for i in 0..r {
             f[i * p + i] = 1.0;
         }
-        for (s, &d) in self.ar_inputs.iter().enumerate() {
-            let rho = (-self.parts.ar_rate[d] * dt).exp();
-            let k = r + s;
-            f[k * p + k] = rho;
-            q[k * p + k] = -(-2.0 * self.parts.ar_rate[d] * dt).exp_m1();
+        for &(_, block, at) in &self.blocks {
+            let (bf, bq) = block.transition(dt);
+            place(&bf, block.dim(), at, p, f);
+            place(&bq, block.dim(), at, p, q);
         }
     }
 
     /// The latent state's distribution at the start of a trial: the factors' prior
-    /// beside independent unit-variance AR(1) states.
+    /// beside each remainder's stationary distribution.
     pub fn initial(&self) -> Result<Mixture, GmrError> {
         let (r, p) = (self.parts.factors, self.latent_dim());
         let stationary = |mean: &[f64], cov: &[f64]| -> Result<Gaussian, GmrError> {
@@ -249,8 +295,8 @@ impl LatentProcess {
             for a in 0..r {
                 s[a * p..a * p + r].copy_from_slice(&cov[a * r..(a + 1) * r]);
             }
-            for k in r..p {
-                s[k * p + k] = 1.0;
+            for &(_, block, at) in &self.blocks {
+                place(&block.stationary(), block.dim(), at, p, &mut s);
             }
             Ok(Gaussian::new(m, s)?)
         };
@@ -281,6 +327,7 @@ mod tests {
             remainder_variance: vec![0.25, 1.0, 0.25, 1.0, 1.0, 4.0],
             ar_rate: vec![2.0, 1.0],
             ar_share: vec![0.0, 0.5],
+            ar_slow_rate: vec![0.0, 0.0],
             prior: Some(Mixture::single(Gaussian::new(vec![0.5], vec![2.0]).unwrap())),
         })
         .unwrap()

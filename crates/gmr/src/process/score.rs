@@ -7,6 +7,7 @@
 //! remainder whose integrals are far too wide; see `docs/decisions.md`.)
 
 use super::fit::{FactorFit, Knots, ResidualTrial};
+use super::remainder::Remainder;
 use gmm_core::linalg::{LN_2PI, log_sum_exp};
 
 /// One component of a factor prior: weight, mean (`r`) and covariance (`r x r`), with
@@ -51,20 +52,6 @@ impl PriorComponent {
             None
         };
         PriorComponent { weight, mean, cov, chol, info }
-    }
-}
-
-/// The remainder's AR(1) per input: rate (1/s) and share of its variance.
-#[derive(Debug, Clone)]
-pub(crate) struct Remainder {
-    pub rate: Vec<f64>,
-    pub share: Vec<f64>,
-}
-
-impl Remainder {
-    /// A white remainder for `m` inputs.
-    pub fn white(m: usize) -> Self {
-        Remainder { rate: vec![1.0; m], share: vec![0.0; m] }
     }
 }
 
@@ -118,13 +105,38 @@ pub(crate) fn normal_log_density(x: f64, var: f64) -> f64 {
     -0.5 * (x * x / var + LN_2PI + var.ln())
 }
 
+/// A remainder block's `F` and `Q` over one interval.
+pub(crate) type Move = ([f64; 4], [f64; 4]);
+
+/// Per input, the remainder block's move over each row's interval to the next (empty
+/// for a white input).
+pub(crate) fn transitions(trial: &ResidualTrial, remainder: &Remainder) -> Vec<Vec<Move>> {
+    let times = &trial.times;
+    remainder
+        .share
+        .iter()
+        .zip(&remainder.blocks)
+        .map(
+            |(&share, block)| {
+                if share > 0.0 { times.windows(2).map(|w| block.transition(w[1] - w[0])).collect() } else { Vec::new() }
+            },
+        )
+        .collect()
+}
+
+/// `P c` of a remainder block (`cov(h, y)`).
+pub(crate) fn stationary_times_c(block: &super::remainder::RemainderBlock) -> [f64; 2] {
+    let (p, c) = (block.stationary(), block.observation());
+    [p[0] * c[0] + p[1] * c[1], p[2] * c[0] + p[3] * c[1]]
+}
+
 /// The sum, over each input `d` and each functional `w` of [`functionals`], of
 /// `ln p(sum_k w_k u_kd)` under a latent process, for each of several factor priors.
 ///
 /// `u_kd = m_kd + sum_q S_k[d][q] eps_kq` and `eps_kq = Lambda_k[q] f + sd_kq e_kq`
-/// with `e` the unit AR(1)-plus-white remainder, so the functional is
+/// with `e` the unit correlated-plus-white remainder, so the functional is
 /// `base + g^T f + R` with `R` Gaussian: its variance is summed per residual input
-/// with the AR(1)'s covariance in one pass over the rows. Each prior component then
+/// with the remainder's covariance in one pass over the rows. Each prior component then
 /// gives a Gaussian; the score is the log of their mixture.
 pub(crate) fn integral_log_score(
     trial: &ResidualTrial,
@@ -146,20 +158,7 @@ pub(crate) fn integral_log_score(
             rows_sd[k * m + q] = psi[q].sqrt();
         }
     }
-    let rho: Vec<Vec<f64>> =
-        (0..m)
-            .map(|q| {
-                (0..len)
-                    .map(|k| {
-                        if k + 1 < len {
-                            (-remainder.rate[q] * (trial.times[k + 1] - trial.times[k])).exp()
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
+    let moves = transitions(trial, remainder);
     let mut totals = vec![0.0; priors.len()];
     let mut g = vec![0.0; r];
     let mut beta = vec![0.0; len];
@@ -184,13 +183,19 @@ pub(crate) fn integral_log_score(
                     beta[k] = b * rows_sd[k * m + q];
                     white += beta[k] * beta[k];
                 }
-                // Var(sum beta_k a_k) for a unit AR(1): sum beta_k^2 + 2 sum beta_k D_k,
-                // D_k = sum_{j<k} beta_j rho^(t_k - t_j).
-                let (mut ar, mut decayed) = (white, 0.0);
+                // Var(sum beta_k y_k) for the unit remainder y = c^T h: sum beta_k^2 + 2
+                // sum beta_k c^T D_k, D_k = cov(h_k, sum_{j<k} beta_j y_j) = F (D_(k-1) +
+                // beta_(k-1) P c).
+                let mut ar = white;
                 if share > 0.0 {
+                    let block = remainder.blocks[q];
+                    let (c, pc) = (block.observation(), stationary_times_c(&block));
+                    let mut dd = [0.0; 2];
                     for k in 1..len {
-                        decayed = rho[q][k - 1] * (decayed + beta[k - 1]);
-                        ar += 2.0 * beta[k] * decayed;
+                        let f = &moves[q][k - 1].0;
+                        let x = [dd[0] + beta[k - 1] * pc[0], dd[1] + beta[k - 1] * pc[1]];
+                        dd = [f[0] * x[0] + f[1] * x[1], f[2] * x[0] + f[3] * x[1]];
+                        ar += 2.0 * beta[k] * (c[0] * dd[0] + c[1] * dd[1]);
                     }
                 }
                 rem_var += (1.0 - share) * white + share * ar;
@@ -217,11 +222,19 @@ pub(crate) fn integral_log_score(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::process::remainder::RemainderBlock;
 
     /// The integral score against the dense Gaussian of one functional: one input, one
-    /// factor, an AR(1) remainder; the functional's mean and variance written out.
+    /// factor, an AR(1) or increments remainder (its closed-form correlation); the
+    /// functional's mean and variance written out.
     #[test]
     fn the_integral_score_equals_the_dense_functionals() {
+        for block in [RemainderBlock { rate: 2.0, slow: 0.0 }, RemainderBlock { rate: 6.0, slow: 0.8 }] {
+            integral_score_matches_dense(block);
+        }
+    }
+
+    fn integral_score_matches_dense(block: RemainderBlock) {
         let knots = Knots { times: vec![0.0, 1.0] };
         let fit = FactorFit {
             r: 1,
@@ -243,7 +256,7 @@ mod tests {
             mean: mean.clone(),
             chol: chol.clone(),
         };
-        let rem = Remainder { rate: vec![2.0], share: vec![0.7] };
+        let rem = Remainder { share: vec![0.7], blocks: vec![block] };
         let prior = vec![PriorComponent::new(1.0, vec![0.2], vec![1.5])];
         let step = 0.3;
         let got = integral_log_score(&trial, &knots, &fit, &rem, std::slice::from_ref(&prior), 1, step)[0];
@@ -262,7 +275,7 @@ mod tests {
             let mut var = g * 1.5 * g;
             for i in 0..n {
                 for j in 0..n {
-                    let c = 0.7 * (-2.0 * (times[i] - times[j]).abs()).exp() + if i == j { 0.3 } else { 0.0 };
+                    let c = 0.7 * block.correlation((times[i] - times[j]).abs()) + if i == j { 0.3 } else { 0.0 };
                     var += beta[i] * c * beta[j];
                 }
             }

@@ -2,9 +2,11 @@
 //! trials (k-fold over trials), the winner refitted on every trial.
 
 use super::factor_em::fit_factors;
-use super::fit::{FactorFit, Knots, PrincipalStart, Residuals, remainder_ar};
+use super::fit::{Knots, PrincipalStart, Residuals};
 use super::lookahead::{independent_lookahead_score, lookahead_count, lookahead_log_score};
-use super::score::{PriorComponent, Remainder, independent_integral_score, integral_log_score};
+use super::prior::{FactorPrior, prior_components};
+use super::remainder::{RemainderFit, RemainderKind};
+use super::score::{PriorComponent, independent_integral_score, integral_log_score};
 use super::trials::Trials;
 use super::{InputProcess, LatentProcess, LatentProcessParts};
 use crate::condition::Conditioner;
@@ -17,13 +19,10 @@ use gmm_core::{Gaussian, Mixture};
 pub struct ProcessParams {
     /// Candidate numbers of trial-level factors (0: no factor, the remainder alone).
     pub factors: Vec<usize>,
-    /// Candidate kernel bandwidths of the factors' prior, relative to the spread of the
-    /// trials' factors: the prior is an equal-weight mixture with one component per
-    /// training trial, centred on its factors (a kernel density estimate). `None` is
-    /// the factor model's own `N(0, I)` prior.
-    pub bandwidths: Vec<Option<f64>>,
-    /// Whether an AR(1) remainder is a candidate beside the white one.
-    pub ar_remainder: bool,
+    /// Candidate priors of the factors ([`FactorPrior`]).
+    pub priors: Vec<FactorPrior>,
+    /// Candidate remainders (at least one).
+    pub remainders: Vec<RemainderKind>,
     /// Folds of the cross-validation over trials (every trial its own fold when there
     /// are fewer trials).
     pub folds: usize,
@@ -45,8 +44,16 @@ impl Default for ProcessParams {
     fn default() -> Self {
         ProcessParams {
             factors: vec![0, 1, 2, 4, 6, 8, 12],
-            bandwidths: vec![None, Some(0.0), Some(0.125), Some(0.25), Some(0.5), Some(1.0)],
-            ar_remainder: true,
+            priors: vec![
+                FactorPrior::Gaussian,
+                FactorPrior::Kernel(0.0),
+                FactorPrior::Kernel(0.25),
+                FactorPrior::Kernel(0.5),
+                FactorPrior::Clusters(2),
+                FactorPrior::Clusters(4),
+                FactorPrior::Clusters(8),
+            ],
+            remainders: vec![RemainderKind::White, RemainderKind::Ar1, RemainderKind::Increments],
             folds: 5,
             max_knots: 40,
             em_iterations: 20,
@@ -67,11 +74,14 @@ impl ProcessParams {
         if self.factors.is_empty() {
             return bad("no candidate factor count".into());
         }
-        if self.bandwidths.is_empty() {
-            return bad("no candidate prior bandwidth".into());
+        if self.priors.is_empty() {
+            return bad("no candidate prior".into());
         }
-        if let Some(h) = self.bandwidths.iter().flatten().find(|h| !(h.is_finite() && **h >= 0.0)) {
-            return bad(format!("bandwidth {h} is not a finite number >= 0"));
+        if self.remainders.is_empty() {
+            return bad("no candidate remainder".into());
+        }
+        if let Some(e) = self.priors.iter().find_map(|p| p.check().err()) {
+            return bad(e);
         }
         if self.folds < 2 {
             return bad(format!("at least 2 folds are needed, got {}", self.folds));
@@ -93,10 +103,10 @@ pub struct Candidate {
     pub name: String,
     /// Trial-level factors (`None` for the independent model).
     pub factors: Option<usize>,
-    /// The prior's bandwidth (`None`: `N(0, I)`; meaningless without factors).
-    pub bandwidth: Option<f64>,
-    /// Whether the remainder is AR(1) (else white).
-    pub ar_remainder: bool,
+    /// The factors' prior (`None` without factors).
+    pub prior: Option<FactorPrior>,
+    /// The remainder's kind (white for the independent model).
+    pub remainder: RemainderKind,
     /// The held-out log score of the inputs' running integrals (what the fit chooses
     /// by): the log density of each input's integrals of order 1, 2 and 3 at a
     /// quarter, half, three quarters and the end of each held-out trial, each on its
@@ -146,21 +156,17 @@ type FoldScores = (Vec<f64>, Vec<f64>);
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Spec {
     factors: usize,
-    bandwidth: Option<f64>,
-    ar: bool,
+    prior: FactorPrior,
+    remainder: RemainderKind,
 }
 
 impl Spec {
     fn name(&self) -> String {
-        let rem = if self.ar { "ar(1)" } else { "white" };
+        let rem = self.remainder.name();
         if self.factors == 0 {
             return format!("factors 0, remainder {rem}");
         }
-        let prior = match self.bandwidth {
-            None => "gaussian".to_string(),
-            Some(h) => format!("kde({h})"),
-        };
-        format!("factors {}, prior {prior}, remainder {rem}", self.factors)
+        format!("factors {}, prior {}, remainder {rem}", self.factors, self.prior.name())
     }
 }
 
@@ -194,12 +200,14 @@ impl ValidProcessParams {
         let smallest_train = n - n.div_ceil(folds);
         let ranks: Vec<usize> = p.factors.iter().copied().filter(|&r| r < smallest_train).collect();
         let mut specs = Vec::new();
+        let mut kinds = p.remainders.clone();
+        kinds.dedup();
         for &r in &ranks {
-            for ar in [false, true].into_iter().filter(|&a| !a || p.ar_remainder) {
+            for &remainder in &kinds {
                 if r == 0 {
-                    specs.push(Spec { factors: 0, bandwidth: None, ar });
+                    specs.push(Spec { factors: 0, prior: FactorPrior::Gaussian, remainder });
                 } else {
-                    specs.extend(p.bandwidths.iter().map(|&bandwidth| Spec { factors: r, bandwidth, ar }));
+                    specs.extend(p.priors.iter().map(|&prior| Spec { factors: r, prior, remainder }));
                 }
             }
         }
@@ -211,18 +219,17 @@ impl ValidProcessParams {
             let start = PrincipalStart::new(&res, &train, &knots);
             for &r in &ranks {
                 let fit = fit_factors(&res, &train, &knots, r, p.em_iterations, &start)?;
-                let (rate, share) = remainder_ar(&res, &train, &knots, &fit, step);
-                for ar in [false, true] {
+                let remainders = RemainderFit::new(&res, &train, &knots, &fit, step);
+                for &kind in &kinds {
                     let picked: Vec<usize> =
-                        (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].ar == ar).collect();
+                        (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].remainder == kind).collect();
                     if picked.is_empty() {
                         continue;
                     }
-                    let rem =
-                        if ar { Remainder { rate: rate.clone(), share: share.clone() } } else { Remainder::white(m) };
+                    let rem = remainders.remainder(kind);
                     let priors: Vec<Vec<PriorComponent>> = picked
                         .iter()
-                        .map(|&s| prior_components(&fit, specs[s].bandwidth, p.prior_components))
+                        .map(|&s| prior_components(&fit, specs[s].prior, p.prior_components))
                         .collect::<Result<_, _>>()?;
                     for &j in &test {
                         let integral = integral_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
@@ -263,8 +270,8 @@ impl ValidProcessParams {
         let mut candidates = vec![Candidate {
             name: "independent".into(),
             factors: None,
-            bandwidth: None,
-            ar_remainder: false,
+            prior: None,
+            remainder: RemainderKind::White,
             cv_integral_score: independent / integrals,
             cv_lookahead_score: independent_ahead / lookaheads,
             cv_score: score(independent, independent_ahead),
@@ -272,8 +279,8 @@ impl ValidProcessParams {
         candidates.extend(specs.iter().zip(totals.iter().zip(&ahead)).map(|(s, (t, a))| Candidate {
             name: s.name(),
             factors: Some(s.factors),
-            bandwidth: s.bandwidth,
-            ar_remainder: s.ar,
+            prior: (s.factors > 0).then_some(s.prior),
+            remainder: s.remainder,
             cv_integral_score: t / integrals,
             cv_lookahead_score: a / lookaheads,
             cv_score: score(*t, *a),
@@ -310,66 +317,16 @@ fn check_variation(res: &Residuals, trials: &Trials) -> Result<(), GmrError> {
     Ok(())
 }
 
-/// The factors' prior: `N(0, I)`, or a kernel density estimate over the fitted trials'
-/// factors (each trial's posterior widened by `h^2` times the spread of their means),
-/// merged down to at most `most` components.
-fn prior_components(
-    fit: &FactorFit,
-    bandwidth: Option<f64>,
-    most: Option<usize>,
-) -> Result<Vec<PriorComponent>, GmrError> {
-    let r = fit.r;
-    if r == 0 {
-        return Ok(Vec::new());
-    }
-    let Some(h) = bandwidth else {
-        let mut cov = vec![0.0; r * r];
-        for a in 0..r {
-            cov[a * r + a] = 1.0;
-        }
-        return Ok(vec![PriorComponent::new(1.0, vec![0.0; r], cov)]);
-    };
-    let n = fit.post_mean.len();
-    let mut mean = vec![0.0; r];
-    for mu in &fit.post_mean {
-        for a in 0..r {
-            mean[a] += mu[a] / n as f64;
-        }
-    }
-    let mut spread = vec![0.0; r * r];
-    for mu in &fit.post_mean {
-        for a in 0..r {
-            for b in 0..r {
-                spread[a * r + b] += (mu[a] - mean[a]) * (mu[b] - mean[b]) / (n.max(2) - 1) as f64;
-            }
-        }
-    }
-    let kernels = fit
-        .post_mean
-        .iter()
-        .zip(&fit.post_cov)
-        .map(|(mu, cov)| Gaussian::new(mu.clone(), cov.iter().zip(&spread).map(|(c, s)| c + h * h * s).collect()))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut prior = Mixture::new(vec![1.0 / n as f64; n], kernels)?;
-    if let Some(most) = most.filter(|&k| prior.len() > k) {
-        prior = prior.reduce(most)?;
-    }
-    Ok(prior
-        .weights()
-        .iter()
-        .zip(prior.components())
-        .map(|(w, g)| PriorComponent::new(*w, g.mean().to_vec(), g.covariance().to_vec()))
-        .collect())
-}
-
 /// The chosen candidate fitted on every trial.
 fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, p: &ProcessParams) -> Result<LatentProcess, GmrError> {
     let all: Vec<usize> = (0..res.trials.len()).collect();
     let fit = fit_factors(res, &all, knots, spec.factors, p.em_iterations, &PrincipalStart::new(res, &all, knots))?;
-    let m = res.m;
-    let (ar_rate, ar_share) =
-        if spec.ar { remainder_ar(res, &all, knots, &fit, step) } else { (vec![1.0 / step; m], vec![0.0; m]) };
-    let prior = match prior_components(&fit, spec.bandwidth, p.prior_components)? {
+    let rem = RemainderFit::new(res, &all, knots, &fit, step).remainder(spec.remainder);
+    // A white input's rate is never used; 1 / step keeps files readable.
+    let ar_rate = rem.blocks.iter().zip(&rem.share).map(|(b, &c)| if c > 0.0 { b.rate } else { 1.0 / step }).collect();
+    let ar_slow_rate = rem.blocks.iter().zip(&rem.share).map(|(b, &c)| if c > 0.0 { b.slow } else { 0.0 }).collect();
+    let ar_share = rem.share;
+    let prior = match prior_components(&fit, spec.prior, p.prior_components)? {
         comps if comps.is_empty() => None,
         comps => {
             let weights = comps.iter().map(|c| c.weight).collect();
@@ -384,6 +341,7 @@ fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, p: &ProcessParam
         remainder_variance: fit.variance,
         ar_rate,
         ar_share,
+        ar_slow_rate,
         prior,
     })
 }

@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use gmm_em::{Dataset, GmmParams, Init, RegCovar};
-use gmr::{Conditioner, InputProcess, ProcessParams, TrialRow, Trials};
+use gmr::{Conditioner, FactorPrior, InputProcess, ProcessParams, RemainderKind, TrialRow, Trials};
 use hilcps::files::{read_mixture, read_text, write_atomic};
 use hilcps_dynamics::CsvTable;
 use serde_json::{Value, json};
@@ -33,7 +33,8 @@ support (more components than samples) end the range.
 
 The input process: with a `trial` column, the column named t (else the first of
 --columns) is time and the others are inputs; candidate processes (the paper's
-independent draws, trial-level factors with white or AR(1) remainders) are scored
+independent draws, trial-level factors with white, AR(1) or increments remainders;
+--process-factors, --process-priors and --process-remainders narrow them) are scored
 over 5 folds of trials by the held-out log score of the inputs' integrals, of
 predictions from each trial's start and of predictions issued mid-trial; every
 score is reported in \"selection\", and the best is refitted on all trials. Without
@@ -74,6 +75,19 @@ pub struct Args {
     /// The column naming each row's trial.
     #[arg(long, default_value = "trial")]
     trial_column: String,
+    /// Candidate numbers of trial-level factors of the input process (default
+    /// 0,1,2,4,6,8,12).
+    #[arg(long, value_delimiter = ',')]
+    process_factors: Option<Vec<usize>>,
+    /// Candidate priors of the factors: gaussian, kde:H (a kernel density estimate over
+    /// the training trials' factors, bandwidth H in [0, 1] relative to their spread) or
+    /// clusters:K (K k-means clusters of them, each a Gaussian) (default
+    /// gaussian,kde:0,kde:0.25,kde:0.5,clusters:2,clusters:4,clusters:8).
+    #[arg(long, value_delimiter = ',')]
+    process_priors: Option<Vec<String>>,
+    /// Candidate remainders: white, ar1, increments (default all three).
+    #[arg(long, value_delimiter = ',')]
+    process_remainders: Option<Vec<String>>,
     /// Output file (JSON).
     #[arg(long)]
     output: PathBuf,
@@ -96,6 +110,41 @@ fn parse_components(s: &str) -> Result<Vec<usize>> {
         return Err(bad());
     }
     Ok((lo..=hi).collect())
+}
+
+/// The process fit's candidates: the defaults, narrowed by `--process-*`.
+fn process_params(a: &Args) -> Result<ProcessParams> {
+    let mut p = ProcessParams::default();
+    if let Some(f) = &a.process_factors {
+        p.factors = f.clone();
+    }
+    if let Some(priors) = &a.process_priors {
+        p.priors = priors
+            .iter()
+            .map(|s| {
+                let t = s.trim();
+                let kernel = t.strip_prefix("kde:").and_then(|h| h.parse().ok()).map(FactorPrior::Kernel);
+                let clusters = t.strip_prefix("clusters:").and_then(|k| k.parse().ok()).map(FactorPrior::Clusters);
+                match t {
+                    "gaussian" => Some(FactorPrior::Gaussian),
+                    _ => kernel.or(clusters),
+                }
+                .ok_or_else(|| anyhow::anyhow!("--process-priors: {t:?} is not gaussian, kde:H or clusters:K"))
+            })
+            .collect::<Result<_>>()?;
+    }
+    if let Some(kinds) = &a.process_remainders {
+        p.remainders = kinds
+            .iter()
+            .map(|s| match s.trim() {
+                "white" => Ok(RemainderKind::White),
+                "ar1" => Ok(RemainderKind::Ar1),
+                "increments" => Ok(RemainderKind::Increments),
+                t => bail!("--process-remainders: {t:?} is not white, ar1 or increments"),
+            })
+            .collect::<Result<_>>()?;
+    }
+    Ok(p)
 }
 
 /// The largest count `--components auto` tries.
@@ -238,7 +287,7 @@ fn fit_process(
     });
     let in_file = |e: gmr::GmrError| anyhow::anyhow!("{}: {e}", a.data.display());
     let trials = Trials::new(m, rows).map_err(in_file)?;
-    let fitted = ProcessParams::default().check()?.fit(&gmr, &trials).map_err(in_file)?;
+    let fitted = process_params(a)?.check()?.fit(&gmr, &trials).map_err(in_file)?;
     let rep = &fitted.report;
     let (best, independent) = (&rep.candidates[rep.chosen], &rep.candidates[0]);
     eprintln!(

@@ -30,6 +30,7 @@ pub(super) fn run(r: &Run<'_>, outs: &mut [&mut [f64]], count: usize) {
     let mut z = vec![0.0; n.max(m).max(p)];
     let mut u = vec![0.0; m];
     let mut h = vec![0.0; p];
+    let mut xi = vec![0.0; 2 * p];
     let steps = r.mc.grid.steps;
     for s in 0..count {
         let mut rng = Stream::new(r.mc.seed, (r.first + s) as u64);
@@ -59,7 +60,7 @@ pub(super) fn run(r: &Run<'_>, outs: &mut [&mut [f64]], count: usize) {
             Prepared::Latent(laws, start) => {
                 start.sample_into(&mut rng, &mut z[..p], &mut h);
                 for k in 0..steps {
-                    laws.draw(k, &mut rng, &mut h, &mut z[..m], &mut u);
+                    laws.draw(k, &mut rng, &mut h, &mut z[..m], &mut xi, &mut u);
                     if let Some(c) = &r.mc.clip {
                         c.clamp(&mut u);
                     }

@@ -58,7 +58,8 @@ pub(super) fn draw_input<R: Rng>(law: &StepLaw, m: usize, rng: &mut R, z: &mut [
 
 /// The latent process's per-step maps for sampling: the input is
 /// `u_k = mean_k + G_k h_k + W_k w_k` (`G_k = S(t_k) C(t_k)`, `W_k = S(t_k) diag(white)`)
-/// and the latent state moves by `h' = F h + sqrt(Q) xi` (`F`, `Q` diagonal).
+/// and the latent state moves by `h' = F h + L xi` (`L L^T = Q`; both sparse: the
+/// factors stay, each remainder block mixes at most two states).
 #[derive(Debug, Clone)]
 pub(super) struct LatentLaws {
     /// Inputs `m` and latent dimension `p`.
@@ -68,9 +69,35 @@ pub(super) struct LatentLaws {
     pub mean: Vec<f64>,
     pub gain: Vec<f64>,
     pub white: Vec<f64>,
-    /// The diagonals of `F` and `sqrt(Q)`.
-    pub decay: Vec<f64>,
-    pub shock: Vec<f64>,
+    /// The nonzero entries of `F` and of `L` by row: `(column, value)`, each row's
+    /// entries from `starts[i]` to `starts[i + 1]`.
+    pub decay: Sparse,
+    pub shock: Sparse,
+}
+
+/// A sparse `p x p` matrix by rows.
+#[derive(Debug, Clone)]
+pub(super) struct Sparse {
+    starts: Vec<usize>,
+    entries: Vec<(usize, f64)>,
+}
+
+impl Sparse {
+    fn new(a: &[f64], p: usize) -> Self {
+        let mut starts = vec![0];
+        let mut entries = Vec::new();
+        for i in 0..p {
+            entries.extend((0..p).filter(|&j| a[i * p + j] != 0.0).map(|j| (j, a[i * p + j])));
+            starts.push(entries.len());
+        }
+        Sparse { starts, entries }
+    }
+
+    /// Row `i`'s product with `x`, left to right.
+    #[inline(always)]
+    fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
+        self.entries[self.starts[i]..self.starts[i + 1]].iter().map(|&(j, v)| v * x[j]).sum()
+    }
 }
 
 impl LatentLaws {
@@ -98,16 +125,16 @@ impl LatentLaws {
         }
         let (mut f, mut q) = (vec![0.0; p * p], vec![0.0; p * p]);
         process.transition_into(grid.dt, &mut f, &mut q);
-        let decay = (0..p).map(|i| f[i * p + i]).collect();
-        let shock = (0..p).map(|i| q[i * p + i].sqrt()).collect();
-        Ok(LatentLaws { m, p, mean, gain, white, decay, shock })
+        let mut l = vec![0.0; p * p];
+        gmm_core::linalg::semidefinite_cholesky(&q, p, &mut l);
+        Ok(LatentLaws { m, p, mean, gain, white, decay: Sparse::new(&f, p), shock: Sparse::new(&l, p) })
     }
 
     /// Draws step `k`'s input into `u` from the latent state `h` (scratch `z`, `m`
-    /// entries), then moves `h` on: `m` normals for the white part, then `p` for the
-    /// latent shocks.
+    /// entries, and `xi`, `2 p`), then moves `h` on: `m` normals for the white part,
+    /// then `p` for the latent shocks.
     #[inline]
-    pub fn draw<R: Rng>(&self, k: usize, rng: &mut R, h: &mut [f64], z: &mut [f64], u: &mut [f64]) {
+    pub fn draw<R: Rng>(&self, k: usize, rng: &mut R, h: &mut [f64], z: &mut [f64], xi: &mut [f64], u: &mut [f64]) {
         let (m, p) = (self.m, self.p);
         for zj in z.iter_mut() {
             *zj = StandardNormal.sample(rng);
@@ -127,9 +154,13 @@ impl LatentLaws {
             }
             u[r] = acc;
         }
-        for j in 0..p {
-            let xi: f64 = StandardNormal.sample(rng);
-            h[j] = self.decay[j] * h[j] + self.shock[j] * xi;
+        let (xi, moved) = xi.split_at_mut(p);
+        for x in xi.iter_mut() {
+            *x = StandardNormal.sample(rng);
         }
+        for (j, out) in moved.iter_mut().enumerate() {
+            *out = self.decay.row_dot(j, h) + self.shock.row_dot(j, xi);
+        }
+        h.copy_from_slice(moved);
     }
 }

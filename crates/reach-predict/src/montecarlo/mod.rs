@@ -119,7 +119,7 @@ enum Prepared<'a> {
     /// The paper's process: each step's mixture `P(u | t_k)`.
     Independent(Vec<StepLaw>),
     /// A latent process: its maps and the latent state's initial distribution.
-    Latent(LatentLaws, Mixture),
+    Latent(Box<LatentLaws>, Mixture),
     /// Uniform inputs.
     Uniform(&'a InputBounds),
 }
@@ -155,7 +155,7 @@ fn simulate_with(
         }
         InputLaw::Model(h) => match h.process() {
             InputProcess::Independent => Prepared::Independent(model_laws(h, &mc.grid, m)?),
-            InputProcess::Latent(p) => Prepared::Latent(LatentLaws::new(h, p, &mc.grid)?, p.initial()?),
+            InputProcess::Latent(p) => Prepared::Latent(Box::new(LatentLaws::new(h, p, &mc.grid)?), p.initial()?),
         },
         InputLaw::Uniform(b) if b.dim() != m => {
             return Err(PredictError::Shape(format!("the input bounds have {} entries, B has {m} columns", b.dim())));
