@@ -149,7 +149,7 @@ pub struct FittedProcess {
     pub report: ProcessReport,
 }
 
-/// One fold's held-out totals per candidate: from the start, and mid-trial.
+/// One task's held-out totals per candidate: from the start, and mid-trial.
 type FoldScores = (Vec<f64>, Vec<f64>);
 
 /// A latent candidate's structure.
@@ -211,49 +211,58 @@ impl ValidProcessParams {
                 }
             }
         }
-        let per_fold = |f: usize| -> Result<FoldScores, GmrError> {
-            let train: Vec<usize> = (0..n).filter(|&j| fold_of(j) != f).collect();
-            let test: Vec<usize> = (0..n).filter(|&j| fold_of(j) == f).collect();
+        let split = |f: usize| -> (Vec<usize>, Vec<usize>) {
+            ((0..n).filter(|&j| fold_of(j) != f).collect(), (0..n).filter(|&j| fold_of(j) == f).collect())
+        };
+        // One task per fold and factor count (35 on the defaults, so that 2 threads
+        // share them evenly), each with its fold's principal start.
+        let start_of = |f: usize| PrincipalStart::new(&res, &split(f).0, &knots);
+        let tasks: Vec<(usize, usize)> = (0..folds).flat_map(|f| ranks.iter().map(move |&r| (f, r))).collect();
+        let per_task = |starts: &[PrincipalStart], (f, r): (usize, usize)| -> Result<FoldScores, GmrError> {
+            let (train, test) = split(f);
             let mut totals = vec![0.0; specs.len()];
             let mut ahead = vec![0.0; specs.len()];
-            let start = PrincipalStart::new(&res, &train, &knots);
-            for &r in &ranks {
-                let fit = fit_factors(&res, &train, &knots, r, p.em_iterations, &start)?;
-                let remainders = RemainderFit::new(&res, &train, &knots, &fit, step);
-                for &kind in &kinds {
-                    let picked: Vec<usize> =
-                        (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].remainder == kind).collect();
-                    if picked.is_empty() {
-                        continue;
-                    }
-                    let rem = remainders.remainder(kind);
-                    let priors: Vec<Vec<PriorComponent>> = picked
-                        .iter()
-                        .map(|&s| prior_components(&fit, specs[s].prior, p.prior_components))
-                        .collect::<Result<_, _>>()?;
-                    for &j in &test {
-                        let integral = integral_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
-                        let look = lookahead_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
-                        for (i, &s) in picked.iter().enumerate() {
-                            totals[s] += integral[i];
-                            ahead[s] += look[i];
-                        }
+            let fit = fit_factors(&res, &train, &knots, r, p.em_iterations, &starts[f])?;
+            let remainders = RemainderFit::new(&res, &train, &knots, &fit, step);
+            for &kind in &kinds {
+                let picked: Vec<usize> =
+                    (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].remainder == kind).collect();
+                if picked.is_empty() {
+                    continue;
+                }
+                let rem = remainders.remainder(kind);
+                let priors: Vec<Vec<PriorComponent>> = picked
+                    .iter()
+                    .map(|&s| prior_components(&fit, specs[s].prior, p.prior_components))
+                    .collect::<Result<_, _>>()?;
+                for &j in &test {
+                    let integral = integral_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
+                    let look = lookahead_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
+                    for (i, &s) in picked.iter().enumerate() {
+                        totals[s] += integral[i];
+                        ahead[s] += look[i];
                     }
                 }
             }
             Ok((totals, ahead))
         };
         #[cfg(feature = "rayon")]
-        let fold_totals: Vec<Result<FoldScores, GmrError>> = {
+        let task_totals: Vec<Result<FoldScores, GmrError>> = {
             use rayon::prelude::*;
-            (0..folds).into_par_iter().map(per_fold).collect()
+            let starts: Vec<PrincipalStart> = (0..folds).into_par_iter().map(start_of).collect();
+            tasks.par_iter().map(|&t| per_task(&starts, t)).collect()
         };
         #[cfg(not(feature = "rayon"))]
-        let fold_totals: Vec<Result<FoldScores, GmrError>> = (0..folds).map(per_fold).collect();
+        let task_totals: Vec<Result<FoldScores, GmrError>> = {
+            let starts: Vec<PrincipalStart> = (0..folds).map(start_of).collect();
+            tasks.iter().map(|&t| per_task(&starts, t)).collect()
+        };
+        // Each candidate's totals come from its own factor count's tasks alone, summed
+        // over the folds in order: the same bits whatever the thread count.
         let mut totals = vec![0.0; specs.len()];
         let mut ahead = vec![0.0; specs.len()];
-        for f in fold_totals {
-            let (t, a) = f?;
+        for t in task_totals {
+            let (t, a) = t?;
             for (sum, v) in totals.iter_mut().zip(t) {
                 *sum += v;
             }
