@@ -514,14 +514,15 @@ mod tests {
         let rows: Vec<f64> = (0..n * d).map(|i| ((i * 7919) % 1013) as f64 / 1013.0 + (i % d) as f64).collect();
         let data = Dataset::from_rows(&rows, d).unwrap();
         let tf = Transform { shift: vec![0.1, 1.0, 2.0], inv_scale: vec![1.0, 2.0, 0.5] };
-        for diag in [false, true] {
+        for kind in [crate::CovarianceType::Full, crate::CovarianceType::Diagonal] {
+            let diag = kind == crate::CovarianceType::Diagonal;
             let covs: Vec<f64> = (0..2)
                 .flat_map(|c| {
                     let o = if diag { 0.0 } else { 0.05 * (c + 1) as f64 };
                     vec![0.5, o, 0.0, o, 0.4, o, 0.0, o, 0.3]
                 })
                 .collect();
-            let model = Model::new(vec![0.4, 0.6], vec![0.2, 0.1, 0.0, 0.7, 0.6, 0.5], covs, d, diag, 0).unwrap();
+            let model = Model::new(vec![0.4, 0.6], vec![0.2, 0.1, 0.0, 0.7, 0.6, 0.5], covs, d, kind, 0).unwrap();
             let n_stats = 2 * stats_per_component(d, diag);
             let mut sc = Scratch::new(2, d, n_stats);
             let (cols, tf, model) = (data.raw(), &tf, &model);

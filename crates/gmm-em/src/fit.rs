@@ -51,7 +51,7 @@ impl FittedGmm {
 pub fn score(mixture: &Mixture, covariance_type: CovarianceType, data: &Dataset) -> Result<f64> {
     let d = data.dim();
     let tf = Transform { shift: vec![0.0; d], inv_scale: vec![1.0; d] };
-    let model = model_from_mixture(mixture, &tf, mixture.len(), covariance_type == CovarianceType::Diagonal)?;
+    let model = model_from_mixture(mixture, &tf, mixture.len(), covariance_type)?;
     Ok(e_step(data, &tf, &model, false).sum_log_lik / data.n_samples() as f64)
 }
 
@@ -76,7 +76,7 @@ pub(crate) fn fit(params: &ValidGmmParams, data: &Dataset) -> Result<FittedGmm> 
     {
         return Err(EmError::InvalidInit(format!("dimension {} given, the data has {d} columns", m.dim())));
     }
-    let diag = p.covariance_type == CovarianceType::Diagonal;
+    let kind = p.covariance_type;
     let setup = setup(p, data);
     let working = Working { data, tf: &setup.tf };
     let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
@@ -85,7 +85,7 @@ pub(crate) fn fit(params: &ValidGmmParams, data: &Dataset) -> Result<FittedGmm> 
     let mut runs: Vec<Run> = Vec::with_capacity(n_runs);
     for _ in 0..n_runs {
         let start = match &p.init {
-            Init::Params(m) => model_from_mixture(m, &setup.tf, k, diag)?,
+            Init::Params(m) => model_from_mixture(m, &setup.tf, k, kind)?,
             Init::KMeansPlusPlus | Init::RandomFromData => {
                 let seeds = if p.init == Init::KMeansPlusPlus {
                     kmeans_plus_plus(&working, k, &mut rng)
@@ -93,12 +93,12 @@ pub(crate) fn fit(params: &ValidGmmParams, data: &Dataset) -> Result<FittedGmm> 
                     random_from_data(&working, k, &mut rng)
                 };
                 working.labels_into(&seeds, &mut labels);
-                model_from_labels(&working, &labels, k, diag, &setup.reg)?
+                model_from_labels(&working, &labels, k, kind, &setup.reg)?
             }
             Init::KMeans => {
                 let seeds = kmeans_plus_plus(&working, k, &mut rng);
                 lloyd(&working, seeds, &mut labels);
-                model_from_labels(&working, &labels, k, diag, &setup.reg)?
+                model_from_labels(&working, &labels, k, kind, &setup.reg)?
             }
         };
         let em = Em { data, setup: setup.clone(), model: start, iteration: 0 };
@@ -148,6 +148,16 @@ fn setup(p: &GmmParams, data: &Dataset) -> Setup {
     let d = data.dim();
     let constant: Vec<bool> = (0..d).map(|j| data.min()[j] == data.max()[j]).collect();
     let tf = match p.scaling {
+        // One scale for every column keeps a spherical covariance spherical.
+        Scaling::Standardise if p.covariance_type == CovarianceType::Spherical => {
+            let varying: Vec<f64> = (0..d).filter(|&j| !constant[j]).map(|j| data.variance()[j]).collect();
+            let s = if varying.is_empty() {
+                1.0
+            } else {
+                1.0 / (varying.iter().sum::<f64>() / varying.len() as f64).sqrt()
+            };
+            Transform { shift: data.mean().to_vec(), inv_scale: vec![s; d] }
+        }
         Scaling::Standardise => Transform {
             shift: data.mean().to_vec(),
             inv_scale: (0..d).map(|j| if constant[j] { 1.0 } else { 1.0 / data.variance()[j].sqrt() }).collect(),
@@ -213,8 +223,7 @@ impl<'a> Em<'a> {
             )));
         }
         let setup = setup(p, data);
-        let diag = p.covariance_type == CovarianceType::Diagonal;
-        let model = model_from_mixture(start, &setup.tf, start.len(), diag)?;
+        let model = model_from_mixture(start, &setup.tf, start.len(), p.covariance_type)?;
         Ok(Em { data, setup, model, iteration: 0 })
     }
 

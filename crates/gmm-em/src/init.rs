@@ -10,7 +10,8 @@
 use crate::data::Dataset;
 use crate::error::{EmError, Result};
 use crate::estep::{CHUNK, Transform};
-use crate::mstep::{Model, NK_FLOOR};
+use crate::mstep::{Model, NK_FLOOR, constrain, is_diagonal};
+use crate::params::CovarianceType;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -170,7 +171,13 @@ pub(crate) fn lloyd(w: &Working<'_>, mut centres: Vec<f64>, labels: &mut [usize]
 
 /// Weights, means and covariances of the clusters `labels`, as scikit-learn's
 /// `_estimate_gaussian_parameters` with one-hot responsibilities, plus `reg`.
-pub(crate) fn model_from_labels(w: &Working<'_>, labels: &[usize], k: usize, diag: bool, reg: &[f64]) -> Result<Model> {
+pub(crate) fn model_from_labels(
+    w: &Working<'_>,
+    labels: &[usize],
+    k: usize,
+    kind: CovarianceType,
+    reg: &[f64],
+) -> Result<Model> {
     let d = w.d();
     let sum_parts = |f: &(dyn Fn(usize, usize, &mut [f64]) + Sync), len: usize| -> Vec<f64> {
         let parts: Vec<Vec<f64>> = labels
@@ -225,21 +232,28 @@ pub(crate) fn model_from_labels(w: &Working<'_>, labels: &[usize], k: usize, dia
     for c in 0..k {
         for a in 0..d {
             for b in 0..=a {
-                let v = if diag && a != b { 0.0 } else { second[c * d * d + a * d + b] / nk[c] };
+                let v = second[c * d * d + a * d + b] / nk[c];
                 covs[c * d * d + a * d + b] = v;
                 covs[c * d * d + b * d + a] = v;
             }
-            covs[c * d * d + a * d + a] += reg[a];
         }
     }
+    constrain(kind, &mut covs, &nk, d, reg);
     let total: f64 = nk.iter().sum();
     let weights = nk.iter().map(|v| v / total).collect();
-    Model::new(weights, means, covs, d, diag, 0)
+    Model::new(weights, means, covs, d, kind, 0)
 }
 
 /// A user-given mixture (original coordinates) mapped into the working coordinates.
-pub(crate) fn model_from_mixture(m: &gmm_core::Mixture, tf: &Transform, k: usize, diag: bool) -> Result<Model> {
+/// The diagonal types read only the diagonal of the given covariances.
+pub(crate) fn model_from_mixture(
+    m: &gmm_core::Mixture,
+    tf: &Transform,
+    k: usize,
+    kind: CovarianceType,
+) -> Result<Model> {
     let d = tf.shift.len();
+    let diag = is_diagonal(kind);
     if m.len() != k {
         return Err(EmError::InvalidInit(format!("{} components given, {k} asked for", m.len())));
     }
@@ -260,6 +274,6 @@ pub(crate) fn model_from_mixture(m: &gmm_core::Mixture, tf: &Transform, k: usize
             }
         }
     }
-    Model::new(m.weights().to_vec(), means, covs, d, diag, 0)
+    Model::new(m.weights().to_vec(), means, covs, d, kind, 0)
         .map_err(|_| EmError::InvalidInit("a given covariance is not positive definite".into()))
 }

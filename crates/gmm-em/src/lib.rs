@@ -1,7 +1,7 @@
 //! # gmm-em
 //!
 //! Fitting Gaussian mixtures by expectation-maximisation, built on [`gmm_core`]:
-//! full or diagonal covariances, computed in log space (a Cholesky factor per component,
+//! full, diagonal, spherical or tied covariances, computed in log space (a Cholesky factor per component,
 //! log-sum-exp over components), with k-means++, k-means, random or user-given
 //! initialisation, restarts, and a report with scikit-learn's BIC and AIC.
 //!

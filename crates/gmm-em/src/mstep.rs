@@ -2,6 +2,7 @@
 //! re-estimates them from the sufficient statistics of an E-step.
 
 use crate::error::{EmError, Result};
+use crate::params::CovarianceType;
 use gmm_core::linalg::{LN_2PI, cholesky, invert_lower};
 
 /// scikit-learn adds `10 * eps` to every component's responsibility sum, so a component
@@ -13,7 +14,10 @@ pub(crate) const NK_FLOOR: f64 = 10.0 * f64::EPSILON;
 pub(crate) struct Model {
     pub k: usize,
     pub d: usize,
-    /// Diagonal covariances: off-diagonal entries are zero and never read.
+    /// The covariance type the M-step imposes.
+    pub kind: CovarianceType,
+    /// Diagonal covariances (diagonal or spherical): off-diagonal entries are zero and
+    /// never read. Tied covariances are stored once per component, like full ones.
     pub diag: bool,
     pub weights: Vec<f64>,
     /// `K x d`.
@@ -41,11 +45,13 @@ impl Model {
         means: Vec<f64>,
         covs: Vec<f64>,
         d: usize,
-        diag: bool,
+        kind: CovarianceType,
         iteration: usize,
     ) -> Result<Self> {
         let k = weights.len();
-        let mut m = Model { k, d, diag, weights, means, covs, prec: vec![0.0; k * d * d], log_norm: vec![0.0; k] };
+        let diag = is_diagonal(kind);
+        let mut m =
+            Model { k, d, kind, diag, weights, means, covs, prec: vec![0.0; k * d * d], log_norm: vec![0.0; k] };
         m.refresh(iteration)?;
         Ok(m)
     }
@@ -85,7 +91,8 @@ impl Model {
     /// The M-step: new weights, means and covariances from the statistics of an E-step
     /// that was run with `self` (first and second moments are about `self`'s means).
     ///
-    /// `reg` (length `d`) is added to every covariance diagonal.
+    /// The covariances are then constrained to the model's type and `reg` (length `d`)
+    /// is added to their diagonal ([`constrain`]).
     pub(crate) fn m_step(&self, stats: &[f64], reg: &[f64], iteration: usize) -> Result<Model> {
         let (k, d, diag) = (self.k, self.d, self.diag);
         let per = stats_per_component(d, diag);
@@ -107,16 +114,13 @@ impl Model {
             let second = &s[1 + d..];
             if diag {
                 for i in 0..d {
-                    cov[i * d + i] = second[i] / nk - delta[i] * delta[i] + reg[i];
+                    cov[i * d + i] = second[i] / nk - delta[i] * delta[i];
                 }
             } else {
                 let mut p = 0;
                 for i in 0..d {
                     for j in 0..=i {
-                        let mut v = second[p] / nk - delta[i] * delta[j];
-                        if i == j {
-                            v += reg[i];
-                        }
+                        let v = second[p] / nk - delta[i] * delta[j];
                         cov[i * d + j] = v;
                         cov[j * d + i] = v;
                         p += 1;
@@ -124,8 +128,50 @@ impl Model {
                 }
             }
         }
+        constrain(self.kind, &mut covs, &weights, d, reg);
         let total: f64 = weights.iter().sum();
         weights.iter_mut().for_each(|w| *w /= total);
-        Model::new(weights, means, covs, d, diag, iteration)
+        Model::new(weights, means, covs, d, self.kind, iteration)
+    }
+}
+
+/// Whether `kind` keeps only the diagonal (the E-step's cheaper kernels then apply).
+pub(crate) fn is_diagonal(kind: CovarianceType) -> bool {
+    matches!(kind, CovarianceType::Diagonal | CovarianceType::Spherical)
+}
+
+/// Imposes `kind` on the per-component covariances `covs` (`K x d x d`, each about its
+/// component's mean, without regularisation; only the diagonal is read for the diagonal
+/// types), whose responsibility sums are `nk`, and adds `reg` to the diagonal, as
+/// scikit-learn's `_estimate_gaussian_covariances_*` do: spherical is the mean of the
+/// regularised diagonal, tied the `nk`-weighted mean of the components' covariances
+/// (the pooled within-component scatter over `sum nk`).
+pub(crate) fn constrain(kind: CovarianceType, covs: &mut [f64], nk: &[f64], d: usize, reg: &[f64]) {
+    let dd = d * d;
+    match kind {
+        CovarianceType::Full | CovarianceType::Diagonal => {
+            for cov in covs.chunks_exact_mut(dd) {
+                (0..d).for_each(|i| cov[i * d + i] += reg[i]);
+            }
+        }
+        CovarianceType::Spherical => {
+            for cov in covs.chunks_exact_mut(dd) {
+                let v = (0..d).map(|i| cov[i * d + i] + reg[i]).sum::<f64>() / d as f64;
+                cov.iter_mut().for_each(|x| *x = 0.0);
+                (0..d).for_each(|i| cov[i * d + i] = v);
+            }
+        }
+        CovarianceType::Tied => {
+            let total: f64 = nk.iter().sum();
+            let mut pooled = vec![0.0; dd];
+            for (cov, n) in covs.chunks_exact(dd).zip(nk) {
+                pooled.iter_mut().zip(cov).for_each(|(p, c)| *p += n * c);
+            }
+            pooled.iter_mut().for_each(|p| *p /= total);
+            (0..d).for_each(|i| pooled[i * d + i] += reg[i]);
+            for cov in covs.chunks_exact_mut(dd) {
+                cov.copy_from_slice(&pooled);
+            }
+        }
     }
 }

@@ -17,6 +17,35 @@ pub enum CovarianceType {
     /// A diagonal matrix per component (the fitted mixture stores it as a full matrix
     /// with zero off-diagonal entries).
     Diagonal,
+    /// One variance per component, `s_k^2 I` (stored as a full matrix). Standardising
+    /// then uses one scale for all columns (the root mean variance) so that a spherical
+    /// covariance in the working coordinates is spherical in the data's too.
+    Spherical,
+    /// One full matrix shared by all components (stored once per component).
+    Tied,
+}
+
+impl CovarianceType {
+    /// scikit-learn's name: `full`, `diag`, `spherical` or `tied`.
+    pub fn name(self) -> &'static str {
+        match self {
+            CovarianceType::Full => "full",
+            CovarianceType::Diagonal => "diag",
+            CovarianceType::Spherical => "spherical",
+            CovarianceType::Tied => "tied",
+        }
+    }
+
+    /// The type named `name` (scikit-learn's names; `diagonal` also accepted).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Some(match name {
+            "full" => CovarianceType::Full,
+            "diag" | "diagonal" => CovarianceType::Diagonal,
+            "spherical" => CovarianceType::Spherical,
+            "tied" => CovarianceType::Tied,
+            _ => return None,
+        })
+    }
 }
 
 /// How the initial parameters are found.
@@ -137,7 +166,7 @@ impl GmmParams {
         self
     }
 
-    /// Full or diagonal covariances.
+    /// The shape of the covariances (full, diagonal, spherical or tied).
     pub fn covariance_type(mut self, t: CovarianceType) -> Self {
         self.covariance_type = t;
         self

@@ -82,11 +82,14 @@ impl FitReport {
 }
 
 /// Free parameters of a `K`-component mixture in `d` dimensions, as scikit-learn counts
-/// them: covariances `K d (d + 1) / 2` (full) or `K d` (diagonal), means `K d`, weights `K - 1`.
+/// them: covariances `K d (d + 1) / 2` (full), `K d` (diagonal), `K` (spherical) or
+/// `d (d + 1) / 2` (tied), means `K d`, weights `K - 1`.
 pub fn n_parameters(k: usize, d: usize, covariance_type: CovarianceType) -> usize {
     let cov = match covariance_type {
         CovarianceType::Full => k * d * (d + 1) / 2,
         CovarianceType::Diagonal => k * d,
+        CovarianceType::Spherical => k,
+        CovarianceType::Tied => d * (d + 1) / 2,
     };
     cov + k * d + k - 1
 }

@@ -185,3 +185,37 @@ fn default_escapes_the_scale_trap() {
         assert!(ll > good - 0.05, "seed {seed}: {ll} vs {good}");
     }
 }
+
+/// Standardising keeps each covariance type's shape in the data's coordinates, with
+/// columns of very different scales: spherical stays `s^2 I`, tied stays one matrix.
+#[test]
+fn spherical_and_tied_keep_their_shape() {
+    let truth = common::random_mixture(3, 3, 11);
+    let mut rows = common::sample(&truth, 2_000, 5);
+    rows.chunks_exact_mut(3).for_each(|r| r[0] *= 100.0);
+    let data = Dataset::from_rows(&rows, 3).unwrap();
+    for kind in [CovarianceType::Spherical, CovarianceType::Tied] {
+        let fit = GmmParams::new(3).covariance_type(kind).fit(&data).unwrap();
+        let comps = fit.mixture().components();
+        for g in comps {
+            for a in 0..3 {
+                for b in 0..3 {
+                    let v = g.cov_entry(a, b);
+                    match kind {
+                        CovarianceType::Spherical if a == b => {
+                            assert!((v - g.cov_entry(0, 0)).abs() <= 1e-12 * v, "{kind:?} ({a},{b}) {v}")
+                        }
+                        CovarianceType::Spherical => assert_eq!(v, 0.0),
+                        _ => assert!((v - comps[0].cov_entry(a, b)).abs() <= 1e-12 * v.abs().max(1.0)),
+                    }
+                }
+            }
+        }
+        assert_eq!(fit.report().n_parameters, n_parameters(3, 3, kind));
+        assert_eq!(CovarianceType::from_name(kind.name()), Some(kind));
+        // Same bits on one and two threads.
+        let one = in_pool(1, || GmmParams::new(3).covariance_type(kind).fit(&data).unwrap());
+        let two = in_pool(2, || GmmParams::new(3).covariance_type(kind).fit(&data).unwrap());
+        assert_eq!(bits(&one), bits(&two));
+    }
+}

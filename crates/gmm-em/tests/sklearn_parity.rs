@@ -76,6 +76,8 @@ fn parity(cov_key: &str, cov: CovarianceType) {
     );
     assert!(final_diff < 1e-10 && score_diff < 1e-12);
     assert!(bic_diff < 1e-8 && aic_diff < 1e-8);
+    assert_eq!(rep.n_parameters as u64, fin["n_parameters"].as_u64().unwrap(), "{cov_key}: parameter count");
+    assert_eq!(fit.covariance_type(), cov);
 }
 
 #[test]
@@ -86,6 +88,16 @@ fn full_covariance_matches_sklearn() {
 #[test]
 fn diagonal_covariance_matches_sklearn() {
     parity("diag", CovarianceType::Diagonal);
+}
+
+#[test]
+fn spherical_covariance_matches_sklearn() {
+    parity("spherical", CovarianceType::Spherical);
+}
+
+#[test]
+fn tied_covariance_matches_sklearn() {
+    parity("tied", CovarianceType::Tied);
 }
 
 #[test]

@@ -28,6 +28,52 @@ fn fit_writes_the_model_and_its_report() {
     assert!(v["bic"].is_f64() && v["aic"].is_f64());
     assert_eq!(v["columns"], serde_json::json!(["t", "alpha", "thrust"]));
     assert_eq!(v["data_range"]["min"].as_array().unwrap().len(), 3);
+    assert_eq!(v["covariance_type"], "full");
+}
+
+/// `--covariance-type`: the file records the type and stores full matrices of that
+/// shape; BIC counts the type's parameters; an unknown type is an error naming the flag.
+#[test]
+fn fit_with_each_covariance_type() {
+    let run = |ct: &str| {
+        let out = std::env::temp_dir().join(format!("hilcps_fit_{ct}_{}.json", std::process::id()));
+        let o = Command::new(env!("CARGO_BIN_EXE_hilcps"))
+            .args(["fit", "--data"])
+            .arg(root().join("fixtures/em/trap_data.csv"))
+            .args(["--columns", "t,alpha,thrust", "--components", "3", "--covariance-type", ct, "--output"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let text = std::fs::read_to_string(&out).ok();
+        let _ = std::fs::remove_file(&out);
+        (o, text)
+    };
+    for (ct, n_params) in [("diag", 20usize), ("spherical", 14), ("tied", 17)] {
+        let (o, text) = run(ct);
+        assert!(o.status.success(), "{ct}: {}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_str(&text.unwrap()).unwrap();
+        assert_eq!(v["covariance_type"], ct);
+        let mix = gmm_core::Mixture::from_json_value(v.clone()).unwrap();
+        let c: Vec<&gmm_core::Gaussian> = mix.components().iter().collect();
+        for g in &c {
+            for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+                match ct {
+                    "tied" => assert_eq!(g.cov_entry(a, b), c[0].cov_entry(a, b)),
+                    _ => assert_eq!(g.cov_entry(a, b), 0.0, "{ct}"),
+                }
+            }
+            if ct == "spherical" {
+                assert!((g.cov_entry(1, 1) - g.cov_entry(0, 0)).abs() <= 1e-12 * g.cov_entry(0, 0));
+            }
+        }
+        let (ll, n) = (v["log_likelihood"].as_f64().unwrap(), v["n_samples"].as_f64().unwrap());
+        let bic = -2.0 * ll * n + n_params as f64 * n.ln();
+        assert!((v["bic"].as_f64().unwrap() - bic).abs() < 1e-6 * bic.abs(), "{ct}: bic");
+    }
+    let (o, _) = run("banana");
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--covariance-type must be full, diag, spherical or tied, not \"banana\""), "{err}");
 }
 
 #[test]

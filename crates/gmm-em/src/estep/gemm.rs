@@ -215,7 +215,7 @@ mod tests {
         let weights: Vec<f64> = weights.iter().map(|w| w / total).collect();
         let mix = gmm_core::Mixture::new(weights.clone(), comps).unwrap();
         let data = Dataset::from_rows(&mix.sample_n(&mut rng, n), d).unwrap();
-        (data, Model::new(weights, means, covs, d, false, 0).unwrap())
+        (data, Model::new(weights, means, covs, d, crate::CovarianceType::Full, 0).unwrap())
     }
 
     fn identity(d: usize) -> Transform {

@@ -2,14 +2,14 @@
 //! process from the trials.
 
 use anyhow::{Context, Result, bail};
-use gmm_em::{Dataset, GmmParams, Init, RegCovar};
+use gmm_em::{CovarianceType, Dataset, GmmParams, Init, RegCovar};
 use gmr::{Conditioner, InputProcess, ProcessParams, TrialRow, Trials};
 use hilcps::files::{read_mixture, read_text, write_atomic};
 use hilcps_dynamics::CsvTable;
 use serde_json::{Value, json};
 use std::path::PathBuf;
 
-/// Fit a full-covariance Gaussian mixture to columns of a CSV file by EM, and, when the
+/// Fit a Gaussian mixture to columns of a CSV file by EM, and, when the
 /// file has a `trial` column, the human's input process.
 ///
 /// By default the data are standardised internally, reg_covar is relative to each
@@ -21,8 +21,9 @@ use std::path::PathBuf;
 Example:
   hilcps fit --data pilot_train.csv --columns t,alpha,thrust --components 3 --output model.json
 
-The output is the mixture JSON (weights, means, covariances) plus
-  \"log_likelihood\" (mean per sample), \"n_iter\", \"converged\", \"bic\", \"aic\",
+The output is the mixture JSON (weights, means, covariances; always full matrices,
+whatever --covariance-type) plus \"covariance_type\", \"log_likelihood\" (mean per
+sample), \"n_iter\", \"converged\", \"bic\", \"aic\",
   \"columns\", \"data_range\": {\"min\": [..], \"max\": [..]}, \"warnings\" and
   \"input_process\": {\"kind\": \"latent\" | \"independent\", .., \"selection\": {..}}.
 
@@ -49,6 +50,10 @@ pub struct Args {
     /// (`1..8`), the range chosen by the smallest BIC (the table goes in the report).
     #[arg(long)]
     components: String,
+    /// Covariance type: full, diag, spherical (one variance per component) or tied (one
+    /// matrix shared by all components).
+    #[arg(long, default_value = "full")]
+    covariance_type: String,
     /// Initialisation: kmeans++, kmeans, random, or params:FILE (a mixture file, a warm start).
     #[arg(long, default_value = "kmeans++")]
     init: String,
@@ -161,7 +166,11 @@ pub fn run(a: Args) -> Result<()> {
     let columns = indices.iter().map(|&c| table.numbers(c)).collect::<Result<Vec<_>, _>>().map_err(in_file)?;
     let data = Dataset::from_columns(&columns).with_context(|| format!("in {}", a.data.display()))?;
     let candidates = parse_components(&a.components)?;
+    let covariance_type = CovarianceType::from_name(&a.covariance_type).with_context(|| {
+        format!("--covariance-type must be full, diag, spherical or tied, not {:?}", a.covariance_type)
+    })?;
     let params = GmmParams::new(candidates[0])
+        .covariance_type(covariance_type)
         .init(parse_init(&a.init)?)
         .n_init(a.n_init)
         .seed(a.seed)
@@ -192,6 +201,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let mut out = fit.mixture().to_json_value();
     let obj = out.as_object_mut().context("mixture JSON is an object")?;
+    obj.insert("covariance_type".into(), json!(fit.covariance_type().name()));
     obj.insert("log_likelihood".into(), json!(r.log_likelihood));
     obj.insert("n_iter".into(), json!(r.n_iter));
     obj.insert("converged".into(), json!(r.converged));
