@@ -128,6 +128,25 @@ impl Dataset {
         &self.max
     }
 
+    /// The number of distinct rows, counted up to `limit` (at most `limit` is
+    /// returned, and the scan stops there: for usual data after `limit` rows). `-0.0`
+    /// and `0.0` are the same value.
+    pub fn distinct_rows(&self, limit: usize) -> usize {
+        let mut seen: std::collections::HashSet<Vec<u64>> = std::collections::HashSet::new();
+        for i in 0..self.n {
+            if seen.len() >= limit {
+                break;
+            }
+            seen.insert((0..self.d).map(|j| (self.get(i, j) + 0.0).to_bits()).collect());
+        }
+        seen.len().min(limit)
+    }
+
+    /// The first column whose values are all equal, if any.
+    pub fn constant_column(&self) -> Option<usize> {
+        (0..self.d).find(|&j| self.min[j] == self.max[j])
+    }
+
     /// All of the columns, column-major.
     pub(crate) fn raw(&self) -> &[f64] {
         &self.columns
@@ -163,5 +182,9 @@ mod tests {
         assert_eq!(ds.variance(), &[1.0, 0.0]);
         assert_eq!(ds.min(), &[1.0, 10.0]);
         assert_eq!(ds.max(), &[3.0, 10.0]);
+        assert_eq!(ds.constant_column(), Some(1));
+        let rows = Dataset::from_rows(&[0.0, 1.0, -0.0, 1.0, 2.0, 1.0, 0.0, 1.0], 2).unwrap();
+        assert_eq!(rows.distinct_rows(10), 2);
+        assert_eq!(rows.distinct_rows(1), 1);
     }
 }

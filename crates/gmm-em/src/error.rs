@@ -34,6 +34,32 @@ pub enum EmError {
         /// Components asked for.
         n_components: usize,
     },
+    /// Fewer distinct rows than components: the extra components would only duplicate
+    /// others (duplicated rows are fine otherwise; `reg_covar` keeps them finite).
+    #[error(
+        "the data has only {distinct} distinct rows, fewer than the {n_components} components asked for; \
+         use at most {distinct} components"
+    )]
+    TooFewDistinctRows {
+        /// Distinct rows in the data (counted up to `n_components`).
+        distinct: usize,
+        /// Components asked for.
+        n_components: usize,
+    },
+    /// A constant column with full or tied covariances: its variance is zero, so the
+    /// fitted covariances would be singular but for `reg_covar`, and the density a spike
+    /// along it. With diagonal or spherical covariances `reg_covar` stands in for its
+    /// variance and this is not an error.
+    #[error(
+        "column {column} is constant (every value is {value}): a full covariance of it would be singular; \
+         drop the column, or use the diag or spherical covariance type (reg_covar then stands in for its variance)"
+    )]
+    ConstantColumn {
+        /// Column index, from 0.
+        column: usize,
+        /// Its one value.
+        value: f64,
+    },
     /// A hyper-parameter out of its range (`tol < 0`, `max_iter == 0`, ...).
     #[error("invalid parameter: {0}")]
     InvalidParam(String),

@@ -63,6 +63,123 @@ struct Run {
     converged: bool,
     history: Vec<f64>,
     last_change: f64,
+    /// The mean log-likelihood (working coordinates) entering the last M-step, which
+    /// the convergence test of a resumed run compares against.
+    prev: f64,
+    /// Stopped early by [`Init::Auto`]'s successive halving.
+    screened_out: bool,
+}
+
+/// One start's initial parameters (not for [`Init::Params`]). [`Init::Auto`] cycles
+/// through four kinds of start ([`auto_start`]); the parameters are those of the
+/// clusters found.
+fn start_model(
+    p: &GmmParams,
+    data: &Dataset,
+    setup: &Setup,
+    index: usize,
+    rng: &mut ChaCha8Rng,
+    labels: &mut [usize],
+) -> Result<Model> {
+    let (k, kind) = (p.n_components, p.covariance_type);
+    let working = Working { data, tf: &setup.tf };
+    let own = Transform { shift: setup.tf.shift.clone(), inv_scale: vec![1.0; data.dim()] };
+    let (init, own_metric) = match p.init {
+        Init::Auto => auto_start(index),
+        ref other => (other.clone(), false),
+    };
+    let metric = Working { data, tf: if own_metric { &own } else { &setup.tf } };
+    match init {
+        Init::RandomFromData => {
+            let seeds = random_from_data(&metric, k, rng);
+            metric.labels_into(&seeds, labels);
+        }
+        Init::KMeans => {
+            let seeds = kmeans_plus_plus(&metric, k, rng);
+            lloyd(&metric, seeds, labels);
+        }
+        _ => {
+            let seeds = kmeans_plus_plus(&metric, k, rng);
+            metric.labels_into(&seeds, labels);
+        }
+    }
+    model_from_labels(&working, labels, k, kind, &setup.reg)
+}
+
+/// [`Init::Auto`]'s start `index`: the initialisation and whether its distances are
+/// taken in the data's own coordinates (else the standardised ones). In turn: k-means++
+/// seeds (standardised), Lloyd's k-means in the data's own coordinates, Lloyd's k-means
+/// standardised, k-means++ seeds in the data's own coordinates. Each kind finds the
+/// best optimum somewhere the others miss it (see `docs/decisions.md`).
+fn auto_start(index: usize) -> (Init, bool) {
+    match index % 4 {
+        0 => (Init::KMeansPlusPlus, false),
+        1 => (Init::KMeans, true),
+        2 => (Init::KMeans, false),
+        _ => (Init::KMeansPlusPlus, true),
+    }
+}
+
+/// Every start run to convergence, or, for [`Init::Auto`], successive halving: every
+/// start run for [`SCREEN_ITER`] iterations, then the better half of those still going
+/// for twice as many, and so on, the last one to convergence. Returns the runs in start
+/// order (those stopped early marked `screened_out`).
+fn search(p: &GmmParams, data: &Dataset, setup: &Setup) -> Result<Vec<Run>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
+    let mut labels = vec![0usize; data.n_samples()];
+    let screening = p.init == Init::Auto;
+    let first_leg = if screening { SCREEN_ITER.min(p.max_iter) } else { p.max_iter };
+    let n_init = p.n_init_for(p.n_components);
+    let mut runs = Vec::with_capacity(n_init);
+    for index in 0..n_init {
+        let model = start_model(p, data, setup, index, &mut rng, &mut labels)?;
+        runs.push(Em { data, setup: setup.clone(), model, iteration: 0 }.run(p.tol, first_leg)?);
+    }
+    if !screening {
+        return Ok(runs);
+    }
+    // Successive halving: the better half of the runs still going (by log-likelihood,
+    // the earlier start first among equals) gets twice the iterations, until one is left
+    // or every survivor has stopped.
+    let mut alive: Vec<usize> = (0..runs.len()).collect();
+    let mut budget = first_leg;
+    loop {
+        alive.sort_by(|&a, &b| runs[b].score.total_cmp(&runs[a].score).then(a.cmp(&b)));
+        let keep = alive.len().div_ceil(2);
+        for &i in &alive[keep..] {
+            runs[i].screened_out = !runs[i].converged && runs[i].n_iter < p.max_iter;
+        }
+        alive.truncate(keep);
+        alive.retain(|&i| !runs[i].converged && runs[i].n_iter < p.max_iter);
+        if alive.is_empty() {
+            return Ok(runs);
+        }
+        budget = if alive.len() > 1 { (2 * budget).min(p.max_iter) } else { p.max_iter };
+        for &i in &alive {
+            let run = std::mem::replace(&mut runs[i], Run::placeholder());
+            let em = Em { data, setup: setup.clone(), model: run.model, iteration: run.n_iter };
+            runs[i] = em.resume(p.tol, budget, run.history, run.prev)?;
+        }
+    }
+}
+
+/// Iterations of every start's first leg in [`Init::Auto`]'s successive halving.
+pub(crate) const SCREEN_ITER: usize = 5;
+
+impl Run {
+    /// An empty run, in the slot of a run being resumed.
+    fn placeholder() -> Self {
+        Run {
+            model: Model::empty(),
+            score: f64::NEG_INFINITY,
+            n_iter: 0,
+            converged: false,
+            history: Vec::new(),
+            last_change: f64::INFINITY,
+            prev: f64::NEG_INFINITY,
+            screened_out: false,
+        }
+    }
 }
 
 pub(crate) fn fit(params: &ValidGmmParams, data: &Dataset) -> Result<FittedGmm> {
@@ -71,42 +188,32 @@ pub(crate) fn fit(params: &ValidGmmParams, data: &Dataset) -> Result<FittedGmm> 
     if n < k {
         return Err(EmError::TooFewSamples { n_samples: n, n_components: k });
     }
+    let distinct = data.distinct_rows(k);
+    if distinct < k {
+        return Err(EmError::TooFewDistinctRows { distinct, n_components: k });
+    }
+    if matches!(p.covariance_type, CovarianceType::Full | CovarianceType::Tied)
+        && let Some(column) = data.constant_column()
+    {
+        return Err(EmError::ConstantColumn { column, value: data.min()[column] });
+    }
     if let Init::Params(m) = &p.init
         && m.dim() != d
     {
         return Err(EmError::InvalidInit(format!("dimension {} given, the data has {d} columns", m.dim())));
     }
-    let kind = p.covariance_type;
     let setup = setup(p, data);
-    let working = Working { data, tf: &setup.tf };
-    let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
-    let n_runs = if matches!(p.init, Init::Params(_)) { 1 } else { p.n_init };
-    let mut labels = vec![0usize; n];
-    let mut runs: Vec<Run> = Vec::with_capacity(n_runs);
-    for _ in 0..n_runs {
-        let start = match &p.init {
-            Init::Params(m) => model_from_mixture(m, &setup.tf, k, kind)?,
-            Init::KMeansPlusPlus | Init::RandomFromData => {
-                let seeds = if p.init == Init::KMeansPlusPlus {
-                    kmeans_plus_plus(&working, k, &mut rng)
-                } else {
-                    random_from_data(&working, k, &mut rng)
-                };
-                working.labels_into(&seeds, &mut labels);
-                model_from_labels(&working, &labels, k, kind, &setup.reg)?
-            }
-            Init::KMeans => {
-                let seeds = kmeans_plus_plus(&working, k, &mut rng);
-                lloyd(&working, seeds, &mut labels);
-                model_from_labels(&working, &labels, k, kind, &setup.reg)?
-            }
-        };
-        let em = Em { data, setup: setup.clone(), model: start, iteration: 0 };
-        runs.push(em.run(p.tol, p.max_iter)?);
-    }
+    let runs = match &p.init {
+        Init::Params(m) => {
+            let start = model_from_mixture(m, &setup.tf, k, p.covariance_type)?;
+            vec![Em { data, setup: setup.clone(), model: start, iteration: 0 }.run(p.tol, p.max_iter)?]
+        }
+        _ => search(p, data, &setup)?,
+    };
     // The best final log-likelihood; the first run wins a tie.
     let best = (0..runs.len()).fold(0, |b, i| if runs[i].score > runs[b].score { i } else { b });
     let init_log_likelihoods: Vec<f64> = runs.iter().map(|r| r.score).collect();
+    let mut runs = runs;
     let mut warnings = Vec::new();
     let kept = &runs[best];
     if !kept.converged {
@@ -116,9 +223,11 @@ pub(crate) fn fit(params: &ValidGmmParams, data: &Dataset) -> Result<FittedGmm> 
             kept.n_iter, kept.last_change, p.tol
         ));
     }
-    let others = runs.iter().enumerate().filter(|(i, r)| *i != best && !r.converged).count();
+    // Runs stopped by the screening are not counted: they were not meant to converge.
+    let finished = runs.iter().enumerate().filter(|(i, r)| *i != best && !r.screened_out);
+    let (others, total) = finished.fold((0, 0), |(o, t), (_, r)| (o + usize::from(!r.converged), t + 1));
     if others > 0 {
-        warnings.push(format!("{others} of the {} other initialisations did not converge", runs.len() - 1));
+        warnings.push(format!("{others} of the {total} other initialisations run to the end did not converge"));
     }
     let run = runs.swap_remove(best);
     let mixture = to_mixture(&run.model, &setup.tf)?;
@@ -255,12 +364,16 @@ impl<'a> Em<'a> {
 
     /// Iterates until the mean log-likelihood changes by less than `tol`, at most
     /// `max_iter` times.
-    fn run(mut self, tol: f64, max_iter: usize) -> Result<Run> {
-        let mut prev = f64::NEG_INFINITY;
-        let mut history = Vec::new();
+    fn run(self, tol: f64, max_iter: usize) -> Result<Run> {
+        self.resume(tol, max_iter, Vec::new(), f64::NEG_INFINITY)
+    }
+
+    /// [`Em::run`] continued: `history` and `prev` are the stopped run's, and the
+    /// iterations already made count towards `max_iter`.
+    fn resume(mut self, tol: f64, max_iter: usize, mut history: Vec<f64>, mut prev: f64) -> Result<Run> {
         let mut converged = false;
         let mut last_change = f64::INFINITY;
-        for _ in 0..max_iter {
+        while self.iteration < max_iter {
             // As scikit-learn: the log-likelihood of the parameters going into this M-step.
             let ll = self.advance()?;
             history.push(ll + self.setup.log_jacobian);
@@ -274,7 +387,8 @@ impl<'a> Em<'a> {
         // The score of the parameters actually returned (scikit-learn's `score(X)`, not
         // its `lower_bound_`, which belongs to the parameters before the last M-step).
         let score = self.score();
-        Ok(Run { model: self.model, score, n_iter: self.iteration, converged, history, last_change })
+        let n_iter = self.iteration;
+        Ok(Run { model: self.model, score, n_iter, converged, history, last_change, prev, screened_out: false })
     }
 }
 

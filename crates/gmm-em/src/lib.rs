@@ -13,7 +13,7 @@
 //!   time column's variance dwarfs the inputs', k-means on the raw data (scikit-learn's
 //!   default) splits along time only and EM stays in a poor optimum; here the
 //!   initialisation sees every column on the same footing, and several k-means++
-//!   starts ([`DEFAULT_N_INIT`]) handle the optima that remain. Parameters and
+//!   starts ([`Init::Auto`], [`DEFAULT_STARTS_PER_COMPONENT`]) handle the optima that remain. Parameters and
 //!   log-likelihoods are always returned in the data's own coordinates.
 //! * **It scales.** The E-step and the M-step's sums are one fused pass over
 //!   column-major data in fixed chunks of 4096 rows, run in parallel with rayon and
@@ -49,12 +49,14 @@
 //! ```
 //!
 //! Degenerate data is handled, not fatal: duplicate points and clusters that collapse
-//! are kept finite by `reg_covar`; a constant column is only centred (not scaled) and
-//! regularised by the relative `reg_covar` taken in its own units, so the fit stays
-//! finite (its log-likelihood is then large: the density along that column is a narrow
-//! spike). NaN or infinite values, zero components and fewer samples than components
-//! are errors ([`EmError`]). Not converging within `max_iter` is a warning in the
-//! [`FitReport`], not an error.
+//! are kept finite by `reg_covar`; with diagonal or spherical covariances a constant
+//! column is only centred (not scaled) and regularised by the relative `reg_covar` taken
+//! in its own units, so the fit stays finite (its log-likelihood is then large: the
+//! density along that column is a narrow spike). Errors ([`EmError`], naming the field):
+//! NaN or infinite values, zero components, fewer samples or fewer distinct rows than
+//! components, and a constant column with full or tied covariances (singular but for
+//! `reg_covar`). Not converging within `max_iter` is a warning in the [`FitReport`], not
+//! an error.
 
 mod data;
 mod error;
@@ -70,6 +72,7 @@ pub use data::Dataset;
 pub use error::{EmError, Result};
 pub use fit::{Em, FittedGmm, score};
 pub use params::{
-    CovarianceType, DEFAULT_MAX_ITER, DEFAULT_N_INIT, DEFAULT_TOL, GmmParams, Init, RegCovar, Scaling, ValidGmmParams,
+    CovarianceType, DEFAULT_MAX_ITER, DEFAULT_STARTS_PER_COMPONENT, DEFAULT_TOL, GmmParams, Init, RegCovar, Scaling,
+    ValidGmmParams,
 };
 pub use report::{BicSelection, FitReport, aic, bic, n_parameters, select_by_bic};

@@ -56,6 +56,12 @@ impl Model {
         Ok(m)
     }
 
+    /// A model with no components (a placeholder, never used in a pass).
+    pub(crate) fn empty() -> Self {
+        let (weights, means, covs, prec, log_norm) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        Model { k: 0, d: 0, kind: CovarianceType::Full, diag: false, weights, means, covs, prec, log_norm }
+    }
+
     /// Recomputes `prec` and `log_norm` from the covariances and weights.
     fn refresh(&mut self, iteration: usize) -> Result<()> {
         let d = self.d;

@@ -5,8 +5,9 @@ use crate::error::{EmError, Result};
 use crate::fit::{FittedGmm, fit};
 use gmm_core::Mixture;
 
-/// Initialisations by default (see [`GmmParams`]).
-pub const DEFAULT_N_INIT: usize = 8;
+/// Initialisations by default per component: `n_init` is `8 K` unless set (see
+/// [`GmmParams`]).
+pub const DEFAULT_STARTS_PER_COMPONENT: usize = 8;
 
 /// The shape of the component covariances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,8 +53,19 @@ impl CovarianceType {
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum Init {
+    /// The default: `n_init` starts of four kinds in turn, k-means++ seeds or Lloyd's
+    /// k-means, each in the standardised coordinates (where a long axis such as time
+    /// does not decide the clusters alone) and in the data's own (where the directions
+    /// of large variance carry the clusters, as after a PCA); the clusters found give
+    /// the starting parameters. Successive halving then spends the EM iterations: every
+    /// start runs 5 iterations, the better half by log-likelihood twice as many, and so
+    /// on until one is left, which runs to convergence. The likelihood compares starts
+    /// from either metric fairly: EM itself does not depend on the coordinates (the
+    /// relative `reg_covar` scales with each column). With `n_init(1)` this is one
+    /// k-means++ start, as [`Init::KMeansPlusPlus`].
+    Auto,
     /// Greedy k-means++ seeds, each sample assigned to its nearest seed, then the
-    /// clusters' weights, means and covariances. The default.
+    /// clusters' weights, means and covariances.
     KMeansPlusPlus,
     /// k-means++ seeds refined by Lloyd's algorithm (until no label changes, at most 100
     /// iterations), then the clusters' parameters. With [`Scaling::None`] this is
@@ -98,14 +110,17 @@ pub const DEFAULT_TOL: f64 = 1e-4;
 pub const DEFAULT_MAX_ITER: usize = 300;
 
 /// EM settings as given, before checking. Defaults: full covariances, `tol = 1e-4`,
-/// `max_iter = 300`, `n_init = 8`, k-means++, `RegCovar::Relative(1e-6)`,
+/// `max_iter = 300`, `n_init = 8 K`, [`Init::Auto`], `RegCovar::Relative(1e-6)`,
 /// [`Scaling::Standardise`], seed 0.
 ///
-/// Why eight initialisations: standardising removes the scale trap, but data made of
-/// regimes that recur over time (hover, evade, hover, ...) still has several local
-/// optima. On the scale-trap test data one k-means++ start reaches the best optimum
-/// about half the time and eight starts always did (eight seeds tried). A fit costs
-/// `n_init` times one run; `n_init(1)` is the fast choice for large, simple data.
+/// Why `8 K` starts of four kinds: standardising removes the scale trap, but data made
+/// of regimes that recur over time (hover, evade, hover, ...) still has several local
+/// optima, and more components have more. On the training fixture one k-means++ start
+/// reaches the best optimum about half the time; on the digits data (PCA to 10 or 20
+/// dimensions, `K` = 5 to 15) the best optimum needed starts in the data's own
+/// coordinates and `8 K` of them to reach scikit-learn's best of 20. Successive halving
+/// keeps the cost near that of a few full runs. See `docs/decisions.md`;
+/// `n_init(1)` is the fast choice for large, simple data.
 ///
 /// Why `tol = 1e-4` (scikit-learn: `1e-3`): EM crosses plateaus where the mean
 /// log-likelihood gains less than `1e-3` an iteration before it climbs again. On the
@@ -124,7 +139,7 @@ pub struct GmmParams {
     pub(crate) covariance_type: CovarianceType,
     pub(crate) tol: f64,
     pub(crate) max_iter: usize,
-    pub(crate) n_init: usize,
+    pub(crate) n_init: Option<usize>,
     pub(crate) init: Init,
     pub(crate) reg_covar: RegCovar,
     pub(crate) scaling: Scaling,
@@ -139,8 +154,8 @@ impl GmmParams {
             covariance_type: CovarianceType::Full,
             tol: DEFAULT_TOL,
             max_iter: DEFAULT_MAX_ITER,
-            n_init: DEFAULT_N_INIT,
-            init: Init::KMeansPlusPlus,
+            n_init: None,
+            init: Init::Auto,
             reg_covar: RegCovar::Relative(1e-6),
             scaling: Scaling::Standardise,
             seed: 0,
@@ -185,10 +200,16 @@ impl GmmParams {
         self
     }
 
-    /// Number of initialisations; the fit with the best final log-likelihood is kept.
+    /// Number of initialisations (default `8 K`); the fit with the best final
+    /// log-likelihood is kept.
     pub fn n_init(mut self, n: usize) -> Self {
-        self.n_init = n;
+        self.n_init = Some(n);
         self
+    }
+
+    /// The number of initialisations for `k` components: as set, else `8 k`.
+    pub fn n_init_for(&self, k: usize) -> usize {
+        self.n_init.unwrap_or(DEFAULT_STARTS_PER_COMPONENT * k)
     }
 
     /// The initialisation method.
@@ -226,7 +247,7 @@ impl GmmParams {
         if self.max_iter == 0 {
             return Err(EmError::InvalidParam("max_iter must be at least 1".into()));
         }
-        if self.n_init == 0 {
+        if self.n_init == Some(0) {
             return Err(EmError::InvalidParam("n_init must be at least 1".into()));
         }
         let (RegCovar::Relative(r) | RegCovar::Absolute(r)) = self.reg_covar;
@@ -263,8 +284,9 @@ impl ValidGmmParams {
 
     /// Fits `data` by EM (see the crate documentation).
     ///
-    /// Errors: fewer samples than components, initial parameters that do not match the
-    /// data, a covariance that regularisation cannot make positive definite.
+    /// Errors: fewer samples or distinct rows than components, a constant column with
+    /// full or tied covariances, initial parameters that do not match the data, a
+    /// covariance that regularisation cannot make positive definite.
     pub fn fit(&self, data: &Dataset) -> Result<FittedGmm> {
         fit(self, data)
     }

@@ -30,7 +30,8 @@ pub struct FitReport {
     pub aic: f64,
     /// Which initialisation was kept (0-based).
     pub best_init: usize,
-    /// The final mean log-likelihood of every initialisation.
+    /// The final mean log-likelihood of every initialisation (for [`crate::Init::Auto`],
+    /// at the point where the successive halving stopped it).
     pub init_log_likelihoods: Vec<f64>,
     /// Non-fatal problems, such as an initialisation that did not converge.
     pub warnings: Vec<String>,

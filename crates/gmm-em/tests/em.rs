@@ -107,25 +107,39 @@ fn bad_input() {
 
 #[test]
 fn degenerate_data_stays_finite() {
-    // All points identical: every covariance is reg_covar alone, nothing panics.
+    // All points identical: one component is reg_covar alone, more are an error.
     let same = Dataset::from_rows(&[1.5, -2.0].repeat(100), 2).unwrap();
-    for init in [Init::KMeansPlusPlus, Init::KMeans, Init::RandomFromData] {
-        let fit = GmmParams::new(3).init(init).fit(&same).unwrap();
-        assert!(fit.report().log_likelihood.is_finite());
+    for init in [Init::Auto, Init::KMeansPlusPlus, Init::KMeans, Init::RandomFromData] {
+        let p = GmmParams::new(1).init(init).covariance_type(CovarianceType::Diagonal);
+        assert!(p.fit(&same).unwrap().report().log_likelihood.is_finite());
+        let e = p.n_components(3).fit(&same).unwrap_err();
+        assert_eq!(e, EmError::TooFewDistinctRows { distinct: 1, n_components: 3 });
     }
-    // A constant column: only centred, regularised in its own units.
+    // A constant column: an error for full and tied covariances; for diagonal and
+    // spherical ones only centred, regularised in its own units.
     let truth = common::random_mixture(2, 2, 4);
     let mut rows = Vec::new();
     for r in common::sample(&truth, 1_000, 9).chunks_exact(2) {
         rows.extend_from_slice(&[r[0], 7.0, r[1]]);
     }
     let data = Dataset::from_rows(&rows, 3).unwrap();
-    for scaling in [Scaling::Standardise, Scaling::None] {
-        let fit = GmmParams::new(2).scaling(scaling).fit(&data).unwrap();
+    for kind in [CovarianceType::Full, CovarianceType::Tied] {
+        let e = GmmParams::new(2).covariance_type(kind).fit(&data).unwrap_err();
+        assert_eq!(e, EmError::ConstantColumn { column: 1, value: 7.0 });
+        assert!(e.to_string().starts_with("column 1 is constant (every value is 7)"), "{e}");
+    }
+    for (scaling, kind) in [
+        (Scaling::Standardise, CovarianceType::Diagonal),
+        (Scaling::None, CovarianceType::Diagonal),
+        (Scaling::Standardise, CovarianceType::Spherical),
+    ] {
+        let fit = GmmParams::new(2).scaling(scaling).covariance_type(kind).fit(&data).unwrap();
         assert!(fit.report().log_likelihood.is_finite());
         for g in fit.mixture().components() {
             assert!((g.mean()[1] - 7.0).abs() < 1e-9);
-            assert!((g.cov_entry(1, 1) - 1e-6).abs() < 1e-9, "{}", g.cov_entry(1, 1));
+            if kind == CovarianceType::Diagonal {
+                assert!((g.cov_entry(1, 1) - 1e-6).abs() < 1e-9, "{}", g.cov_entry(1, 1));
+            }
         }
     }
     // Duplicated points among others (collapse onto a point is regularised).
@@ -218,4 +232,22 @@ fn spherical_and_tied_keep_their_shape() {
         let two = in_pool(2, || GmmParams::new(3).covariance_type(kind).fit(&data).unwrap());
         assert_eq!(bits(&one), bits(&two));
     }
+}
+
+/// The default search: `8 K` starts; the kept run is converged and the best of all the
+/// starts' log-likelihoods (those stopped early by the halving are below it); with
+/// one start it is exactly one k-means++ run.
+#[test]
+fn default_search_is_eight_starts_per_component() {
+    let data = Dataset::from_rows(&common::scale_trap(3_000, 3), 3).unwrap();
+    let fit = GmmParams::new(3).fit(&data).unwrap();
+    let r = fit.report();
+    assert_eq!(r.init_log_likelihoods.len(), 24);
+    assert!(r.converged);
+    assert_eq!(r.log_likelihood, r.init_log_likelihoods[r.best_init]);
+    assert!(r.init_log_likelihoods.iter().all(|&v| v <= r.log_likelihood));
+    let one = GmmParams::new(3).n_init(1).fit(&data).unwrap();
+    let kpp = GmmParams::new(3).n_init(1).init(Init::KMeansPlusPlus).fit(&data).unwrap();
+    assert_eq!(bits(&one), bits(&kpp));
+    assert_eq!(GmmParams::new(5).n_init_for(5), 40);
 }

@@ -199,7 +199,7 @@ fn components_by_bic_from_a_range() {
         ("0..3", data.as_path(), "--components must be"),
         ("4..2", data.as_path(), "--components must be"),
         ("many", data.as_path(), "--components must be"),
-        ("5..8", tiny.as_path(), "3 samples are fewer than the smallest model's 5 components"),
+        ("5..8", tiny.as_path(), "3 distinct rows are fewer than the smallest model's 5 components"),
     ] {
         let o = run(components, data);
         assert!(!o.status.success());
@@ -208,4 +208,43 @@ fn components_by_bic_from_a_range() {
         assert!(!out.exists(), "{components}: an output was written");
     }
     std::fs::remove_file(&tiny).unwrap();
+}
+
+/// More components than distinct rows, and a constant column under full covariances:
+/// errors that say what is wrong (the column by its name); diag fits the constant column.
+#[test]
+fn fit_rejects_duplicates_and_a_constant_column() {
+    let id = std::process::id();
+    let fit = |csv: &str, name: &str, extra: &[&str]| {
+        let (data, out) = (
+            std::env::temp_dir().join(format!("hilcps_{name}_{id}.csv")),
+            std::env::temp_dir().join(format!("hilcps_{name}_{id}.json")),
+        );
+        std::fs::write(&data, csv).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_hilcps"))
+            .args(["fit", "--data"])
+            .arg(&data)
+            .args(["--columns", "t,alpha,thrust", "--output"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        let written = out.exists();
+        let _ = (std::fs::remove_file(&data), std::fs::remove_file(&out));
+        (o.status.success(), String::from_utf8_lossy(&o.stderr).into_owned(), written)
+    };
+    let dup = "t,alpha,thrust\n0,1,2\n0,1,2\n1,2,1\n1,2,1\n0,1,2\n";
+    let (ok, err, written) = fit(dup, "dup", &["--components", "3"]);
+    assert!(!ok && !written);
+    assert!(err.contains("the data has only 2 distinct rows, fewer than the 3 components asked for"), "{err}");
+    let mut constant = String::from("t,alpha,thrust\n");
+    for i in 0..50 {
+        constant.push_str(&format!("{},{},0.25\n", i as f64 * 0.1, (i as f64 * 0.7).sin()));
+    }
+    let (ok, err, written) = fit(&constant, "const", &["--components", "2"]);
+    assert!(!ok && !written);
+    assert!(err.contains("column thrust is constant (every value is 0.25)"), "{err}");
+    assert!(err.contains("--covariance-type diag"), "{err}");
+    let (ok, err, _) = fit(&constant, "const_diag", &["--components", "2", "--covariance-type", "diag"]);
+    assert!(ok, "{err}");
 }

@@ -175,7 +175,10 @@ fn trials_it_cannot_use_are_named_with_their_line() {
                 let mut out = String::from("demo,t,vx,vy\n");
                 for j in 0..4 {
                     for k in 0..10 {
-                        out.push_str(&format!("d{j},{},0.5,{}\n", k as f64 * 0.1, k as f64 * 0.01 * (j + 1) as f64));
+                        // vx constant within each trial, not over all of them (a column
+                        // constant over the whole file is the EM fit's error).
+                        let vx = 0.5 * (j + 1) as f64;
+                        out.push_str(&format!("d{j},{},{vx},{}\n", k as f64 * 0.1, k as f64 * 0.01 * (j + 1) as f64));
                     }
                 }
                 out

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 /// file has a `trial` column, the human's input process.
 ///
 /// By default the data are standardised internally, reg_covar is relative to each
-/// column's variance, and the best of 8 k-means++ initialisations is kept. With a
+/// column's variance, and the best of 8 K k-means starts is kept (--init auto). With a
 /// `trial` column the model also gets the input process that scores best on held-out
 /// trials (the paper's independent model among the candidates).
 #[derive(clap::Args)]
@@ -30,7 +30,7 @@ sample), \"n_iter\", \"converged\", \"bic\", \"aic\",
 With --components A..B or auto (1..8) every count in the range is fitted and the
 smallest BIC wins; \"component_selection\": {\"chosen\": K, \"candidates\": [{\"components\",
 \"bic\", \"aic\", \"log_likelihood\"}, ..]} records the table. Counts the data cannot
-support (more components than samples) end the range.
+support (more components than distinct rows) end the range.
 
 The input process: with a `trial` column, the column named t (else the first of
 --columns) is time and the others are inputs; candidate processes (the paper's
@@ -54,12 +54,15 @@ pub struct Args {
     /// matrix shared by all components).
     #[arg(long, default_value = "full")]
     covariance_type: String,
-    /// Initialisation: kmeans++, kmeans, random, or params:FILE (a mixture file, a warm start).
-    #[arg(long, default_value = "kmeans++")]
+    /// Initialisation: auto (k-means starts in the standardised and in the data's own
+    /// coordinates, screened by short EM runs), kmeans++, kmeans, random, or
+    /// params:FILE (a mixture file, a warm start).
+    #[arg(long, default_value = "auto")]
     init: String,
-    /// Number of initialisations (the best final log-likelihood is kept).
-    #[arg(long, default_value_t = gmm_em::DEFAULT_N_INIT)]
-    n_init: usize,
+    /// Number of initialisations (the best final log-likelihood is kept); default 8 per
+    /// component.
+    #[arg(long)]
+    n_init: Option<usize>,
     /// Seed of the initialisations' random generator.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -106,27 +109,42 @@ fn parse_components(s: &str) -> Result<Vec<usize>> {
 /// The largest count `--components auto` tries.
 const AUTO_MAX_COMPONENTS: usize = 8;
 
+/// The EM error, with a constant column named by its name in the CSV file.
+fn em_error(e: gmm_em::EmError, names: &[&str]) -> anyhow::Error {
+    match e {
+        gmm_em::EmError::ConstantColumn { column, value } => anyhow::anyhow!(
+            "EM fit failed: column {} is constant (every value is {value}): a full covariance of it would be \
+             singular; drop it from --columns, or use --covariance-type diag or spherical (reg_covar then stands \
+             in for its variance)",
+            names[column]
+        ),
+        e => anyhow::Error::new(e).context("EM fit failed"),
+    }
+}
+
 /// Fits every candidate count and keeps the smallest BIC; a count the data cannot
-/// support (more components than samples) ends the range, unless it is the first.
+/// support (more components than distinct rows) ends the range, unless it is the first.
 fn fit_components(
     params: &GmmParams,
     data: &Dataset,
     candidates: &[usize],
+    names: &[&str],
 ) -> Result<(gmm_em::FittedGmm, Option<Value>)> {
     if let [k] = candidates {
-        return Ok((params.clone().n_components(*k).fit(data).context("EM fit failed")?, None));
+        return Ok((params.clone().n_components(*k).fit(data).map_err(|e| em_error(e, names))?, None));
     }
-    let usable: Vec<usize> = candidates.iter().copied().take_while(|&k| k <= data.n_samples()).collect();
+    let distinct = data.distinct_rows(candidates[candidates.len() - 1]);
+    let usable: Vec<usize> = candidates.iter().copied().take_while(|&k| k <= distinct).collect();
     if usable.is_empty() {
         bail!(
-            "--components {}..{}: {} samples are fewer than the smallest model's {} components",
+            "--components {}..{}: {} distinct rows are fewer than the smallest model's {} components",
             candidates[0],
             candidates[candidates.len() - 1],
-            data.n_samples(),
+            distinct,
             candidates[0]
         );
     }
-    let selection = gmm_em::select_by_bic(params, data, usable).context("EM fit failed")?;
+    let selection = gmm_em::select_by_bic(params, data, usable).map_err(|e| em_error(e, names))?;
     let table: Vec<Value> = selection
         .fits
         .iter()
@@ -142,12 +160,13 @@ fn fit_components(
 
 fn parse_init(s: &str) -> Result<Init> {
     Ok(match s {
+        "auto" => Init::Auto,
         "kmeans++" | "k-means++" => Init::KMeansPlusPlus,
         "kmeans" | "k-means" => Init::KMeans,
         "random" | "random_from_data" => Init::RandomFromData,
         _ => match s.strip_prefix("params:") {
             Some(file) => Init::Params(read_mixture(file.as_ref())?),
-            None => bail!("--init must be kmeans++, kmeans, random or params:FILE, not {s:?}"),
+            None => bail!("--init must be auto, kmeans++, kmeans, random or params:FILE, not {s:?}"),
         },
     })
 }
@@ -169,15 +188,17 @@ pub fn run(a: Args) -> Result<()> {
     let covariance_type = CovarianceType::from_name(&a.covariance_type).with_context(|| {
         format!("--covariance-type must be full, diag, spherical or tied, not {:?}", a.covariance_type)
     })?;
-    let params = GmmParams::new(candidates[0])
+    let mut params = GmmParams::new(candidates[0])
         .covariance_type(covariance_type)
         .init(parse_init(&a.init)?)
-        .n_init(a.n_init)
         .seed(a.seed)
         .tol(a.tol)
         .max_iter(a.max_iter)
         .reg_covar(RegCovar::Relative(a.reg_covar));
-    let (fit, component_selection) = fit_components(&params, &data, &candidates)?;
+    if let Some(n) = a.n_init {
+        params = params.n_init(n);
+    }
+    let (fit, component_selection) = fit_components(&params, &data, &candidates, &names)?;
     let r = fit.report();
     let mut warnings = r.warnings.clone();
     let trial_col = table.column(&a.trial_column).ok();
