@@ -12,7 +12,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// The covariance types gmm-em fits, by scikit-learn's names.
-pub const COVARIANCE_TYPES: [&str; 2] = ["full", "diag"];
+pub const COVARIANCE_TYPES: [&str; 4] = ["full", "diag", "spherical", "tied"];
 
 /// The initialisations gmm-em has, by scikit-learn's names.
 pub const INIT_PARAMS: [&str; 3] = ["kmeans", "k-means++", "random_from_data"];
@@ -21,9 +21,11 @@ fn covariance_type(name: &str) -> PyResult<CovarianceType> {
     match name {
         "full" => Ok(CovarianceType::Full),
         "diag" => Ok(CovarianceType::Diagonal),
+        "spherical" => Ok(CovarianceType::Spherical),
+        "tied" => Ok(CovarianceType::Tied),
         other => Err(PyValueError::new_err(format!(
             "covariance_type {other:?} is not supported: gmm-em fits {} covariances",
-            COVARIANCE_TYPES.map(|s| format!("{s:?}")).join(" and ")
+            COVARIANCE_TYPES.map(|s| format!("{s:?}")).join(", ")
         ))),
     }
 }

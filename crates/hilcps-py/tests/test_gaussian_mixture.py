@@ -22,6 +22,10 @@ def init_params(cov_key):
     covs = np.array(init["covariances"])
     if cov_key == "diag":
         precisions = np.array([1.0 / np.diag(c) for c in covs])
+    elif cov_key == "spherical":
+        precisions = np.array([1.0 / c[0, 0] for c in covs])
+    elif cov_key == "tied":
+        precisions = np.linalg.inv(covs[0])
     else:
         precisions = np.linalg.inv(covs)
     return {"weights_init": np.array(init["weights"]), "means_init": np.array(init["means"]),
@@ -33,7 +37,7 @@ def max_diff(a, b):
                np.max(np.abs(a.covariances_ - b.covariances_)))
 
 
-@pytest.mark.parametrize("cov", ["full", "diag"])
+@pytest.mark.parametrize("cov", ["full", "diag", "spherical", "tied"])
 def test_iterates_match_sklearn_from_the_same_start(cov):
     # gmm-em's parity tolerances (crates/gmm-em/tests/sklearn_parity.rs): 1e-10 on the
     # parameters, 1e-12 on the lower bounds, scikit-learn run live here.
@@ -52,7 +56,7 @@ def test_iterates_match_sklearn_from_the_same_start(cov):
         assert ours.covariances_.shape == sk.covariances_.shape
 
 
-@pytest.mark.parametrize("cov", ["full", "diag"])
+@pytest.mark.parametrize("cov", ["full", "diag", "spherical", "tied"])
 def test_converged_fit_matches_sklearn(cov):
     X = parity_data()
     kw = dict(covariance_type=cov, **init_params(cov))
@@ -68,6 +72,7 @@ def test_converged_fit_matches_sklearn(cov):
     np.testing.assert_array_equal(ours.predict(X), sk.predict(X))
     np.testing.assert_allclose(ours.precisions_, sk.precisions_, rtol=1e-9)
     np.testing.assert_allclose(ours.precisions_cholesky_, sk.precisions_cholesky_, rtol=1e-9, atol=1e-12)
+    assert ours._n_parameters() == sk._n_parameters() == read_json("em", "em_reference.json")[cov]["final"]["n_parameters"]
     # The stored reference agrees too.
     final = read_json("em", "em_reference.json")[cov]["final"]
     assert ours.n_iter_ == final["n_iter"] and abs(ours.score(X) - final["score"]) < 1e-12
@@ -138,8 +143,8 @@ def test_non_convergence_warns():
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"covariance_type": "tied"}, "covariance_type 'tied' is not supported: gmm-em fits 'full' and 'diag'"),
-        ({"covariance_type": "spherical"}, "not supported"),
+        ({"covariance_type": "banana"},
+         "covariance_type 'banana' is not supported: gmm-em fits 'full', 'diag', 'spherical', 'tied'"),
         ({"init_params": "random"}, "random responsibilities"),
         ({"init_params": "nope"}, "init_params \"nope\" is not supported"),
         ({"n_components": 0}, "n_components must be at least 1"),

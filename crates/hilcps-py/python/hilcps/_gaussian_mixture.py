@@ -71,8 +71,8 @@ class GaussianMixture:
     Parameters (scikit-learn's names and defaults)
     ----------------------------------------------
     n_components : int, default 1
-    covariance_type : {"full", "diag"}, default "full"
-        What gmm-em fits. "tied" and "spherical" raise ValueError.
+    covariance_type : {"full", "diag", "spherical", "tied"}, default "full"
+        scikit-learn's four types; covariances_ and the precisions have its shapes.
     tol : float, default 1e-3
         Stop when the mean log-likelihood per sample changes by less than tol.
     reg_covar : float, default 1e-6
@@ -90,7 +90,7 @@ class GaussianMixture:
         (random responsibilities) has no equivalent and raises ValueError.
     weights_init, means_init, precisions_init : arrays, default None
         Initial parameters (precisions: inverse covariances, (K, d, d) for "full", (K, d)
-        for "diag"). gmm-em starts from a whole mixture: give all three or none. From
+        for "diag", (K,) for "spherical", (d, d) for "tied"). gmm-em starts from a whole mixture: give all three or none. From
         the same initial parameters the iterates are scikit-learn's to rounding.
     random_state : None, int, numpy RandomState or Generator, default None
         The seed of gmm-em's ChaCha8 generator. None draws a fresh seed from the
@@ -104,7 +104,8 @@ class GaussianMixture:
 
     Attributes after fit
     --------------------
-    weights_ (K,), means_ (K, d), covariances_ ((K, d, d) or (K, d) for "diag"),
+    weights_ (K,), means_ (K, d), covariances_ (scikit-learn's shapes: (K, d, d) full,
+    (K, d) diag, (K,) spherical, (d, d) tied),
     precisions_, precisions_cholesky_, converged_, n_iter_, lower_bound_ (the mean
     log-likelihood entering the last M-step), lower_bounds_, n_features_in_, and
     mixture_ (the fit as a hilcps.Mixture).
@@ -202,6 +203,13 @@ class GaussianMixture:
             if not np.all(precisions > 0):
                 raise ValueError("precisions_init must be positive")
             covariances = np.stack([np.diag(1.0 / p) for p in precisions])
+        elif self.covariance_type == "spherical" and precisions.shape == (k,):
+            if not np.all(precisions > 0):
+                raise ValueError("precisions_init must be positive")
+            covariances = np.stack([np.eye(n_features) / p for p in precisions])
+        elif self.covariance_type == "tied" and precisions.shape == (n_features, n_features):
+            c = np.linalg.inv(precisions)
+            covariances = np.broadcast_to(0.5 * (c + c.T), (k, n_features, n_features)).copy()
         else:
             raise ValueError(
                 f"precisions_init has shape {precisions.shape}, which does not fit covariance_type "
@@ -215,7 +223,7 @@ class GaussianMixture:
         if self.covariance_type not in _native.COVARIANCE_TYPES:
             raise ValueError(
                 f"covariance_type {self.covariance_type!r} is not supported: gmm-em fits "
-                f"{' and '.join(repr(t) for t in _native.COVARIANCE_TYPES)} covariances"
+                f"{', '.join(repr(t) for t in _native.COVARIANCE_TYPES)} covariances"
             )
         result = _native._fit_gmm(
             X,
@@ -252,6 +260,14 @@ class GaussianMixture:
             self.covariances_ = np.stack([np.diag(c) for c in full])
             self.precisions_cholesky_ = 1.0 / np.sqrt(self.covariances_)
             self.precisions_ = 1.0 / self.covariances_
+        elif self.covariance_type == "spherical":
+            self.covariances_ = np.array([c[0, 0] for c in full])
+            self.precisions_cholesky_ = 1.0 / np.sqrt(self.covariances_)
+            self.precisions_ = 1.0 / self.covariances_
+        elif self.covariance_type == "tied":
+            self.covariances_ = full[0]
+            self.precisions_cholesky_ = prec_chol[0]
+            self.precisions_ = prec_chol[0] @ prec_chol[0].T
         else:
             self.covariances_ = full
             self.precisions_cholesky_ = prec_chol
@@ -325,7 +341,7 @@ class GaussianMixture:
             elif ours.covariance_type != "full":
                 raise ValueError(
                     f"covariance_type {ours.covariance_type!r} is not supported: gmm-em fits "
-                    f"{' and '.join(repr(t) for t in _native.COVARIANCE_TYPES)} covariances"
+                    f"{', '.join(repr(t) for t in _native.COVARIANCE_TYPES)} covariances"
                 )
             mixture = _native.Mixture(np.asarray(gm.weights_, dtype=np.float64), gm.means_, covs)
             ours._set_fitted(mixture, mixture.dim)
