@@ -262,6 +262,20 @@ fn em_fit_13k_3d(c: &mut Criterion) {
     c.bench_function("em_fit_13k_3d", |b| b.iter(|| std::hint::black_box(params.fit(&data).expect("fit"))));
 }
 
+/// The default fit at K = 10 of scikit-learn's digits on their first 10 principal
+/// components (`fixtures/bench/digits_pca10.csv`, 1,797 x 10, written by
+/// `fixtures/bench/em_peers.py`), one thread; the peers are scikit-learn's default fit
+/// and its best of 20 k-means starts.
+fn em_fit_digits_pca10_k10(c: &mut Criterion) {
+    let text = fixture("bench/digits_pca10.csv");
+    let rows: Vec<f64> =
+        text.lines().skip(1).flat_map(|l| l.split(',').map(|v| v.parse::<f64>().expect("a number"))).collect();
+    let data = gmm_em::Dataset::from_rows(&rows, 10).expect("finite");
+    let params = gmm_em::GmmParams::new(10);
+    pool("em_fit_digits_pca10_k10", 1);
+    c.bench_function("em_fit_digits_pca10_k10", |b| b.iter(|| std::hint::black_box(params.fit(&data).expect("fit"))));
+}
+
 /// A whole fit at 1e5 x 10, 3 components: n_init 1, k-means++, tol 1e-3, one thread.
 fn em_fit_100k_10d(c: &mut Criterion) {
     let data = em_data(&em_bench_mixture_10d(), 100_000);
@@ -284,7 +298,7 @@ criterion_group!(
 criterion_group! {
     name = slow;
     config = Criterion::default().sample_size(10);
-    targets = mc_1e6_100_steps, em_iter_1m_3d, em_fit_1m_3d, em_fit_100k_10d
+    targets = mc_1e6_100_steps, em_iter_1m_3d, em_fit_1m_3d, em_fit_100k_10d, em_fit_digits_pca10_k10
 }
 
 fn main() {
