@@ -30,7 +30,8 @@ pub struct FitReport {
     pub aic: f64,
     /// Which initialisation was kept (0-based).
     pub best_init: usize,
-    /// The final mean log-likelihood of every initialisation.
+    /// The final mean log-likelihood of every initialisation (for [`crate::Init::Auto`],
+    /// at the point where the successive halving stopped it).
     pub init_log_likelihoods: Vec<f64>,
     /// Non-fatal problems, such as an initialisation that did not converge.
     pub warnings: Vec<String>,
@@ -82,11 +83,14 @@ impl FitReport {
 }
 
 /// Free parameters of a `K`-component mixture in `d` dimensions, as scikit-learn counts
-/// them: covariances `K d (d + 1) / 2` (full) or `K d` (diagonal), means `K d`, weights `K - 1`.
+/// them: covariances `K d (d + 1) / 2` (full), `K d` (diagonal), `K` (spherical) or
+/// `d (d + 1) / 2` (tied), means `K d`, weights `K - 1`.
 pub fn n_parameters(k: usize, d: usize, covariance_type: CovarianceType) -> usize {
     let cov = match covariance_type {
         CovarianceType::Full => k * d * (d + 1) / 2,
         CovarianceType::Diagonal => k * d,
+        CovarianceType::Spherical => k,
+        CovarianceType::Tied => d * (d + 1) / 2,
     };
     cov + k * d + k - 1
 }

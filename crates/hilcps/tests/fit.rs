@@ -28,6 +28,52 @@ fn fit_writes_the_model_and_its_report() {
     assert!(v["bic"].is_f64() && v["aic"].is_f64());
     assert_eq!(v["columns"], serde_json::json!(["t", "alpha", "thrust"]));
     assert_eq!(v["data_range"]["min"].as_array().unwrap().len(), 3);
+    assert_eq!(v["covariance_type"], "full");
+}
+
+/// `--covariance-type`: the file records the type and stores full matrices of that
+/// shape; BIC counts the type's parameters; an unknown type is an error naming the flag.
+#[test]
+fn fit_with_each_covariance_type() {
+    let run = |ct: &str| {
+        let out = std::env::temp_dir().join(format!("hilcps_fit_{ct}_{}.json", std::process::id()));
+        let o = Command::new(env!("CARGO_BIN_EXE_hilcps"))
+            .args(["fit", "--data"])
+            .arg(root().join("fixtures/em/trap_data.csv"))
+            .args(["--columns", "t,alpha,thrust", "--components", "3", "--covariance-type", ct, "--output"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let text = std::fs::read_to_string(&out).ok();
+        let _ = std::fs::remove_file(&out);
+        (o, text)
+    };
+    for (ct, n_params) in [("diag", 20usize), ("spherical", 14), ("tied", 17)] {
+        let (o, text) = run(ct);
+        assert!(o.status.success(), "{ct}: {}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_str(&text.unwrap()).unwrap();
+        assert_eq!(v["covariance_type"], ct);
+        let mix = gmm_core::Mixture::from_json_value(v.clone()).unwrap();
+        let c: Vec<&gmm_core::Gaussian> = mix.components().iter().collect();
+        for g in &c {
+            for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+                match ct {
+                    "tied" => assert_eq!(g.cov_entry(a, b), c[0].cov_entry(a, b)),
+                    _ => assert_eq!(g.cov_entry(a, b), 0.0, "{ct}"),
+                }
+            }
+            if ct == "spherical" {
+                assert!((g.cov_entry(1, 1) - g.cov_entry(0, 0)).abs() <= 1e-12 * g.cov_entry(0, 0));
+            }
+        }
+        let (ll, n) = (v["log_likelihood"].as_f64().unwrap(), v["n_samples"].as_f64().unwrap());
+        let bic = -2.0 * ll * n + n_params as f64 * n.ln();
+        assert!((v["bic"].as_f64().unwrap() - bic).abs() < 1e-6 * bic.abs(), "{ct}: bic");
+    }
+    let (o, _) = run("banana");
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--covariance-type must be full, diag, spherical or tied, not \"banana\""), "{err}");
 }
 
 #[test]
@@ -153,7 +199,7 @@ fn components_by_bic_from_a_range() {
         ("0..3", data.as_path(), "--components must be"),
         ("4..2", data.as_path(), "--components must be"),
         ("many", data.as_path(), "--components must be"),
-        ("5..8", tiny.as_path(), "3 samples are fewer than the smallest model's 5 components"),
+        ("5..8", tiny.as_path(), "3 distinct rows are fewer than the smallest model's 5 components"),
     ] {
         let o = run(components, data);
         assert!(!o.status.success());
@@ -162,4 +208,43 @@ fn components_by_bic_from_a_range() {
         assert!(!out.exists(), "{components}: an output was written");
     }
     std::fs::remove_file(&tiny).unwrap();
+}
+
+/// More components than distinct rows, and a constant column under full covariances:
+/// errors that say what is wrong (the column by its name); diag fits the constant column.
+#[test]
+fn fit_rejects_duplicates_and_a_constant_column() {
+    let id = std::process::id();
+    let fit = |csv: &str, name: &str, extra: &[&str]| {
+        let (data, out) = (
+            std::env::temp_dir().join(format!("hilcps_{name}_{id}.csv")),
+            std::env::temp_dir().join(format!("hilcps_{name}_{id}.json")),
+        );
+        std::fs::write(&data, csv).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_hilcps"))
+            .args(["fit", "--data"])
+            .arg(&data)
+            .args(["--columns", "t,alpha,thrust", "--output"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap();
+        let written = out.exists();
+        let _ = (std::fs::remove_file(&data), std::fs::remove_file(&out));
+        (o.status.success(), String::from_utf8_lossy(&o.stderr).into_owned(), written)
+    };
+    let dup = "t,alpha,thrust\n0,1,2\n0,1,2\n1,2,1\n1,2,1\n0,1,2\n";
+    let (ok, err, written) = fit(dup, "dup", &["--components", "3"]);
+    assert!(!ok && !written);
+    assert!(err.contains("the data has only 2 distinct rows, fewer than the 3 components asked for"), "{err}");
+    let mut constant = String::from("t,alpha,thrust\n");
+    for i in 0..50 {
+        constant.push_str(&format!("{},{},0.25\n", i as f64 * 0.1, (i as f64 * 0.7).sin()));
+    }
+    let (ok, err, written) = fit(&constant, "const", &["--components", "2"]);
+    assert!(!ok && !written);
+    assert!(err.contains("column thrust is constant (every value is 0.25)"), "{err}");
+    assert!(err.contains("--covariance-type diag"), "{err}");
+    let (ok, err, _) = fit(&constant, "const_diag", &["--components", "2", "--covariance-type", "diag"]);
+    assert!(ok, "{err}");
 }

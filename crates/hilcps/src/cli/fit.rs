@@ -2,18 +2,18 @@
 //! process from the trials.
 
 use anyhow::{Context, Result, bail};
-use gmm_em::{Dataset, GmmParams, Init, RegCovar};
+use gmm_em::{CovarianceType, Dataset, GmmParams, Init, RegCovar};
 use gmr::{Conditioner, FactorPrior, InputProcess, ProcessParams, RemainderKind, TrialRow, Trials};
 use hilcps::files::{read_mixture, read_text, write_atomic};
 use hilcps_dynamics::CsvTable;
 use serde_json::{Value, json};
 use std::path::PathBuf;
 
-/// Fit a full-covariance Gaussian mixture to columns of a CSV file by EM, and, when the
+/// Fit a Gaussian mixture to columns of a CSV file by EM, and, when the
 /// file has a `trial` column, the human's input process.
 ///
 /// By default the data are standardised internally, reg_covar is relative to each
-/// column's variance, and the best of 8 k-means++ initialisations is kept. With a
+/// column's variance, and the best of 8 K k-means starts is kept (--init auto). With a
 /// `trial` column the model also gets the input process that scores best on held-out
 /// trials (the paper's independent model among the candidates).
 #[derive(clap::Args)]
@@ -21,15 +21,16 @@ use std::path::PathBuf;
 Example:
   hilcps fit --data pilot_train.csv --columns t,alpha,thrust --components 3 --output model.json
 
-The output is the mixture JSON (weights, means, covariances) plus
-  \"log_likelihood\" (mean per sample), \"n_iter\", \"converged\", \"bic\", \"aic\",
+The output is the mixture JSON (weights, means, covariances; always full matrices,
+whatever --covariance-type) plus \"covariance_type\", \"log_likelihood\" (mean per
+sample), \"n_iter\", \"converged\", \"bic\", \"aic\",
   \"columns\", \"data_range\": {\"min\": [..], \"max\": [..]}, \"warnings\" and
   \"input_process\": {\"kind\": \"latent\" | \"independent\", .., \"selection\": {..}}.
 
 With --components A..B or auto (1..8) every count in the range is fitted and the
 smallest BIC wins; \"component_selection\": {\"chosen\": K, \"candidates\": [{\"components\",
 \"bic\", \"aic\", \"log_likelihood\"}, ..]} records the table. Counts the data cannot
-support (more components than samples) end the range.
+support (more components than distinct rows) end the range.
 
 The input process: with a `trial` column, the column named t (else the first of
 --columns) is time and the others are inputs; candidate processes (the paper's
@@ -50,12 +51,19 @@ pub struct Args {
     /// (`1..8`), the range chosen by the smallest BIC (the table goes in the report).
     #[arg(long)]
     components: String,
-    /// Initialisation: kmeans++, kmeans, random, or params:FILE (a mixture file, a warm start).
-    #[arg(long, default_value = "kmeans++")]
+    /// Covariance type: full, diag, spherical (one variance per component) or tied (one
+    /// matrix shared by all components).
+    #[arg(long, default_value = "full")]
+    covariance_type: String,
+    /// Initialisation: auto (k-means starts in the standardised and in the data's own
+    /// coordinates, screened by short EM runs), kmeans++, kmeans, random, or
+    /// params:FILE (a mixture file, a warm start).
+    #[arg(long, default_value = "auto")]
     init: String,
-    /// Number of initialisations (the best final log-likelihood is kept).
-    #[arg(long, default_value_t = gmm_em::DEFAULT_N_INIT)]
-    n_init: usize,
+    /// Number of initialisations (the best final log-likelihood is kept); default 8 per
+    /// component.
+    #[arg(long)]
+    n_init: Option<usize>,
     /// Seed of the initialisations' random generator.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -150,27 +158,42 @@ fn process_params(a: &Args) -> Result<ProcessParams> {
 /// The largest count `--components auto` tries.
 const AUTO_MAX_COMPONENTS: usize = 8;
 
+/// The EM error, with a constant column named by its name in the CSV file.
+fn em_error(e: gmm_em::EmError, names: &[&str]) -> anyhow::Error {
+    match e {
+        gmm_em::EmError::ConstantColumn { column, value } => anyhow::anyhow!(
+            "EM fit failed: column {} is constant (every value is {value}): a full covariance of it would be \
+             singular; drop it from --columns, or use --covariance-type diag or spherical (reg_covar then stands \
+             in for its variance)",
+            names[column]
+        ),
+        e => anyhow::Error::new(e).context("EM fit failed"),
+    }
+}
+
 /// Fits every candidate count and keeps the smallest BIC; a count the data cannot
-/// support (more components than samples) ends the range, unless it is the first.
+/// support (more components than distinct rows) ends the range, unless it is the first.
 fn fit_components(
     params: &GmmParams,
     data: &Dataset,
     candidates: &[usize],
+    names: &[&str],
 ) -> Result<(gmm_em::FittedGmm, Option<Value>)> {
     if let [k] = candidates {
-        return Ok((params.clone().n_components(*k).fit(data).context("EM fit failed")?, None));
+        return Ok((params.clone().n_components(*k).fit(data).map_err(|e| em_error(e, names))?, None));
     }
-    let usable: Vec<usize> = candidates.iter().copied().take_while(|&k| k <= data.n_samples()).collect();
+    let distinct = data.distinct_rows(candidates[candidates.len() - 1]);
+    let usable: Vec<usize> = candidates.iter().copied().take_while(|&k| k <= distinct).collect();
     if usable.is_empty() {
         bail!(
-            "--components {}..{}: {} samples are fewer than the smallest model's {} components",
+            "--components {}..{}: {} distinct rows are fewer than the smallest model's {} components",
             candidates[0],
             candidates[candidates.len() - 1],
-            data.n_samples(),
+            distinct,
             candidates[0]
         );
     }
-    let selection = gmm_em::select_by_bic(params, data, usable).context("EM fit failed")?;
+    let selection = gmm_em::select_by_bic(params, data, usable).map_err(|e| em_error(e, names))?;
     let table: Vec<Value> = selection
         .fits
         .iter()
@@ -186,12 +209,13 @@ fn fit_components(
 
 fn parse_init(s: &str) -> Result<Init> {
     Ok(match s {
+        "auto" => Init::Auto,
         "kmeans++" | "k-means++" => Init::KMeansPlusPlus,
         "kmeans" | "k-means" => Init::KMeans,
         "random" | "random_from_data" => Init::RandomFromData,
         _ => match s.strip_prefix("params:") {
             Some(file) => Init::Params(read_mixture(file.as_ref())?),
-            None => bail!("--init must be kmeans++, kmeans, random or params:FILE, not {s:?}"),
+            None => bail!("--init must be auto, kmeans++, kmeans, random or params:FILE, not {s:?}"),
         },
     })
 }
@@ -210,14 +234,20 @@ pub fn run(a: Args) -> Result<()> {
     let columns = indices.iter().map(|&c| table.numbers(c)).collect::<Result<Vec<_>, _>>().map_err(in_file)?;
     let data = Dataset::from_columns(&columns).with_context(|| format!("in {}", a.data.display()))?;
     let candidates = parse_components(&a.components)?;
-    let params = GmmParams::new(candidates[0])
+    let covariance_type = CovarianceType::from_name(&a.covariance_type).with_context(|| {
+        format!("--covariance-type must be full, diag, spherical or tied, not {:?}", a.covariance_type)
+    })?;
+    let mut params = GmmParams::new(candidates[0])
+        .covariance_type(covariance_type)
         .init(parse_init(&a.init)?)
-        .n_init(a.n_init)
         .seed(a.seed)
         .tol(a.tol)
         .max_iter(a.max_iter)
         .reg_covar(RegCovar::Relative(a.reg_covar));
-    let (fit, component_selection) = fit_components(&params, &data, &candidates)?;
+    if let Some(n) = a.n_init {
+        params = params.n_init(n);
+    }
+    let (fit, component_selection) = fit_components(&params, &data, &candidates, &names)?;
     let r = fit.report();
     let mut warnings = r.warnings.clone();
     let trial_col = table.column(&a.trial_column).ok();
@@ -241,6 +271,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let mut out = fit.mixture().to_json_value();
     let obj = out.as_object_mut().context("mixture JSON is an object")?;
+    obj.insert("covariance_type".into(), json!(fit.covariance_type().name()));
     obj.insert("log_likelihood".into(), json!(r.log_likelihood));
     obj.insert("n_iter".into(), json!(r.n_iter));
     obj.insert("converged".into(), json!(r.converged));
