@@ -95,6 +95,16 @@ pub enum GmmError {
         /// The number of valid indices.
         len: usize,
     },
+    /// A method that enumerates (brute force) was given more components than it takes.
+    #[error("the {method} reduction takes at most {max} components, not {found}")]
+    TooManyComponents {
+        /// The method's name.
+        method: &'static str,
+        /// The number of components given.
+        found: usize,
+        /// The most it takes.
+        max: usize,
+    },
     /// An argument that is invalid for a reason not covered above.
     #[error("invalid argument: {0}")]
     InvalidArgument(String),

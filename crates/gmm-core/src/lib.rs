@@ -73,5 +73,8 @@ pub use gaussian::Gaussian;
 pub use ise::{ise, normalised_ise, overlap};
 pub use merge::{merge_pair, merge_set};
 pub use mixture::{Mixture, WEIGHT_SUM_TOL};
-pub use reduce::{COST_REGULARISATION, Merge, RANGE_RTOL, ReduceOptions, Reducer, Reduction, reduce, runnalls_cost};
+pub use reduce::{
+    BRUTE_FORCE_MAX, COST_REGULARISATION, GMRC_MAX_ITERATIONS, GmPhdOptions, Merge, Method, RANGE_RTOL, ReduceOptions,
+    Reducer, Reduction, gm_phd_reduce, reduce, reduce_by, runnalls_cost,
+};
 pub use region::boxes::{BoxProbability, BoxRegion};
