@@ -75,6 +75,6 @@ pub use merge::{merge_pair, merge_set};
 pub use mixture::{Mixture, WEIGHT_SUM_TOL};
 pub use reduce::{
     BRUTE_FORCE_MAX, COST_REGULARISATION, GMRC_MAX_ITERATIONS, GmPhdOptions, Merge, Method, RANGE_RTOL, ReduceOptions,
-    Reducer, Reduction, gm_phd_reduce, reduce, reduce_by, runnalls_cost,
+    Reducer, Reduction, gm_phd_reduce, reduce, reduce_by, reduce_flat_by, runnalls_cost,
 };
 pub use region::boxes::{BoxProbability, BoxRegion};

@@ -267,6 +267,7 @@ pub fn evaluate_online(
         grid: hilcps_dynamics::TimeGrid { steps: ahead_steps.iter().copied().max().unwrap_or(1), ..grid },
         max_components: scenario.max_components,
         danger_zone: None,
+        reduction: scenario.reduction,
     };
     let params = reach_predict::OnlineParams {
         predict,

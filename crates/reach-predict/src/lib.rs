@@ -22,7 +22,7 @@
 //! let sys = LinearSystem::new(1, 1, vec![1.0], vec![0.1])?;
 //! let joint = Mixture::single(Gaussian::new(vec![1.0, 0.0], vec![1.0, 0.5, 0.5, 1.0])?);
 //! let human = HumanModel::new(&joint, 0, 1)?;
-//! let params = PredictParams { grid: TimeGrid::new(0.0, 0.1, 10)?, max_components: 4, danger_zone: None }.check()?;
+//! let params = PredictParams { grid: TimeGrid::new(0.0, 0.1, 10)?, max_components: 4, danger_zone: None, reduction: Default::default() }.check()?;
 //! let x0 = Mixture::single(Gaussian::point_mass(vec![0.0])?);
 //! let mut predictor = Predictor::new(&sys, &human, &params, &x0)?;
 //! let steps = predictor.predict()?;

@@ -2,7 +2,7 @@
 //! which the predictor and the Monte-Carlo run take.
 
 use crate::error::PredictError;
-use gmm_core::BoxRegion;
+use gmm_core::{BoxRegion, Method};
 use hilcps_dynamics::{InputBounds, TimeGrid};
 
 /// What to predict: the time grid, the component cap and the danger zone.
@@ -14,6 +14,9 @@ pub struct PredictParams {
     pub max_components: usize,
     /// The danger zone over state dimensions; `None` means no collision probability.
     pub danger_zone: Option<BoxRegion>,
+    /// How a step's mixture is reduced to the cap ([`Method::Runnalls`], the default,
+    /// with its allocation-free workspace; the others through [`gmm_core::reduce_flat_by`]).
+    pub reduction: Method,
 }
 
 /// [`PredictParams`] that passed [`PredictParams::check`].

@@ -13,6 +13,7 @@ pub fn setup(scenario: &Scenario) -> Result<(LinearSystem, ValidPredictParams), 
         grid: scenario.time_grid(),
         max_components: scenario.max_components,
         danger_zone: scenario.danger_zone.clone(),
+        reduction: scenario.reduction,
     };
     Ok((sys, params.check()?))
 }

@@ -35,7 +35,9 @@ fn a_single_factor_integrates_as_written_out_by_hand() {
         HumanModel::new(&scalar_joint(), 0, 1).unwrap().with_process(InputProcess::Latent(Box::new(process))).unwrap();
     let sys = LinearSystem::new(1, 1, vec![1.0], vec![0.1]).unwrap();
     let k = 8;
-    let params = PredictParams { grid: grid(k), max_components: 4, danger_zone: None }.check().unwrap();
+    let params = PredictParams { grid: grid(k), max_components: 4, danger_zone: None, reduction: Default::default() }
+        .check()
+        .unwrap();
     let x0 = Mixture::single(Gaussian::new(vec![2.0], vec![0.3]).unwrap());
     let steps = Predictor::new(&sys, &human, &params, &x0).unwrap().predict().unwrap();
     let s = 0.11f64.sqrt();
@@ -108,7 +110,10 @@ fn rich() -> (LinearSystem, HumanModel, Mixture) {
 fn the_components_never_multiply_and_nothing_is_merged() {
     let (sys, human, x0) = rich();
     let run = |cap| {
-        let params = PredictParams { grid: grid(25), max_components: cap, danger_zone: None }.check().unwrap();
+        let params =
+            PredictParams { grid: grid(25), max_components: cap, danger_zone: None, reduction: Default::default() }
+                .check()
+                .unwrap();
         Predictor::new(&sys, &human, &params, &x0).unwrap().predict().unwrap()
     };
     let (wide, narrow) = (run(100), run(2));
@@ -121,7 +126,9 @@ fn the_components_never_multiply_and_nothing_is_merged() {
 fn monte_carlo_of_the_same_process_agrees_with_the_mixture() {
     let (sys, human, x0) = rich();
     let g = grid(25);
-    let params = PredictParams { grid: g, max_components: 100, danger_zone: None }.check().unwrap();
+    let params = PredictParams { grid: g, max_components: 100, danger_zone: None, reduction: Default::default() }
+        .check()
+        .unwrap();
     let pred = Predictor::new(&sys, &human, &params, &x0).unwrap().predict().unwrap();
     let samples = 40_000;
     let mc = MonteCarloParams { grid: g, samples, seed: 9, record: vec![10, 25], clip: None }.check().unwrap();

@@ -131,7 +131,8 @@ fn the_general_loop_agrees_with_the_analytic_mean_too() {
     )
     .unwrap();
     let grid = TimeGrid::new(0.0, 0.04, 50).unwrap();
-    let params = PredictParams { grid, max_components: 8, danger_zone: None }.check().unwrap();
+    let params =
+        PredictParams { grid, max_components: 8, danger_zone: None, reduction: Default::default() }.check().unwrap();
     let x0 =
         Mixture::single(Gaussian::new(vec![0.0, 1.0, 0.0], vec![0.1, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.1]).unwrap());
     let human = HumanModel::new(&model, 0, 2).unwrap();

@@ -112,7 +112,7 @@ fn the_conditioned_prediction_matches_weighted_monte_carlo() {
     let human = scalar_human(scalar_process());
     let grid = TimeGrid::new(0.0, dt, h).unwrap();
     let params = OnlineParams {
-        predict: PredictParams { grid, max_components: 16, danger_zone: None },
+        predict: PredictParams { grid, max_components: 16, danger_zone: None, reduction: Default::default() },
         ahead: vec![h as f64 * dt],
         threshold: 0.5,
     }
@@ -209,7 +209,12 @@ fn a_skipped_step_is_the_same_as_steps_without_inputs() {
     let human = scalar_human(scalar_process());
     let sys = LinearSystem::new(1, 1, vec![1.0], vec![0.1]).unwrap();
     let params = OnlineParams {
-        predict: PredictParams { grid: TimeGrid::new(0.0, 0.1, 4).unwrap(), max_components: 8, danger_zone: None },
+        predict: PredictParams {
+            grid: TimeGrid::new(0.0, 0.1, 4).unwrap(),
+            max_components: 8,
+            danger_zone: None,
+            reduction: Default::default(),
+        },
         ahead: vec![0.4],
         threshold: 0.5,
     }

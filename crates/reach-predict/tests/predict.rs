@@ -13,9 +13,14 @@ fn scalar_model() -> Mixture {
 }
 
 fn config(steps: usize, cap: usize) -> ValidPredictParams {
-    PredictParams { grid: TimeGrid::new(0.1, 0.5, steps).unwrap(), max_components: cap, danger_zone: None }
-        .check()
-        .unwrap()
+    PredictParams {
+        grid: TimeGrid::new(0.1, 0.5, steps).unwrap(),
+        max_components: cap,
+        danger_zone: None,
+        reduction: Default::default(),
+    }
+    .check()
+    .unwrap()
 }
 
 /// The scalar conditional of component (pi, mt, vt, mu, vu, c) at t, by the textbook
@@ -80,7 +85,8 @@ fn moment_recursion_holds(x0: Mixture, cap: usize) {
     let (sys, model) = system_3d();
     let human = HumanModel::new(&model, 0, 2).unwrap();
     let grid = TimeGrid::new(0.0, 0.04, 60).unwrap();
-    let cfg = PredictParams { grid, max_components: cap, danger_zone: None }.check().unwrap();
+    let cfg =
+        PredictParams { grid, max_components: cap, danger_zone: None, reduction: Default::default() }.check().unwrap();
     let gmr = gmr::Conditioner::new(&model, &[0]).unwrap();
     let steps = Predictor::new(&sys, &human, &cfg, &x0).unwrap().predict().unwrap();
     let (mut mean, mut cov) = (x0.mean(), x0.covariance());
@@ -176,12 +182,21 @@ fn mismatched_shapes_are_errors() {
     let e = HumanModel::new(&model, 0, 3).unwrap_err();
     assert!(matches!(&e, PredictError::Shape(s) if s.contains("3 inputs (+1 for time expected)")), "{e}");
     let grid = TimeGrid::new(0.0, 0.5, 3).unwrap();
-    let e = PredictParams { grid, max_components: 0, danger_zone: None }.check().unwrap_err();
+    let e = PredictParams { grid, max_components: 0, danger_zone: None, reduction: Default::default() }
+        .check()
+        .unwrap_err();
     assert_eq!(e, PredictError::Config("max_components must be at least 1".into()));
-    let bad_grid = PredictParams { grid: TimeGrid { dt: -1.0, ..grid }, max_components: 4, danger_zone: None };
+    let bad_grid = PredictParams {
+        grid: TimeGrid { dt: -1.0, ..grid },
+        max_components: 4,
+        danger_zone: None,
+        reduction: Default::default(),
+    };
     assert!(matches!(bad_grid.check(), Err(PredictError::Dynamics(_))));
     let zone = gmm_core::BoxRegion::new(vec![0, 5], vec![0.0, 0.0], vec![1.0, 1.0]).unwrap();
-    let far = PredictParams { grid, max_components: 4, danger_zone: Some(zone) }.check().unwrap();
+    let far = PredictParams { grid, max_components: 4, danger_zone: Some(zone), reduction: Default::default() }
+        .check()
+        .unwrap();
     let x0 = Mixture::single(Gaussian::point_mass(vec![0.0; 3]).unwrap());
     let e = Predictor::new(&sys, &human, &far, &x0).unwrap_err();
     assert!(matches!(&e, PredictError::Config(s) if s.starts_with("danger zone")), "{e}");

@@ -139,3 +139,44 @@ pub fn reduce_by(
         }
     }
 }
+
+/// [`reduce_by`] on components stored flat, in place, as
+/// [`Reducer::reduce_flat`](crate::Reducer::reduce_flat) (which [`Method::Runnalls`]
+/// should use directly: it allocates nothing after its first use). The caller
+/// guarantees valid input (finite, symmetric, semi-definite, weights `>= 0` with
+/// positive total). The total weight is kept: the mass [`Method::GmPhd`] prunes is
+/// given back by rescaling, since a caller with flat buffers holds a probability
+/// mixture (a filter's intensity calls [`gm_phd_reduce`](crate::gm_phd_reduce)).
+pub fn reduce_flat_by(
+    method: Method,
+    d: usize,
+    weights: &mut Vec<f64>,
+    means: &mut Vec<f64>,
+    covs: &mut Vec<f64>,
+    options: &ReduceOptions,
+) -> Result<()> {
+    let n = weights.len();
+    if means.len() != n * d || covs.len() != n * d * d {
+        return Err(GmmError::DimensionMismatch {
+            what: "flat means and covariances (one of each per weight)".into(),
+            expected: n * d * (d + 1),
+            found: means.len() + covs.len(),
+        });
+    }
+    let components: Vec<Gaussian> = (0..n)
+        .map(|k| Gaussian::from_valid(means[k * d..(k + 1) * d].to_vec(), covs[k * d * d..(k + 1) * d * d].to_vec()))
+        .collect();
+    let total: f64 = weights.iter().sum();
+    let r = reduce_by(method, weights, &components, options)?;
+    let kept: f64 = r.weights.iter().sum();
+    let scale = if method == Method::GmPhd { total / kept } else { 1.0 };
+    weights.clear();
+    weights.extend(r.weights.iter().map(|w| w * scale));
+    means.clear();
+    covs.clear();
+    for g in &r.components {
+        means.extend_from_slice(g.mean());
+        covs.extend_from_slice(g.covariance());
+    }
+    Ok(())
+}

@@ -48,6 +48,6 @@ pub use cost::runnalls_cost;
 pub use gmphd::{GmPhdOptions, gm_phd_reduce};
 pub use gmrc::GMRC_MAX_ITERATIONS;
 pub use greedy::{Reducer, reduce};
-pub use method::{Method, reduce_by};
+pub use method::{Method, reduce_by, reduce_flat_by};
 pub use options::{Merge, ReduceOptions, Reduction};
 pub use range::{COST_REGULARISATION, RANGE_RTOL};

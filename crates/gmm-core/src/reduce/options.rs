@@ -47,7 +47,8 @@ pub struct Merge {
     pub i: usize,
     /// The label merged away.
     pub j: usize,
-    /// Runnalls' cost `B(i, j)` of this merge (as evaluated, see [`Reducer`](crate::Reducer)).
+    /// The method's cost of this merge: Runnalls' `B(i, j)` (as evaluated, see
+    /// [`Reducer`](crate::Reducer)), or the cost of the [`Method`](crate::Method) used.
     pub cost: f64,
 }
 

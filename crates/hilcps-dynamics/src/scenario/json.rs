@@ -5,12 +5,12 @@ use super::{Scenario, SystemSpec};
 use crate::error::{DynamicsError, Result};
 use crate::linear::{BoxRegion, InputBounds, LinearSystem, named_box};
 use crate::multirotor::Multirotor;
-use gmm_core::Mixture;
+use gmm_core::{Method, Mixture};
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value, json};
 
 /// The fields a scenario file may have, in the documented (and printed) order.
-pub(super) const FIELDS: [&str; 13] = [
+pub(super) const FIELDS: [&str; 14] = [
     "dt",
     "system",
     "initial",
@@ -24,6 +24,7 @@ pub(super) const FIELDS: [&str; 13] = [
     "obstacle",
     "lanes",
     "touch_pad",
+    "reduction",
 ];
 
 impl SystemSpec {
@@ -80,6 +81,7 @@ impl Scenario {
             obstacle: region("obstacle")?,
             lanes: opt(obj, "lanes")?.unwrap_or_default(),
             touch_pad: region("touch_pad")?,
+            reduction: reduction(obj)?,
         };
         s.validate()?;
         Ok(s)
@@ -107,6 +109,8 @@ impl Scenario {
         put("obstacle", boxed(&self.obstacle));
         put("lanes", Some(json!(self.lanes)));
         put("touch_pad", boxed(&self.touch_pad));
+        // Written only when not the default, so that files without it print as before.
+        put("reduction", (self.reduction != Method::Runnalls).then(|| json!(self.reduction.name())));
         Value::Object(o)
     }
 
@@ -232,6 +236,17 @@ fn parse_system(v: &Value) -> Result<SystemSpec> {
         [] => Err(DynamicsError::UnknownSystemKind { found: "an empty object".into() }),
         _ => Err(DynamicsError::UnknownSystemKind {
             found: format!("with keys {}", keys.iter().map(|k| format!("`{k}`")).collect::<Vec<_>>().join(", ")),
+        }),
+    }
+}
+
+/// The optional `reduction` field: a method's name (see [`Method::name`]).
+fn reduction(obj: &Map<String, Value>) -> Result<Method> {
+    match opt::<String>(obj, "reduction")? {
+        None => Ok(Method::Runnalls),
+        Some(name) => Method::from_name(&name).map_err(|e| DynamicsError::InvalidField {
+            field: "reduction".into(),
+            message: e.to_string().trim_start_matches("invalid argument: ").to_string(),
         }),
     }
 }

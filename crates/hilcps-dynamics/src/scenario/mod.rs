@@ -12,7 +12,7 @@ use crate::error::{DynamicsError, Result};
 use crate::linear::{BoxRegion, InputBounds, LinearSystem, check_box_dims, check_finite_vec};
 use crate::multirotor::{INPUT_NAMES, Multirotor, STATE_NAMES};
 use crate::time::TimeGrid;
-use gmm_core::Mixture;
+use gmm_core::{Method, Mixture};
 
 /// The system of a scenario: the paper's multi-rotor (built for the scenario's `dt`) or
 /// any discrete linear system given by its matrices.
@@ -80,6 +80,7 @@ pub const MAX_STEPS: usize = 1_000_000;
 /// | `obstacle` | no | the pop-up obstacle (plots, pilot success) | none |
 /// | `lanes` | no | x positions of the lane lines (plots) | `[]` |
 /// | `touch_pad` | no | the landing pad (plots) | none |
+/// | `reduction` | no | the reduction method: `runnalls`, `west`, `salmond`, `williams`, `min-ise`, `cowa`, `gmrc`, `brute-force` or `gmphd` ([`Method`]) | `runnalls` |
 ///
 /// Boxes are `{"dims": [..], "lower": [..], "upper": [..]}` with `dims` defaulting to
 /// `[0, 1]`. Unknown fields are errors (a typo such as `danger-zone` would otherwise
@@ -120,6 +121,8 @@ pub struct Scenario {
     pub lanes: Vec<f64>,
     /// The landing pad.
     pub touch_pad: Option<BoxRegion>,
+    /// The reduction method of the prediction (`runnalls` unless named).
+    pub reduction: Method,
 }
 
 impl Scenario {

@@ -69,6 +69,7 @@ impl Scenario {
             obstacle: b([-1.0, 1.0], [3.0, 4.5]),
             lanes: vec![-5.0, 0.0, 5.0],
             touch_pad: b([-1.0, 1.0], [-0.2, 0.0]),
+            reduction: gmm_core::Method::Runnalls,
         }
     }
 }

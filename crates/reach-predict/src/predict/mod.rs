@@ -17,7 +17,7 @@ use crate::error::PredictError;
 use crate::human::HumanModel;
 use crate::params::ValidPredictParams;
 use gmm_core::region::box_probability_raw;
-use gmm_core::{Mixture, ReduceOptions, Reducer};
+use gmm_core::{Method, Mixture, ReduceOptions, Reducer, reduce_flat_by};
 use gmr::InputProcess;
 use hilcps_dynamics::{LinearSystem, TimeGrid};
 use independent::Independent;
@@ -314,7 +314,15 @@ impl Predictor {
                 if self.next.weights.len() > self.params.max_components {
                     let options = ReduceOptions::new(self.params.max_components);
                     let next = &mut self.next;
-                    self.reducer.reduce_flat(&mut next.weights, &mut next.means, &mut next.covs, &options)?;
+                    match self.params.reduction {
+                        Method::Runnalls => {
+                            self.reducer.reduce_flat(&mut next.weights, &mut next.means, &mut next.covs, &options)?
+                        }
+                        method => {
+                            let d = self.sys.state_dim();
+                            reduce_flat_by(method, d, &mut next.weights, &mut next.means, &mut next.covs, &options)?
+                        }
+                    }
                 }
                 std::mem::swap(&mut self.cur, &mut self.next);
             }
