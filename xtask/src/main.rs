@@ -7,11 +7,14 @@
 //! - `cargo xtask bench [NAME...]`: runs criterion benchmarks, writes `target/bench/results.json`.
 //! - `cargo xtask fixtures [--check]`: writes (or checks) the synthetic pilot logs under `fixtures/`.
 //! - `cargo xtask validate [--quick]`: the analytic prediction against Monte-Carlo (see `validate`).
+//! - `cargo xtask compare-reducers [--seeds N] [--paper]`: every reduction method on Crouse et al.'s
+//!   random mixtures (and the paper's prediction), the table in `docs/reducers.md` (see `reducers`).
 
 mod bench;
 mod fixtures;
 mod layers;
 mod python;
+mod reducers;
 mod validate;
 
 use std::process::{Command, ExitCode};
@@ -25,8 +28,9 @@ fn main() -> ExitCode {
         Some("bench") => bench::run(&args[1..]),
         Some("fixtures") => fixtures::run(&args[1..]),
         Some("validate") => validate::run(&args[1..]),
+        Some("compare-reducers") => reducers::run(&args[1..]),
         _ => Err(String::from(
-            "usage: cargo xtask <command>\n  test          layer check, the workspace tests, the Python module's tests\n  python        only the Python module's tests (venv in target/pyenv)\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n  fixtures [--check]  write (or check) the pilot fixtures\n  validate [--quick] [--samples N] [--seed S] [--figures DIR]\n                analytic prediction vs Monte-Carlo, calibration, figures\n",
+            "usage: cargo xtask <command>\n  test          layer check, the workspace tests, the Python module's tests\n  python        only the Python module's tests (venv in target/pyenv)\n  layers        check the crate stack\n  bench [NAME]  run benchmarks (all without names)\n  fixtures [--check]  write (or check) the pilot fixtures\n  validate [--quick] [--samples N] [--seed S] [--figures DIR]\n                analytic prediction vs Monte-Carlo, calibration, figures\n  compare-reducers [--seeds N] [--paper] [--output FILE]\n                every reduction method on Crouse et al.'s set-up, docs/reducers.md\n",
         )),
     };
     match result {

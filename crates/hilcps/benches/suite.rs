@@ -87,6 +87,25 @@ fn bench_reduce_to_16(c: &mut Criterion, name: &str, mix: &Mixture) {
     });
 }
 
+/// Every other reduction method on the workload of `reduce_48_to_16_6d`
+/// (`reduce_48_to_16_6d_west`, ..), through [`gmm_core::reduce_by`]; brute force
+/// enumerates partitions and takes at most 12 components, so it reduces the 12-component
+/// 6-D fixture to 4 (`reduce_12_to_4_6d_brute_force`).
+fn reduce_methods(c: &mut Criterion) {
+    let mix = Mixture::from_json_str(&fixture("bench/mix48_6d.json")).expect("valid fixture");
+    let small = Mixture::from_json_str(&fixture("runnalls/mix12_6d.json")).expect("valid fixture");
+    for method in gmm_core::Method::ALL.into_iter().filter(|&m| m != gmm_core::Method::Runnalls) {
+        let (mix, target, size) =
+            if method == gmm_core::Method::BruteForce { (&small, 4, "12_to_4") } else { (&mix, 16, "48_to_16") };
+        let name = format!("reduce_{size}_6d_{}", method.name().replace('-', "_"));
+        let options = ReduceOptions::new(target);
+        pool(&name, 1);
+        c.bench_function(&name, |b| {
+            b.iter(|| std::hint::black_box(gmm_core::reduce_by(method, mix.weights(), mix.components(), &options)))
+        });
+    }
+}
+
 /// Runnalls 48 -> 16 in 8-D: [`mix48_8d`].
 fn reduce_48_to_16_8d(c: &mut Criterion) {
     bench_reduce_to_16(c, "reduce_48_to_16_8d", &mix48_8d());
@@ -287,6 +306,13 @@ criterion_group! {
     targets = mc_1e6_100_steps, em_iter_1m_3d, em_fit_1m_3d, em_fit_100k_10d
 }
 
+criterion_group! {
+    name = reducers;
+    config = Criterion::default().sample_size(10).warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
+    targets = reduce_methods
+}
+
 fn main() {
     // One rayon thread, the bench thread itself: single-thread benchmarks pay no
     // hand-off to a worker.
@@ -296,6 +322,7 @@ fn main() {
         .build_global()
         .expect("the global pool is configured once");
     benches();
+    reducers();
     slow();
     Criterion::default().configure_from_args().final_summary();
 }

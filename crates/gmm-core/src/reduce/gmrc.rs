@@ -28,6 +28,9 @@ pub(super) fn reduce(
 ) -> Result<Reduction> {
     let n = weights.len();
     let start = greedy::reduce(weights, components, options)?;
+    if n <= options.max_components {
+        return Ok(start);
+    }
     // The Runnalls clusters: each merge sends `j` (and what it holds) into `i`.
     let mut owner: Vec<usize> = (0..n).collect();
     for m in &start.merges {
