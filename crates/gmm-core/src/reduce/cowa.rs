@@ -19,7 +19,8 @@ use crate::error::Result;
 use crate::linalg::{cholesky, solve_lower_in_place, solve_lower_transpose_in_place};
 
 pub(super) fn reduce(work: Work, options: &ReduceOptions) -> Result<Reduction> {
-    let mut ise = IseState::new(work)?;
+    // Every weight changes after each merge: no pair cache.
+    let mut ise = IseState::new(work, false)?;
     let total: f64 = ise.work.w.iter().sum();
     while ise.work.labels().len() > options.max_components {
         let Some((i, j, c)) = ise.cheapest()? else { break };

@@ -13,13 +13,20 @@
 //! `        + 2 v_h sum_{k != i, j} v_k J(g_k, h) + v_h^2 J(h, h)`,
 //!
 //! `r_i = sum_k v_k G_ik`: no difference of two large totals is formed.
+//!
+//! Each candidate's merge `h`, `a_h`, `J(h, h)` and the overlaps `J(g_k, h)` are
+//! cached (for at most [`PAIR_CACHE_MAX`] components: `n^3` numbers): a merge into `a`
+//! then costs one new overlap `J(g_a, h)` per other pair and a full evaluation only for
+//! the pairs of `a`, so a merge is `O(n^2 + n (n_f + n))` overlaps instead of
+//! `O(n^2 (n_f + n))`. The cached and the uncached evaluations do the same arithmetic
+//! (same bits). COWA, whose weights all change after each merge, does not cache.
 
 use super::options::{ReduceOptions, Reduction};
 use super::work::Work;
 use crate::error::Result;
 
 pub(super) fn reduce(work: Work, options: &ReduceOptions) -> Result<Reduction> {
-    let mut ise = IseState::new(work)?;
+    let mut ise = IseState::new(work, true)?;
     while ise.work.labels().len() > options.max_components {
         let Some((i, j, c)) = ise.cheapest()? else { break };
         if options.threshold.is_some_and(|t| c > t) {
@@ -29,6 +36,9 @@ pub(super) fn reduce(work: Work, options: &ReduceOptions) -> Result<Reduction> {
     }
     Ok(ise.work.finish())
 }
+
+/// The most components for which MIN-ISE and COWA cache each pair's overlaps.
+const PAIR_CACHE_MAX: usize = 128;
 
 /// The reduced mixture and the overlaps its ISE against the input is built from.
 #[derive(Debug, Clone)]
@@ -42,14 +52,33 @@ pub(super) struct IseState {
     pub a: Vec<f64>,
     /// `G_kl = J(g_k, g_l)` by labels, `n x n`.
     pub g: Vec<f64>,
+    /// Each pair's candidate merge, by `i n + j` (`i < j`), when cached.
+    pairs: Vec<Option<Pair>>,
+    cache: bool,
+}
+
+/// What the increase of merging `i < j` needs besides the current weights.
+#[derive(Debug, Clone)]
+struct Pair {
+    vh: f64,
+    mh: Vec<f64>,
+    sh: Vec<f64>,
+    /// `J(f, h)` and `J(h, h)`.
+    ah: f64,
+    jhh: f64,
+    /// `J(g_k, h)` by label (meaningful for the active labels).
+    t: Vec<f64>,
 }
 
 impl IseState {
-    /// `g = f` to start with.
-    pub fn new(work: Work) -> Result<Self> {
+    /// `g = f` to start with; `cache`: keep each pair's overlaps (when `n` is at most
+    /// [`PAIR_CACHE_MAX`]; useless when every weight changes after each merge, as COWA's).
+    pub fn new(work: Work, cache: bool) -> Result<Self> {
         let n = work.len();
         let (fw, fm, fs) = (work.w.clone(), work.m.clone(), work.s.clone());
-        let mut st = IseState { work, fw, fm, fs, a: vec![0.0; n], g: vec![0.0; n * n] };
+        let cache = cache && n <= PAIR_CACHE_MAX;
+        let pairs = if cache { vec![None; n * n] } else { Vec::new() };
+        let mut st = IseState { work, fw, fm, fs, a: vec![0.0; n], g: vec![0.0; n * n], pairs, cache };
         for i in 0..n {
             for k in i..n {
                 let v = st.work.overlap(i, k)?;
@@ -73,46 +102,72 @@ impl IseState {
         Ok(total)
     }
 
+    /// `J(g_k, N(mean, cov))` of the active label `k`.
+    fn overlap_label(&mut self, k: usize, mean: &[f64], cov: &[f64]) -> Result<f64> {
+        Ok(self.work.label_log_overlap(k, mean, cov)?.exp())
+    }
+
     /// `J(g_k, N(mean, cov))` for every active label `k` (zero for the others).
     fn overlap_current(&mut self, mean: &[f64], cov: &[f64]) -> Result<Vec<f64>> {
-        let n = self.work.len();
-        let mut out = vec![0.0; n];
+        let mut out = vec![0.0; self.work.len()];
         for k in self.work.labels() {
-            let (mk, sk) = (self.work.mean(k).to_vec(), self.work.cov(k).to_vec());
-            out[k] = self.work.log_overlap(&mk, &sk, mean, cov)?.exp();
+            out[k] = self.overlap_label(k, mean, cov)?;
         }
         Ok(out)
     }
 
-    /// The ISE increase of merging `i` and `j` (see the module's documentation).
-    pub fn increase(&mut self, i: usize, j: usize) -> Result<f64> {
-        let n = self.work.len();
-        let labels = self.work.labels();
-        let v = self.work.w.clone();
+    /// The candidate merge of `i < j`, evaluated afresh.
+    fn evaluate(&mut self, i: usize, j: usize) -> Result<Pair> {
         let (vh, mh, sh) = self.work.merged(i, j);
         let ah = self.overlap_input(&mh, &sh)?;
-        let jh = self.overlap_current(&mh, &sh)?;
+        let t = self.overlap_current(&mh, &sh)?;
         let jhh = self.work.log_overlap(&mh, &sh, &mh, &sh)?.exp();
-        let r = |x: usize| labels.iter().map(|&k| v[k] * self.g[x * n + k]).sum::<f64>();
-        let rest: f64 = labels.iter().filter(|&&k| k != i && k != j).map(|&k| v[k] * jh[k]).sum();
+        Ok(Pair { vh, mh, sh, ah, jhh, t })
+    }
+
+    /// The increase of merging `i < j` (see the module's documentation); `r = G v`.
+    fn increase_with(&self, p: &Pair, i: usize, j: usize, r: &[f64], labels: &[usize]) -> f64 {
+        let (n, v, vh) = (self.work.len(), &self.work.w, p.vh);
+        let rest: f64 = labels.iter().filter(|&&k| k != i && k != j).map(|&k| v[k] * p.t[k]).sum();
         let (gii, gij, gjj) = (self.g[i * n + i], self.g[i * n + j], self.g[j * n + j]);
-        let d_gg = -2.0 * v[i] * r(i) - 2.0 * v[j] * r(j)
+        let d_gg = -2.0 * v[i] * r[i] - 2.0 * v[j] * r[j]
             + v[i] * v[i] * gii
             + 2.0 * v[i] * v[j] * gij
             + v[j] * v[j] * gjj
             + 2.0 * vh * rest
-            + vh * vh * jhh;
-        Ok(-2.0 * (vh * ah - v[i] * self.a[i] - v[j] * self.a[j]) + d_gg)
+            + vh * vh * p.jhh;
+        -2.0 * (vh * p.ah - v[i] * self.a[i] - v[j] * self.a[j]) + d_gg
+    }
+
+    /// `r_x = sum_k v_k G_xk` for every label (zero for the inactive).
+    fn r(&self, labels: &[usize]) -> Vec<f64> {
+        let n = self.work.len();
+        let v = &self.work.w;
+        let mut r = vec![0.0; n];
+        for &x in labels {
+            r[x] = labels.iter().map(|&k| v[k] * self.g[x * n + k]).sum::<f64>();
+        }
+        r
     }
 
     /// The pair of least increase, `i < j` (ties: the smallest `i`, then `j`), and
     /// the increase; `None` with fewer than two components.
     pub fn cheapest(&mut self) -> Result<Option<(usize, usize, f64)>> {
-        let labels = self.work.labels();
+        let (n, labels) = (self.work.len(), self.work.labels());
+        let r = self.r(&labels);
         let mut best: Option<(usize, usize, f64)> = None;
-        for (p, &i) in labels.iter().enumerate() {
-            for &j in &labels[p + 1..] {
-                let c = self.increase(i, j)?;
+        for (q, &i) in labels.iter().enumerate() {
+            for &j in &labels[q + 1..] {
+                let c = if self.cache {
+                    if self.pairs[i * n + j].is_none() {
+                        self.pairs[i * n + j] = Some(self.evaluate(i, j)?);
+                    }
+                    let p = self.pairs[i * n + j].as_ref().expect("just filled");
+                    self.increase_with(p, i, j, &r, &labels)
+                } else {
+                    let p = self.evaluate(i, j)?;
+                    self.increase_with(&p, i, j, &r, &labels)
+                };
                 if best.is_none_or(|(_, _, b)| c < b) {
                     best = Some((i, j, c));
                 }
@@ -121,7 +176,8 @@ impl IseState {
         Ok(best)
     }
 
-    /// Merges `j` into `i` and updates the cached overlaps of `i`.
+    /// Merges `j` into `i` and updates the cached overlaps: `i`'s own, and each other
+    /// pair's overlap with the new `i` (the pairs of `i` and `j` are evaluated afresh).
     pub fn merge(&mut self, i: usize, j: usize, cost: f64) -> Result<()> {
         let n = self.work.len();
         self.work.merge(i, j, cost);
@@ -131,6 +187,51 @@ impl IseState {
         for k in 0..n {
             (self.g[i * n + k], self.g[k * n + i]) = (row[k], row[k]);
         }
+        if self.cache {
+            let mut pairs = std::mem::take(&mut self.pairs);
+            for (idx, slot) in pairs.iter_mut().enumerate() {
+                let (p, q) = (idx / n, idx % n);
+                if p == i || q == i || p == j || q == j {
+                    *slot = None;
+                } else if let Some(pair) = slot {
+                    pair.t[i] = self.work.log_overlap(&mi, &si, &pair.mh, &pair.sh)?.exp();
+                }
+            }
+            self.pairs = pairs;
+        }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reduce::options::flatten;
+
+    #[test]
+    fn the_pair_cache_changes_no_bit() {
+        let d = 2;
+        let n = 9;
+        let w: Vec<f64> = (0..n).map(|k| 0.05 + 0.1 * ((k * 7) % 5) as f64).collect();
+        let comps: Vec<crate::Gaussian> = (0..n)
+            .map(|k| {
+                let (x, y) = ((k as f64 * 1.3).sin() * 2.0, (k as f64 * 0.7).cos());
+                let v = 0.1 + 0.05 * (k % 3) as f64;
+                crate::Gaussian::new(vec![x, y], vec![v, 0.02, 0.02, 2.0 * v]).unwrap()
+            })
+            .collect();
+        let opts = ReduceOptions::new(3);
+        let (fw, fm, fs) = flatten(&w, &comps, &opts).unwrap();
+        let run = |cached: bool| {
+            let mut st = IseState::new(Work::new(d, fw.clone(), fm.clone(), fs.clone()), cached).unwrap();
+            while st.work.labels().len() > 3 {
+                let (i, j, c) = st.cheapest().unwrap().unwrap();
+                st.merge(i, j, c).unwrap();
+            }
+            st.work.finish()
+        };
+        let (a, b) = (run(true), run(false));
+        assert_eq!(a, b);
+        assert_eq!(a.merges.len(), n - 3);
     }
 }

@@ -13,16 +13,15 @@ use super::work::Work;
 use crate::error::Result;
 
 pub(super) fn reduce(mut work: Work, options: &ReduceOptions) -> Result<Reduction> {
-    let p = total_covariance(&work);
-    greedy(&mut work, options, &mut |work, i, j| salmond_cost(work, &p, i, j))?;
+    let l = work.factor(&total_covariance(&work))?;
+    greedy(&mut work, options, &mut |work, i, j| Ok(salmond_cost(work, &l, i, j)))?;
     Ok(work.finish())
 }
 
-/// `D(i, j)` with `P = p`.
-pub(super) fn salmond_cost(work: &mut Work, p: &[f64], i: usize, j: usize) -> Result<f64> {
+/// `D(i, j)` with `P = L L^T`.
+pub(super) fn salmond_cost(work: &mut Work, l: &[f64], i: usize, j: usize) -> f64 {
     let (wi, wj) = (work.w[i], work.w[j]);
-    let (mi, mj) = (work.mean(i).to_vec(), work.mean(j).to_vec());
-    Ok(wi * wj / (wi + wj) * work.mahalanobis(&mi, &mj, p)?)
+    wi * wj / (wi + wj) * work.label_mahalanobis(l, i, j)
 }
 
 /// The total covariance of the components (weights of any positive total).

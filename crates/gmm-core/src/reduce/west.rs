@@ -17,11 +17,13 @@ pub(super) fn reduce(mut work: Work, options: &ReduceOptions) -> Result<Reductio
         // The lightest, the smallest label on ties.
         let i = labels.iter().copied().fold(labels[0], |b, k| if work.w[k] < work.w[b] { k } else { b });
         let mut best = (f64::INFINITY, usize::MAX);
+        // One factor of `S_i` for the whole row.
+        let l = work.label_factor(i)?;
         for &k in &labels {
             if k == i {
                 continue;
             }
-            let c = west_cost(&mut work, i, k)?;
+            let c = west_cost(&mut work, &l, i, k);
             if c < best.0 || best.1 == usize::MAX {
                 best = (c, k);
             }
@@ -35,9 +37,8 @@ pub(super) fn reduce(mut work: Work, options: &ReduceOptions) -> Result<Reductio
     Ok(work.finish())
 }
 
-/// `c(i, j)`, `i` the lightest.
-pub(super) fn west_cost(work: &mut Work, i: usize, j: usize) -> Result<f64> {
+/// `c(i, j)`, `i` the lightest, `S_i = L L^T`.
+pub(super) fn west_cost(work: &mut Work, l: &[f64], i: usize, j: usize) -> f64 {
     let (wi, wj) = (work.w[i], work.w[j]);
-    let (mi, mj, si) = (work.mean(i).to_vec(), work.mean(j).to_vec(), work.cov(i).to_vec());
-    Ok(wi * wj / (wi + wj) * work.mahalanobis(&mi, &mj, &si)?)
+    wi * wj / (wi + wj) * work.label_mahalanobis(l, i, j)
 }

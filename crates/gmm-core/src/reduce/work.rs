@@ -91,28 +91,14 @@ impl Work {
     /// covariances and of the mixture's total covariance: finite overlaps that rank
     /// pairs as the subspace densities do. `Err` only when even that fails.
     pub fn log_overlap(&mut self, ma: &[f64], sa: &[f64], mb: &[f64], sb: &[f64]) -> Result<f64> {
-        let d = self.d;
-        let Scratch { a, l, v, .. } = &mut self.scratch;
-        for k in 0..d * d {
-            a[k] = sa[k] + sb[k];
-        }
-        if !cholesky(a, d, l) {
-            for k in 0..d {
-                a[k * d + k] += self.delta;
-            }
-            if !cholesky(a, d, l) {
-                return Err(GmmError::SingularCovariance {
-                    what: "a pair of components".into(),
-                    operation: "the overlap int N_i N_j (S_i + S_j is singular)",
-                });
-            }
-        }
-        for k in 0..d {
-            v[k] = ma[k] - mb[k];
-        }
-        solve_lower_in_place(l, d, v);
-        let q: f64 = v.iter().map(|x| x * x).sum();
-        Ok(-0.5 * (d as f64 * (2.0 * std::f64::consts::PI).ln() + log_det_from_cholesky(l, d) + q))
+        log_overlap_in(self.d, self.delta, &mut self.scratch, [ma, sa, mb, sb])
+    }
+
+    /// [`Work::log_overlap`] of label `k` and `N(mb, sb)`, without copying `k`'s parts.
+    pub fn label_log_overlap(&mut self, k: usize, mb: &[f64], sb: &[f64]) -> Result<f64> {
+        let (d, dd) = (self.d, self.d * self.d);
+        let (ma, sa) = (&self.m[k * d..(k + 1) * d], &self.s[k * dd..(k + 1) * dd]);
+        log_overlap_in(d, self.delta, &mut self.scratch, [ma, sa, mb, sb])
     }
 
     /// The moment-preserving merge of labels `i` and `j`, not applied: weight, mean,
@@ -128,17 +114,37 @@ impl Work {
     /// `int N_a N_b` of labels `a` and `b`.
     pub fn overlap(&mut self, a: usize, b: usize) -> Result<f64> {
         let (d, dd) = (self.d, self.d * self.d);
-        let (ma, sa) = (self.m[a * d..(a + 1) * d].to_vec(), self.s[a * dd..(a + 1) * dd].to_vec());
-        let (mb, sb) = (self.m[b * d..(b + 1) * d].to_vec(), self.s[b * dd..(b + 1) * dd].to_vec());
-        Ok(self.log_overlap(&ma, &sa, &mb, &sb)?.exp())
+        let (ma, sa) = (&self.m[a * d..(a + 1) * d], &self.s[a * dd..(a + 1) * dd]);
+        let (mb, sb) = (&self.m[b * d..(b + 1) * d], &self.s[b * dd..(b + 1) * dd]);
+        Ok(log_overlap_in(d, self.delta, &mut self.scratch, [ma, sa, mb, sb])?.exp())
     }
 
     /// `(x - y)^T S^-1 (x - y)` through the Cholesky factor of `S`; a singular `S` is
     /// factorised with `delta I` added (see [`Work::log_overlap`]).
     pub fn mahalanobis(&mut self, x: &[f64], y: &[f64], s: &[f64]) -> Result<f64> {
+        let l = self.factor(s)?;
         let d = self.d;
-        let Scratch { a, l, v, .. } = &mut self.scratch;
-        a[..d * d].copy_from_slice(s);
+        Ok(mahalanobis_in(d, &l, &mut self.scratch.v, x, y))
+    }
+
+    /// The lower Cholesky factor of `s` for [`Work::label_mahalanobis`] (`+ delta I`
+    /// when singular).
+    pub fn factor(&mut self, s: &[f64]) -> Result<Vec<f64>> {
+        self.scratch.a[..self.d * self.d].copy_from_slice(s);
+        self.factor_scratch()
+    }
+
+    /// [`Work::factor`] of label `k`'s covariance.
+    pub fn label_factor(&mut self, k: usize) -> Result<Vec<f64>> {
+        let dd = self.d * self.d;
+        self.scratch.a[..dd].copy_from_slice(&self.s[k * dd..(k + 1) * dd]);
+        self.factor_scratch()
+    }
+
+    /// The factor of the matrix in `scratch.a`.
+    fn factor_scratch(&mut self) -> Result<Vec<f64>> {
+        let d = self.d;
+        let Scratch { a, l, .. } = &mut self.scratch;
         if !cholesky(a, d, l) {
             for k in 0..d {
                 a[k * d + k] += self.delta;
@@ -150,11 +156,14 @@ impl Work {
                 });
             }
         }
-        for k in 0..d {
-            v[k] = x[k] - y[k];
-        }
-        solve_lower_in_place(l, d, v);
-        Ok(v.iter().map(|x| x * x).sum())
+        Ok(l.clone())
+    }
+
+    /// `(mu_i - mu_j)^T S^-1 (mu_i - mu_j)` of labels `i`, `j`, `S = L L^T`.
+    pub fn label_mahalanobis(&mut self, l: &[f64], i: usize, j: usize) -> f64 {
+        let d = self.d;
+        let (x, y) = (&self.m[i * d..(i + 1) * d], &self.m[j * d..(j + 1) * d]);
+        mahalanobis_in(d, l, &mut self.scratch.v, x, y)
     }
 
     /// The survivors, in ascending label order, and the merges made.
@@ -185,4 +194,40 @@ fn ridge(d: usize, w: &[f64], m: &[f64], s: &[f64]) -> f64 {
         largest = largest.max(var / total);
     }
     COST_REGULARISATION * largest
+}
+
+/// `ln N(m_a; m_b, S_a + S_b)` of `parts = [m_a, S_a, m_b, S_b]` (see
+/// [`Work::log_overlap`]), in `scratch`.
+fn log_overlap_in(d: usize, delta: f64, scratch: &mut Scratch, parts: [&[f64]; 4]) -> Result<f64> {
+    let Scratch { a, l, v, .. } = scratch;
+    let [ma, sa, mb, sb] = parts;
+    for k in 0..d * d {
+        a[k] = sa[k] + sb[k];
+    }
+    if !cholesky(a, d, l) {
+        for k in 0..d {
+            a[k * d + k] += delta;
+        }
+        if !cholesky(a, d, l) {
+            return Err(GmmError::SingularCovariance {
+                what: "a pair of components".into(),
+                operation: "the overlap int N_i N_j (S_i + S_j is singular)",
+            });
+        }
+    }
+    for k in 0..d {
+        v[k] = ma[k] - mb[k];
+    }
+    solve_lower_in_place(l, d, v);
+    let q: f64 = v.iter().map(|x| x * x).sum();
+    Ok(-0.5 * (d as f64 * (2.0 * std::f64::consts::PI).ln() + log_det_from_cholesky(l, d) + q))
+}
+
+/// `(x - y)^T (L L^T)^-1 (x - y)` = `|L^-1 (x - y)|^2`, in `v`.
+fn mahalanobis_in(d: usize, l: &[f64], v: &mut [f64], x: &[f64], y: &[f64]) -> f64 {
+    for k in 0..d {
+        v[k] = x[k] - y[k];
+    }
+    solve_lower_in_place(l, d, v);
+    v.iter().map(|x| x * x).sum()
 }
