@@ -68,15 +68,18 @@ pub fn gm_phd_reduce(weights: &[f64], components: &[Gaussian], options: &GmPhdOp
     let covs = components.iter().flat_map(|g| g.covariance().iter().copied()).collect();
     let mut work = Work::new(d, weights.to_vec(), means, covs);
     let mut left: Vec<usize> = (0..weights.len()).filter(|&i| weights[i] > options.truncation).collect();
+    // Each candidate's distance is in its own covariance's metric: one factor each.
+    let mut factors = vec![Vec::new(); weights.len()];
+    for &i in &left {
+        factors[i] = work.label_factor(i)?;
+    }
     let mut clusters: Vec<(Vec<usize>, Vec<f64>)> = Vec::new();
     while !left.is_empty() {
         // The heaviest, the smallest label on ties.
         let j = left.iter().copied().fold(left[0], |b, k| if weights[k] > weights[b] { k } else { b });
-        let mj = work.mean(j).to_vec();
         let (mut members, mut costs, mut rest) = (Vec::new(), Vec::new(), Vec::new());
         for &i in &left {
-            let (mi, si) = (work.mean(i).to_vec(), work.cov(i).to_vec());
-            let q = if i == j { 0.0 } else { work.mahalanobis(&mi, &mj, &si)? };
+            let q = if i == j { 0.0 } else { work.label_mahalanobis(&factors[i], i, j) };
             if q <= options.merge_threshold {
                 members.push(i);
                 costs.push(q);

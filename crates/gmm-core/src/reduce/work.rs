@@ -119,16 +119,8 @@ impl Work {
         Ok(log_overlap_in(d, self.delta, &mut self.scratch, [ma, sa, mb, sb])?.exp())
     }
 
-    /// `(x - y)^T S^-1 (x - y)` through the Cholesky factor of `S`; a singular `S` is
-    /// factorised with `delta I` added (see [`Work::log_overlap`]).
-    pub fn mahalanobis(&mut self, x: &[f64], y: &[f64], s: &[f64]) -> Result<f64> {
-        let l = self.factor(s)?;
-        let d = self.d;
-        Ok(mahalanobis_in(d, &l, &mut self.scratch.v, x, y))
-    }
-
-    /// The lower Cholesky factor of `s` for [`Work::label_mahalanobis`] (`+ delta I`
-    /// when singular).
+    /// The lower Cholesky factor of `s` for [`Work::label_mahalanobis`]; a singular `s`
+    /// is factorised with `delta I` added (see [`Work::log_overlap`]).
     pub fn factor(&mut self, s: &[f64]) -> Result<Vec<f64>> {
         self.scratch.a[..self.d * self.d].copy_from_slice(s);
         self.factor_scratch()
