@@ -414,3 +414,43 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn singular_covariances_give_finite_costs_and_keep_the_moments() {
+    // Propagated point masses: 2-D components confined to the line y = x (rank 1),
+    // and an exact point mass, as a prediction's first steps hold.
+    let line = |m: f64, v: f64| Gaussian::new(vec![m, m], vec![v, v, v, v]).unwrap();
+    let g = vec![
+        line(0.0, 0.1),
+        line(0.2, 0.05),
+        line(1.0, 0.2),
+        Gaussian::point_mass(vec![1.1, 1.1]).unwrap(),
+        line(3.0, 0.1),
+    ];
+    let w = vec![0.2, 0.2, 0.3, 0.1, 0.2];
+    let before = moments(&w, &g);
+    for m in Method::ALL {
+        let r = reduce_by(m, &w, &g, &ReduceOptions::new(2)).unwrap_or_else(|e| panic!("{m}: {e}"));
+        assert!(r.merges.iter().all(|x| x.cost.is_finite()), "{m}: {:?}", r.merges);
+        assert!(r.weights.iter().all(|x| x.is_finite() && *x >= 0.0), "{m}");
+        if m.merges_partition() {
+            let after = moments(&r.weights, &r.components);
+            assert!(close(&before.1, &after.1, 1e-12) && close(&before.2, &after.2, 1e-12), "{m}");
+        }
+    }
+}
+
+#[test]
+fn a_threshold_below_the_cheapest_cost_stops_the_greedy_methods() {
+    let (w, g) = test_mix();
+    for m in [Method::Runnalls, Method::West, Method::Salmond, Method::Williams, Method::MinIse, Method::Cowa] {
+        let full = reduce_by(m, &w, &g, &ReduceOptions::new(2)).unwrap();
+        let first = full.merges[0].cost;
+        // Just below the first merge's cost: nothing merges; at it: at least that merge.
+        let none = reduce_by(m, &w, &g, &ReduceOptions::new(2).with_threshold(first * (1.0 - 1e-9))).unwrap();
+        assert!(none.merges.is_empty(), "{m}");
+        assert_eq!(none.weights, w, "{m}");
+        let some = reduce_by(m, &w, &g, &ReduceOptions::new(2).with_threshold(first)).unwrap();
+        assert_eq!(some.merges[0], full.merges[0], "{m}");
+    }
+}
