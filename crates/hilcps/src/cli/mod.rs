@@ -50,3 +50,17 @@ pub fn run() -> anyhow::Result<()> {
         Command::Watch(a) => watch::run(a),
     }
 }
+
+/// `mixture` reduced to `cap` by the scenario's method (Runnalls' through
+/// [`gmm_core::Mixture::reduce`], the others rescaled to a probability mixture).
+pub(crate) fn reduce_as(
+    mixture: gmm_core::Mixture,
+    method: gmm_core::Method,
+    cap: usize,
+) -> anyhow::Result<gmm_core::Mixture> {
+    if method == gmm_core::Method::Runnalls {
+        return Ok(mixture.reduce(cap)?);
+    }
+    let r = gmm_core::reduce_by(method, mixture.weights(), mixture.components(), &gmm_core::ReduceOptions::new(cap))?;
+    Ok(gmm_core::Mixture::normalised(r.weights, r.components)?)
+}

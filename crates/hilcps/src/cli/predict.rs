@@ -77,7 +77,7 @@ pub fn run_predict(a: PredictArgs) -> Result<()> {
         .predict()?
         .into_iter()
         .map(|s| {
-            let mixture = if s.mixture.len() > cap { reduce_as(s.mixture, scn.reduction, cap)? } else { s.mixture };
+            let mixture = if s.mixture.len() > cap { super::reduce_as(s.mixture, scn.reduction, cap)? } else { s.mixture };
             Ok(json!({"k": s.k, "t": s.t, "mixture": mixture.to_json_value(), "collision_probability": s.collision_probability}))
         })
         .collect::<Result<_>>()?;
@@ -104,14 +104,4 @@ pub struct ScenarioArgs {
 pub fn run_scenario(a: ScenarioArgs) -> Result<()> {
     let text = hilcps_dynamics::Scenario::paper_default().to_json_string() + "\n";
     emit(a.output.as_deref(), &text)
-}
-
-/// `mixture` reduced to `cap` by the scenario's method (Runnalls' through
-/// [`gmm_core::Mixture::reduce`], the others rescaled to a probability mixture).
-fn reduce_as(mixture: gmm_core::Mixture, method: gmm_core::Method, cap: usize) -> Result<gmm_core::Mixture> {
-    if method == gmm_core::Method::Runnalls {
-        return Ok(mixture.reduce(cap)?);
-    }
-    let r = gmm_core::reduce_by(method, mixture.weights(), mixture.components(), &gmm_core::ReduceOptions::new(cap))?;
-    Ok(gmm_core::Mixture::normalised(r.weights, r.components)?)
 }

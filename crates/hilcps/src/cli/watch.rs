@@ -71,7 +71,7 @@ pub fn run(a: Args) -> Result<()> {
         Some(p) => Box::new(std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?),
         None => Box::new(std::io::stdout().lock()),
     };
-    let (n, cap) = (sys.state_dim(), scn.max_components);
+    let (n, cap) = (sys.state_dim(), (scn.max_components, scn.reduction));
     let stdin = std::io::stdin();
     let mut input = stdin.lock();
     let mut buf = Vec::new();
@@ -93,7 +93,7 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 /// One input line's reply.
-fn answer(online: &mut OnlinePredictor, raw: &[u8], n: usize, cap: usize) -> Result<Value> {
+fn answer(online: &mut OnlinePredictor, raw: &[u8], n: usize, cap: (usize, gmm_core::Method)) -> Result<Value> {
     let text = std::str::from_utf8(raw).context("the line is not UTF-8")?;
     let v: Value = serde_json::from_str(text.trim()).context("not a JSON object")?;
     let obj = v.as_object().context("not a JSON object")?;
@@ -120,13 +120,14 @@ fn answer(online: &mut OnlinePredictor, raw: &[u8], n: usize, cap: usize) -> Res
     reply(assessment, cap, latency.as_secs_f64() * 1e6)
 }
 
-fn reply(a: &Assessment, cap: usize, latency_us: f64) -> Result<Value> {
+/// `cap`: the component cap of the written mixtures and the method that reduces to it.
+fn reply(a: &Assessment, cap: (usize, gmm_core::Method), latency_us: f64) -> Result<Value> {
     let ahead = a
         .ahead
         .iter()
         .map(|h| {
             let m = h.mixture()?;
-            let m = if m.len() > cap { m.reduce(cap)? } else { m };
+            let m = if m.len() > cap.0 { super::reduce_as(m, cap.1, cap.0)? } else { m };
             Ok(json!({"t": h.t, "mixture": m.to_json_value(), "collision_probability": h.collision_probability}))
         })
         .collect::<Result<Vec<_>>>()?;
