@@ -53,6 +53,16 @@ fn names_round_trip_and_unknown_names_are_errors() {
     );
 }
 
+#[cfg(feature = "serde")]
+#[test]
+fn the_serde_names_are_the_names() {
+    for m in Method::ALL {
+        let v = serde_json::to_value(m).unwrap();
+        assert_eq!(v, serde_json::json!(m.name()));
+        assert_eq!(serde_json::from_value::<Method>(v).unwrap(), m);
+    }
+}
+
 #[test]
 fn west_merges_the_lightest_with_its_nearest_under_its_own_covariance() {
     // The lightest (w 0.05 at 1.0, variance 0.01) is nearer 2.0 than 0.0 in distance
@@ -273,6 +283,9 @@ fn brute_force_refuses_too_many_components() {
     let e = reduce_by(Method::BruteForce, &w, &g, &ReduceOptions::new(3)).unwrap_err();
     assert_eq!(e, GmmError::TooManyComponents { method: "brute-force", found: 13, max: 12 });
     assert_eq!(e.to_string(), "the brute-force reduction takes at most 12 components, not 13");
+    // Nothing to reduce is no enumeration: the components come back as they are.
+    let r = reduce_by(Method::BruteForce, &w, &g, &ReduceOptions::new(13)).unwrap();
+    assert_eq!((r.components, r.merges.len()), (g, 0));
 }
 
 #[test]

@@ -22,15 +22,15 @@ pub const BRUTE_FORCE_MAX: usize = 12;
 
 pub(super) fn reduce(mut work: Work, options: &ReduceOptions) -> Result<Reduction> {
     let (n, k) = (work.len(), options.max_components);
+    if n <= k {
+        return Ok(work.finish());
+    }
     if n > BRUTE_FORCE_MAX {
         return Err(GmmError::TooManyComponents { method: "brute-force", found: n, max: BRUTE_FORCE_MAX });
     }
     let weights = work.w.clone();
     let components: Vec<Gaussian> =
         (0..n).map(|i| Gaussian::from_valid(work.mean(i).to_vec(), work.cov(i).to_vec())).collect();
-    if n <= k {
-        return Ok(work.finish());
-    }
     let subsets = Subsets::new(&mut work)?;
     let mut search =
         Search { subsets: &subsets, work: &mut work, k, blocks: Vec::new(), best: (f64::INFINITY, Vec::new()) };

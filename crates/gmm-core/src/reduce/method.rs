@@ -39,6 +39,7 @@ pub enum Method {
     BruteForce,
     /// Vo and Ma (2006): the GM-PHD filter's pruning and merging, then the cap, with the
     /// default thresholds of [`GmPhdOptions`](crate::GmPhdOptions) (see [`gm_phd_reduce`](crate::gm_phd_reduce)).
+    #[cfg_attr(feature = "serde", serde(rename = "gmphd"))]
     GmPhd,
 }
 
