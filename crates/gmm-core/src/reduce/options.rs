@@ -55,7 +55,8 @@ pub struct Merge {
 /// The result of a reduction.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reduction {
-    /// Weights of the survivors (same total as the input).
+    /// Weights of the survivors (same total as the input, but for
+    /// [`gm_phd_reduce`](crate::gm_phd_reduce), which drops the pruned and capped mass).
     pub weights: Vec<f64>,
     /// The survivors, in ascending label order.
     pub components: Vec<Gaussian>,
@@ -67,7 +68,9 @@ pub struct Reduction {
 
 impl Reduction {
     /// The survivors as a mixture (weights are kept as they are: an input mixture's
-    /// weights summed to 1 and merging preserves the total).
+    /// weights summed to 1 and merging preserves the total). Not for a
+    /// [`gm_phd_reduce`](crate::gm_phd_reduce) result, whose total may be less: rescale
+    /// it with [`Mixture::normalised`].
     pub fn into_mixture(self) -> Mixture {
         Mixture::from_valid(self.weights, self.components)
     }
