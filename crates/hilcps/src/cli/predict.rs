@@ -77,7 +77,7 @@ pub fn run_predict(a: PredictArgs) -> Result<()> {
         .predict()?
         .into_iter()
         .map(|s| {
-            let mixture = if s.mixture.len() > cap { s.mixture.reduce(cap)? } else { s.mixture };
+            let mixture = if s.mixture.len() > cap { super::reduce_as(s.mixture, scn.reduction, cap)? } else { s.mixture };
             Ok(json!({"k": s.k, "t": s.t, "mixture": mixture.to_json_value(), "collision_probability": s.collision_probability}))
         })
         .collect::<Result<_>>()?;
