@@ -224,17 +224,24 @@ impl ValidProcessParams {
             let mut ahead = vec![0.0; specs.len()];
             let fit = fit_factors(&res, &train, &knots, r, p.em_iterations, &starts[f])?;
             let remainders = RemainderFit::new(&res, &train, &knots, &fit, step);
+            // The priors do not depend on the remainder: built once, in the order the
+            // specs of each remainder list them (one empty prior without factors).
+            let priors: Vec<Vec<PriorComponent>> = if r == 0 {
+                vec![Vec::new()]
+            } else {
+                p.priors
+                    .iter()
+                    .map(|&prior| prior_components(&fit, prior, p.prior_components))
+                    .collect::<Result<_, _>>()?
+            };
             for &kind in &kinds {
                 let picked: Vec<usize> =
                     (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].remainder == kind).collect();
                 if picked.is_empty() {
                     continue;
                 }
+                debug_assert_eq!(picked.len(), priors.len());
                 let rem = remainders.remainder(kind);
-                let priors: Vec<Vec<PriorComponent>> = picked
-                    .iter()
-                    .map(|&s| prior_components(&fit, specs[s].prior, p.prior_components))
-                    .collect::<Result<_, _>>()?;
                 for &j in &test {
                     let integral = integral_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
                     let look = lookahead_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
