@@ -16,7 +16,7 @@ pub fn run(names: &[String]) -> Result<(), String> {
         args.push(&filter);
     }
     crate::cargo(&args)?;
-    let criterion = root.join("target/criterion");
+    let criterion = crate::target_dir().join("criterion");
     let mut fresh = Vec::new();
     for entry in
         std::fs::read_dir(&criterion).map_err(|e| format!("no criterion output in {}: {e}", criterion.display()))?
@@ -25,7 +25,7 @@ pub fn run(names: &[String]) -> Result<(), String> {
         let est = dir.join("new/estimates.json");
         let modified = std::fs::metadata(&est).and_then(|m| m.modified());
         if modified.is_ok_and(|t| t >= start) {
-            fresh.push(read_result(&root, &dir)?);
+            fresh.push(read_result(&dir)?);
         }
     }
     if fresh.is_empty() {
@@ -33,7 +33,7 @@ pub fn run(names: &[String]) -> Result<(), String> {
     }
     fresh.sort_by(|a, b| a["name"].as_str().cmp(&b["name"].as_str()));
     print_table(&fresh, &load_peers(&root));
-    merge_results(&root.join("target/bench/results.json"), fresh)
+    merge_results(&crate::target_dir().join("bench/results.json"), fresh)
 }
 
 fn read_json(path: &Path) -> Result<Value, String> {
@@ -42,12 +42,12 @@ fn read_json(path: &Path) -> Result<Value, String> {
 }
 
 /// One benchmark's entry from criterion's files and the suite's thread record.
-fn read_result(root: &Path, dir: &Path) -> Result<Value, String> {
+fn read_result(dir: &Path) -> Result<Value, String> {
     let name = dir.file_name().and_then(|n| n.to_str()).ok_or("bad benchmark directory")?.to_string();
     let est = read_json(&dir.join("new/estimates.json"))?;
     let median = est["median"]["point_estimate"].as_f64().ok_or("estimates.json has no median")?;
     let samples = read_json(&dir.join("new/sample.json"))?["iters"].as_array().map_or(0, Vec::len);
-    let threads = std::fs::read_to_string(root.join("target/bench/threads").join(&name))
+    let threads = std::fs::read_to_string(crate::target_dir().join("bench/threads").join(&name))
         .ok()
         .and_then(|t| t.trim().parse::<u64>().ok())
         .unwrap_or(1);

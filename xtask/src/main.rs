@@ -68,3 +68,12 @@ pub fn cargo(args: &[&str]) -> Result<(), String> {
 pub fn workspace_root() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace root").to_path_buf()
 }
+
+/// Cargo's target directory: `CARGO_TARGET_DIR` when set (relative to the workspace
+/// root), else the workspace's `target`.
+pub fn target_dir() -> std::path::PathBuf {
+    match std::env::var_os("CARGO_TARGET_DIR") {
+        Some(dir) => workspace_root().join(dir),
+        None => workspace_root().join("target"),
+    }
+}

@@ -11,7 +11,7 @@ use std::process::Command;
 
 /// The virtual environment, under the workspace's target directory.
 pub fn venv() -> PathBuf {
-    workspace_root().join("target").join("pyenv")
+    crate::target_dir().join("pyenv")
 }
 
 /// The environment's interpreter.
@@ -111,5 +111,5 @@ pub fn test() -> Result<(), String> {
     install()?;
     crate::cargo(&["build", "--quiet", "-p", "hilcps", "--bin", "hilcps"])?;
     let exe = if cfg!(windows) { "hilcps.exe" } else { "hilcps" };
-    pytest(&workspace_root().join("target").join("debug").join(exe))
+    pytest(&crate::target_dir().join("debug").join(exe))
 }

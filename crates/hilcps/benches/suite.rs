@@ -10,7 +10,9 @@ use gmm_core::{Mixture, ReduceOptions, Reducer};
 /// Single-thread benchmarks run on the calling thread, which `main` makes the only
 /// thread of rayon's global pool; others get a pool of their own.
 fn pool(name: &str, threads: usize) -> Option<rayon::ThreadPool> {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/bench/threads");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let target = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), |d| root.join(d));
+    let dir = target.join("bench/threads");
     // The record is informational: a failure to write it must not stop the benchmark.
     let _ = std::fs::create_dir_all(&dir).and_then(|()| std::fs::write(dir.join(name), threads.to_string()));
     (threads > 1).then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("a rayon pool"))
