@@ -198,3 +198,48 @@ fn trials_it_cannot_use_are_named_with_their_line() {
         assert!(!model.exists(), "{name}: a model was written");
     }
 }
+
+/// `--process-*` narrow the candidates (every one scored is of the kinds asked), and
+/// settings no candidate survives, or that name nothing, are errors naming the option.
+#[test]
+fn the_process_options_narrow_the_candidates() {
+    let dir = scratch("narrow");
+    let data = dir.join("demos.csv");
+    std::fs::write(&data, demonstrations(8)).unwrap();
+    let model = dir.join("model.json");
+    let o = fit(
+        &data,
+        &model,
+        &[
+            "--trial-column",
+            "demo",
+            "--process-factors",
+            "1",
+            "--process-priors",
+            "clusters:2",
+            "--process-remainders",
+            "increments",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    let names: Vec<&str> = v["input_process"]["selection"]["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["independent", "factors 1, prior clusters(2), remainder increments"]);
+    for (extra, needle) in [
+        (["--process-factors", "500"], "no candidate factor count is below"),
+        (["--process-priors", "kde:2"], "prior bandwidth 2 is not a number in [0, 1]"),
+        (["--process-priors", "uniform"], "--process-priors: \"uniform\" is not gaussian, kde:H or clusters:K"),
+        (["--process-remainders", "pink"], "--process-remainders: \"pink\" is not white, ar1 or increments"),
+    ] {
+        let out = dir.join("bad.json");
+        let o = fit(&data, &out, &[&["--trial-column", "demo"][..], &extra[..]].concat());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(needle), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?}: a model was written");
+    }
+}

@@ -199,6 +199,13 @@ impl ValidProcessParams {
         // that cannot be told apart.
         let smallest_train = n - n.div_ceil(folds);
         let ranks: Vec<usize> = p.factors.iter().copied().filter(|&r| r < smallest_train).collect();
+        if ranks.is_empty() {
+            return Err(GmrError::InvalidParams(format!(
+                "no candidate factor count is below {smallest_train}, the trials in the smallest training fold \
+                 ({:?} asked)",
+                p.factors
+            )));
+        }
         let mut specs = Vec::new();
         let mut kinds = p.remainders.clone();
         kinds.dedup();
