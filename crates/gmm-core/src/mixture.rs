@@ -283,6 +283,24 @@ impl Mixture {
     pub fn reduce_with(&self, options: &ReduceOptions) -> Result<Reduction> {
         reduce(&self.weights, &self.components, options)
     }
+
+    /// The reduction by any merging `method` ([`reduce_by`](crate::reduce_by)) as a
+    /// probability mixture: Runnalls' is [`Mixture::reduce_with`]'s bit for bit, and
+    /// COWA's re-chosen weights (the same total up to rounding) are renormalised.
+    /// GM-PHD's pruning loses mass, so it is [`gm_phd_reduce`](crate::gm_phd_reduce)'s
+    /// alone (an error here).
+    pub fn reduce_by(&self, method: crate::Method, options: &ReduceOptions) -> Result<Mixture> {
+        match method {
+            crate::Method::Runnalls => Ok(self.reduce_with(options)?.into_mixture()),
+            crate::Method::GmPhd => Err(GmmError::InvalidArgument(
+                "method: gmphd prunes mass and keeps an intensity; use gm_phd_reduce".into(),
+            )),
+            _ => {
+                let r = crate::reduce_by(method, &self.weights, &self.components, options)?;
+                Mixture::normalised(r.weights, r.components)
+            }
+        }
+    }
 }
 
 /// Checks a set of weighted components: non-empty, one dimension, weights `>= 0` and finite.

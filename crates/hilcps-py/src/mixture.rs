@@ -263,18 +263,22 @@ impl PyMixture {
 
     /// reduce(max_components, threshold=None) -> Mixture
     ///
-    /// Runnalls' greedy KL-bound reduction to at most max_components (gmm-core's
-    /// Reducer): the weight, mean and covariance are preserved exactly. With threshold,
-    /// merging also stops as soon as the cheapest merge would cost more than it (the
-    /// result may then keep more components).
-    #[pyo3(signature = (max_components, threshold = None))]
-    fn reduce(&self, py: Python<'_>, max_components: i64, threshold: Option<f64>) -> PyResult<PyMixture> {
+    /// Reduction to at most max_components, by default Runnalls' greedy KL-bound merge
+    /// (gmm-core's Reducer): the weight, mean and covariance are preserved exactly. With
+    /// threshold, merging also stops as soon as the cheapest merge would cost more than
+    /// it (the result may then keep more components). method names another merging
+    /// reducer: west, salmond, williams, min-ise, cowa (re-weights: the mean and
+    /// covariance change), gmrc or brute-force (at most 12 components), as
+    /// `hilcps reduce --method`.
+    #[pyo3(signature = (max_components, threshold = None, method = "runnalls"))]
+    fn reduce(&self, py: Python<'_>, max_components: i64, threshold: Option<f64>, method: &str) -> PyResult<PyMixture> {
         let mut options = ReduceOptions::new(count(max_components, 1, "max_components")?);
         if let Some(t) = threshold {
             options = options.with_threshold(t);
         }
-        let r = py.detach(|| self.inner.reduce_with(&options)).map_err(value_error)?;
-        Ok(PyMixture { inner: r.into_mixture() })
+        let method: gmm_core::Method = method.parse().map_err(value_error)?;
+        let inner = py.detach(|| self.inner.reduce_by(method, &options)).map_err(value_error)?;
+        Ok(PyMixture { inner })
     }
 
     /// box_probability(lower, upper, dims=None, return_error=False) -> float

@@ -108,6 +108,29 @@ def test_reduce_preserves_moments_and_matches_the_cli(cli, tmp_path):
     assert m.reduce(1).n_components == 1
 
 
+@pytest.mark.parametrize("method", ["west", "salmond", "gmrc", "williams"])
+def test_every_merging_method_matches_the_cli(cli, tmp_path, method):
+    m = mix48()
+    r = m.reduce(16, method=method)
+    assert r.n_components <= 16
+    np.testing.assert_allclose(r.mean(), m.mean(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.covariance(), m.covariance(), rtol=0, atol=1e-12)
+    out = tmp_path / f"{method}.json"
+    cli("reduce", "--input", fixture("bench", "mix48_6d.json"), "--max-components", 16, "--method", method,
+        "--output", out)
+    assert r.to_json() == out.read_text().strip()
+
+
+def test_bad_methods_raise():
+    m = mix48()
+    with pytest.raises(ValueError, match="unknown reduction method"):
+        m.reduce(16, method="nearest")
+    with pytest.raises(ValueError, match="gm_phd_reduce"):
+        m.reduce(16, method="gmphd")
+    with pytest.raises(ValueError, match="at most 12 components"):
+        m.reduce(4, method="brute-force")
+
+
 def test_reduce_matches_the_numpy_reference():
     # As gmm-core's runnalls_fixture test: weights to 1e-14, the rest to 1e-12 relative.
     ref = read_json("runnalls", "runnalls_reference.json")

@@ -1,7 +1,7 @@
 //! `hilcps reduce`: reduction of a mixture file (Runnalls' by default, or another method).
 
 use anyhow::{Result, bail};
-use gmm_core::{GmPhdOptions, Method, Mixture, ReduceOptions, gm_phd_reduce, reduce_by};
+use gmm_core::{GmPhdOptions, Method, Mixture, ReduceOptions, gm_phd_reduce};
 use hilcps::files::{read_mixture, write_mixture};
 use std::path::PathBuf;
 
@@ -87,12 +87,7 @@ fn by_method(a: &Args, mix: &Mixture) -> Result<Mixture> {
     if let Some(t) = a.threshold {
         options = options.with_threshold(t);
     }
-    if a.method == Method::Runnalls {
-        return Ok(mix.reduce_with(&options)?.into_mixture());
-    }
-    let r = reduce_by(a.method, mix.weights(), mix.components(), &options)?;
-    // COWA keeps the total weight up to rounding: the file holds a probability mixture.
-    Ok(Mixture::normalised(r.weights, r.components)?)
+    Ok(mix.reduce_by(a.method, &options)?)
 }
 
 fn gm_phd(a: &Args, mix: &Mixture) -> Result<Mixture> {
