@@ -7,6 +7,9 @@ use gmm_core::{
 };
 use proptest::prelude::*;
 
+mod common;
+use common::{components, moments};
+
 /// 1-D components from `(weight, mean, variance)`.
 fn comps1(spec: &[(f64, f64, f64)]) -> (Vec<f64>, Vec<Gaussian>) {
     let w = spec.iter().map(|s| s.0).collect();
@@ -325,37 +328,6 @@ fn gm_phd_prunes_merges_in_the_candidates_metric_and_caps_keeping_the_intensity(
     // Everything pruned: an empty intensity.
     let r = gm_phd_reduce(&w, &g, &GmPhdOptions { truncation: 10.0, ..opts }).unwrap();
     assert!(r.weights.is_empty());
-}
-
-/// A random SPD covariance `G G^T / d + eps I` from entries `g` (d x d).
-fn spd(g: &[f64], d: usize, eps: f64) -> Vec<f64> {
-    let mut c = vec![0.0; d * d];
-    for i in 0..d {
-        for j in 0..d {
-            c[i * d + j] = (0..d).map(|k| g[i * d + k] * g[j * d + k]).sum::<f64>() / d as f64;
-        }
-        c[i * d + i] += eps;
-    }
-    c
-}
-
-fn components(n: std::ops::Range<usize>, d: usize) -> impl Strategy<Value = (Vec<f64>, Vec<Gaussian>)> {
-    n.prop_flat_map(move |n| {
-        (
-            prop::collection::vec(0.05f64..2.0, n),
-            prop::collection::vec(prop::collection::vec(-3.0f64..3.0, d), n),
-            prop::collection::vec(prop::collection::vec(-1.5f64..1.5, d * d), n),
-        )
-    })
-    .prop_map(move |(w, means, gs)| {
-        let comps = means.into_iter().zip(gs).map(|(m, g)| Gaussian::new(m, spd(&g, d, 0.05)).unwrap()).collect();
-        (w, comps)
-    })
-}
-
-fn moments(w: &[f64], c: &[Gaussian]) -> (f64, Vec<f64>, Vec<f64>) {
-    let (t, g) = merge_set(w, c).unwrap();
-    (t, g.mean().to_vec(), g.covariance().to_vec())
 }
 
 fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
