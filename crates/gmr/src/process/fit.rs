@@ -228,6 +228,21 @@ impl PrincipalStart {
     }
 }
 
+/// The score tests' factor fit: one input, one factor, two knots at 0 and 1.
+#[cfg(test)]
+pub(crate) fn one_factor_fit() -> (Knots, FactorFit) {
+    let knots = Knots { times: vec![0.0, 1.0] };
+    let fit = FactorFit {
+        r: 1,
+        loadings: vec![0.5, 1.5],
+        variance: vec![0.4, 0.9],
+        post_mean: vec![],
+        post_cov: vec![],
+        post_inv_chol: vec![],
+    };
+    (knots, fit)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -13,7 +13,7 @@
 
 use super::fit::{FactorFit, Knots, ResidualTrial};
 use super::remainder::Remainder;
-use super::score::{Move, PriorComponent, normal_log_density, transitions};
+use super::score::{Move, PriorComponent, normal_log_density, transitions, trial_rows};
 use gmm_core::linalg::{
     cholesky, log_det_from_cholesky, log_sum_exp, solve_lower_in_place, solve_lower_transpose_in_place,
 };
@@ -228,16 +228,7 @@ pub(crate) fn lookahead_log_score(
     let Some(&last) = issues.last() else {
         return totals;
     };
-    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
-    let mut rows_lam = vec![0.0; len * m * r];
-    let mut rows_sd = vec![0.0; len * m];
-    for (k, &t) in trial.times.iter().enumerate() {
-        fit.at(knots, m, t, &mut lam, &mut psi);
-        rows_lam[k * m * r..(k + 1) * m * r].copy_from_slice(&lam);
-        for q in 0..m {
-            rows_sd[k * m + q] = psi[q].sqrt();
-        }
-    }
+    let (rows_lam, rows_sd) = trial_rows(trial, knots, fit, m);
     let moves = transitions(trial, remainder);
     let share = &remainder.share;
     let mut ar: Vec<ArState> =
@@ -416,15 +407,7 @@ mod tests {
     }
 
     fn lookahead_matches_dense(block: RemainderBlock) {
-        let knots = Knots { times: vec![0.0, 1.0] };
-        let fit = FactorFit {
-            r: 1,
-            loadings: vec![0.5, 1.5],
-            variance: vec![0.4, 0.9],
-            post_mean: vec![],
-            post_cov: vec![],
-            post_inv_chol: vec![],
-        };
+        let (knots, fit) = crate::process::fit::one_factor_fit();
         let times: Vec<f64> = (0..12).map(|k| 0.1 * k as f64 + if k % 3 == 0 { 0.03 } else { 0.0 }).collect();
         let n = times.len();
         let u: Vec<f64> = (0..n).map(|k| (0.7 * k as f64).sin()).collect();

@@ -105,6 +105,23 @@ pub(crate) fn normal_log_density(x: f64, var: f64) -> f64 {
     -0.5 * (x * x / var + LN_2PI + var.ln())
 }
 
+/// Every row's loadings `Lambda(t_k)` (`len x m x r`) and remainder standard
+/// deviations `sd(t_k)` (`len x m`) under a factor fit.
+pub(crate) fn trial_rows(trial: &ResidualTrial, knots: &Knots, fit: &FactorFit, m: usize) -> (Vec<f64>, Vec<f64>) {
+    let (r, len) = (fit.r, trial.times.len());
+    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
+    let mut rows_lam = vec![0.0; len * m * r];
+    let mut rows_sd = vec![0.0; len * m];
+    for (k, &t) in trial.times.iter().enumerate() {
+        fit.at(knots, m, t, &mut lam, &mut psi);
+        rows_lam[k * m * r..(k + 1) * m * r].copy_from_slice(&lam);
+        for (sd, v) in rows_sd[k * m..(k + 1) * m].iter_mut().zip(&psi) {
+            *sd = v.sqrt();
+        }
+    }
+    (rows_lam, rows_sd)
+}
+
 /// A remainder block's `F` and `Q` over one interval.
 pub(crate) type Move = ([f64; 4], [f64; 4]);
 
@@ -148,16 +165,7 @@ pub(crate) fn integral_log_score(
     step: f64,
 ) -> Vec<f64> {
     let (r, len) = (fit.r, trial.times.len());
-    let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
-    let mut rows_lam = vec![0.0; len * m * r];
-    let mut rows_sd = vec![0.0; len * m];
-    for (k, &t) in trial.times.iter().enumerate() {
-        fit.at(knots, m, t, &mut lam, &mut psi);
-        rows_lam[k * m * r..(k + 1) * m * r].copy_from_slice(&lam);
-        for q in 0..m {
-            rows_sd[k * m + q] = psi[q].sqrt();
-        }
-    }
+    let (rows_lam, rows_sd) = trial_rows(trial, knots, fit, m);
     let moves = transitions(trial, remainder);
     let mut totals = vec![0.0; priors.len()];
     let mut g = vec![0.0; r];
@@ -235,15 +243,7 @@ mod tests {
     }
 
     fn integral_score_matches_dense(block: RemainderBlock) {
-        let knots = Knots { times: vec![0.0, 1.0] };
-        let fit = FactorFit {
-            r: 1,
-            loadings: vec![0.5, 1.5],
-            variance: vec![0.4, 0.9],
-            post_mean: vec![],
-            post_cov: vec![],
-            post_inv_chol: vec![],
-        };
+        let (knots, fit) = crate::process::fit::one_factor_fit();
         let times = vec![0.0, 0.2, 0.3, 0.7, 1.0, 1.1, 1.3, 1.6];
         let n = times.len();
         let u: Vec<f64> = (0..n).map(|k| 0.3 * k as f64 - 0.5).collect();
