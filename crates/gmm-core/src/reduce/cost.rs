@@ -361,3 +361,123 @@ pub(super) fn merged_log_det_dyn(pair: PackedPair<'_>, delta: f64, m: &mut [f64]
     }
     if in_range { prod.ln() } else { log_sum }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::lanes::on_every_isa;
+    use super::*;
+
+    /// A deterministic spread of values in `[-1, 1)`.
+    fn spread(state: &mut u64) -> f64 {
+        *state ^= *state << 13;
+        *state ^= *state >> 7;
+        *state ^= *state << 17;
+        (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    /// `n` random components of dimension `r` (means, packed SPD covariances, weights),
+    /// at the kernel's strides.
+    fn components(n: usize, r: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (ms, cs) = strides(r);
+        let mut state = seed;
+        let (mut means, mut covs, mut weights) = (vec![0.0; n * ms], vec![0.0; n * cs], vec![0.0; n]);
+        for k in 0..n {
+            let g: Vec<f64> = (0..r * r).map(|_| spread(&mut state)).collect();
+            for x in 0..r {
+                means[k * ms + x] = 2.0 * spread(&mut state);
+                for y in 0..=x {
+                    let v: f64 =
+                        (0..r).map(|z| g[x * r + z] * g[y * r + z]).sum::<f64>() + if x == y { 0.1 } else { 0.0 };
+                    covs[k * cs + linalg::packed_index(x, y)] = v;
+                }
+            }
+            weights[k] = 0.5 + spread(&mut state).abs();
+        }
+        (means, covs, weights)
+    }
+
+    /// A row of costs and its merged `ln det`s, and the own `ln det`s, on one
+    /// instruction set.
+    struct Both<'a> {
+        src: &'a RowSource<'a>,
+        c: usize,
+        from: usize,
+        mode: Row,
+        n: usize,
+    }
+
+    impl LaneOp for Both<'_> {
+        type Output = (Vec<u64>, Vec<u64>);
+
+        #[inline(always)]
+        fn run<S: Isa>(self, simd: S) -> Self::Output {
+            let len = self.src.columns.stride;
+            let (mut out, mut lds) = (vec![0.0; len], vec![0.0; len]);
+            RowOp { src: self.src, c: self.c, from: self.from, mode: self.mode, out: &mut out, out_log_dets: &mut lds }
+                .run(simd);
+            let bits = |v: &[f64]| v[self.from..self.n].iter().map(|x| x.to_bits()).collect();
+            (bits(&out), if self.mode == Row::Costs { bits(&lds) } else { Vec::new() })
+        }
+    }
+
+    /// Every instruction set gives the same bits for a row (rows from the start and from
+    /// a later lane group), in every fixed cost-space size, and each cost is
+    /// [`cost_of`] of the row's merged `ln det`.
+    #[test]
+    fn rows_are_the_same_bits_on_every_instruction_set() {
+        for r in 1..=MAX_FIXED {
+            let n = 37;
+            let (means, covs, weights) = components(n, r, 0x5eed + r as u64);
+            let (ms, cs) = strides(r);
+            let pr = linalg::packed_len(r);
+            let mut columns = Columns::default();
+            columns.reset(n, r + pr);
+            for k in 0..n {
+                columns.put(k, weights[k], &means[k * ms..k * ms + r], &covs[k * cs..k * cs + pr]);
+            }
+            let own = {
+                let src = RowSource {
+                    r,
+                    delta: 1e-12,
+                    strides: (ms, cs),
+                    cmeans: &means,
+                    ccovs: &covs,
+                    log_dets: &[],
+                    columns: &columns,
+                };
+                let paths = on_every_isa(|| Both { src: &src, c: 0, from: 0, mode: Row::OwnLogDets, n });
+                assert!(paths.windows(2).all(|w| w[0] == w[1]), "own ln dets differ, r = {r}");
+                paths[0].0.iter().map(|&b| f64::from_bits(b)).collect::<Vec<_>>()
+            };
+            assert!(own.iter().all(|v| v.is_finite()));
+            columns.log_dets[..n].copy_from_slice(&own);
+            let src = RowSource {
+                r,
+                delta: 1e-12,
+                strides: (ms, cs),
+                cmeans: &means,
+                ccovs: &covs,
+                log_dets: &own,
+                columns: &columns,
+            };
+            for (c, from) in [(0, 0), (5, 0), (20, 16), (36, 32)] {
+                let paths = on_every_isa(|| Both { src: &src, c, from, mode: Row::Costs, n });
+                assert!(paths.windows(2).all(|w| w[0] == w[1]), "costs differ, r = {r}, row {c}");
+                // And each cost is the one-pair expression of the same kernel.
+                for (o, &bits) in paths[0].0.iter().enumerate() {
+                    let k = from + o;
+                    if k == c {
+                        continue;
+                    }
+                    let lk = f64::from_bits(paths[0].1[o]);
+                    let want = if c < k {
+                        cost_of(weights[c], weights[k], lk, own[c], own[k])
+                    } else {
+                        cost_of(weights[k], weights[c], lk, own[k], own[c])
+                    };
+                    assert_eq!(bits, want.to_bits(), "r = {r}, pair ({c}, {k})");
+                }
+            }
+        }
+    }
+}

@@ -78,6 +78,19 @@ impl<Op: LaneOp> pulp::NullaryFnOnce for OnV3<Op> {
     }
 }
 
+/// Runs `make()`'s operation on every instruction set this CPU has (AVX2 and FMA,
+/// plain scalar code), for tests that hold the paths to the same bits.
+#[cfg(test)]
+pub(super) fn on_every_isa<Op: LaneOp>(make: impl Fn() -> Op) -> Vec<Op::Output> {
+    let mut out = Vec::new();
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    if let Some(v3) = pulp::x86::V3::try_new() {
+        out.push(v3.vectorize(OnV3(v3, make())));
+    }
+    out.push(make().run(pulp::Scalar512b));
+    out
+}
+
 /// A padded storage block as a fixed-length array.
 #[inline(always)]
 pub(super) fn fixed<const N: usize>(s: &[f64]) -> &[f64; N] {
@@ -315,8 +328,7 @@ mod tests {
         let xs = inputs();
         let xs = &xs[..xs.len() / LANES * LANES];
         let want: Vec<u64> = xs.iter().map(|&x| ln_scalar(x).to_bits()).collect();
-        // The CPU's best instruction set (AVX2 and FMA here), and plain scalar code.
-        for got in [dispatch(LnAll(xs)), LnAll(xs).run(pulp::Scalar512b)] {
+        for got in on_every_isa(|| LnAll(xs)) {
             assert_eq!(got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want);
         }
     }
