@@ -432,16 +432,21 @@ impl Conditional {
 
     /// `ln P` for the box.
     fn log_mass(&self) -> f64 {
+        self.log_mass_and_panels().0
+    }
+
+    /// `ln P` and the number of quadrature panels it took.
+    fn log_mass_and_panels(&self) -> (f64, usize) {
         let (a, b) = self.bracket();
         let (xm, top) = self.mode(a, b);
         if !top.is_finite() {
-            return f64::NEG_INFINITY;
+            return (f64::NEG_INFINITY, 0);
         }
         let xa = self.truncate(xm, a, top);
         let xb = self.truncate(xm, b, top);
         let f = |x: f64| (self.log_f(x) - top).exp();
-        let total = adaptive_gk(&f, &[xa, xm, xb]);
-        top + total.ln()
+        let (total, panels) = adaptive_gk(&f, &[xa, xm, xb], quadrature_tolerance(top));
+        (top + total.ln(), panels)
     }
 }
 
@@ -495,15 +500,31 @@ fn gk15(f: &impl Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
 /// the error of the Kronrod value by orders of magnitude for smooth
 /// integrands, so the delivered accuracy is far better than this.
 const QUAD_RTOL: f64 = 1e-13;
+
+/// The integrand `exp(ln f(x) - top)` carries the rounding of `ln f(x)`, an absolute
+/// error of a few `|top| eps` in its exponent, so its relative noise is about that; far
+/// in the tail (`|top|` above about 30) [`QUAD_RTOL`] is below the noise and bisection
+/// would run to [`QUAD_MAX_PANELS`] (760 us for a box 600 standard deviations out). The
+/// result `top + ln(total)` is itself only known to a few `|top| eps` in absolute
+/// terms, so asking the quadrature for a relative error of `QUAD_NOISE |top| eps` costs
+/// nothing in the returned log mass (and in the linear mass, below `e^-28` there, a
+/// relative error of at most that).
+const QUAD_NOISE: f64 = 16.0;
+
+/// The quadrature's relative tolerance for a log integrand peaking at `top`.
+fn quadrature_tolerance(top: f64) -> f64 {
+    QUAD_RTOL.max(QUAD_NOISE * top.abs() * f64::EPSILON)
+}
 const QUAD_MAX_PANELS: usize = 400;
 
 /// Globally adaptive quadrature of a non-negative `f` over consecutive
 /// intervals `pts[0]..pts[1]..`: bisect the panel with the largest error
-/// until the summed error is below `QUAD_RTOL` of the summed estimate.
+/// until the summed error is below `rtol` of the summed estimate.
 ///
 /// The panels live on the stack (at most `QUAD_MAX_PANELS + 1` of them), so a
-/// prediction loop that lands on this path still allocates nothing.
-fn adaptive_gk(f: &impl Fn(f64) -> f64, pts: &[f64]) -> f64 {
+/// prediction loop that lands on this path still allocates nothing. Returns the
+/// integral and the number of panels it ended with.
+fn adaptive_gk(f: &impl Fn(f64) -> f64, pts: &[f64], rtol: f64) -> (f64, usize) {
     let mut panels = [(0.0, 0.0, 0.0, 0.0); QUAD_MAX_PANELS + 1];
     let mut len = 0;
     for w in pts.windows(2) {
@@ -517,11 +538,11 @@ fn adaptive_gk(f: &impl Fn(f64) -> f64, pts: &[f64]) -> f64 {
         let live = &panels[..len];
         let total: f64 = live.iter().map(|p| p.2).sum();
         let err: f64 = live.iter().map(|p| p.3).sum();
-        if err <= QUAD_RTOL * total.abs() || len >= QUAD_MAX_PANELS {
-            return total;
+        if err <= rtol * total.abs() || len >= QUAD_MAX_PANELS {
+            return (total, len);
         }
         let Some((worst, _)) = live.iter().enumerate().max_by(|x, y| x.1.3.total_cmp(&y.1.3)) else {
-            return total;
+            return (total, len);
         };
         // `Vec::swap_remove`'s order: the last panel takes the worst one's place.
         let (a, b, _, _) = panels[worst];
@@ -530,7 +551,7 @@ fn adaptive_gk(f: &impl Fn(f64) -> f64, pts: &[f64]) -> f64 {
         let m = 0.5 * (a + b);
         if !(m > a && m < b) {
             // Cannot split further in floating point: accept as is.
-            return total;
+            return (total, len + 1);
         }
         let (v1, e1) = gk15(f, a, m);
         let (v2, e2) = gk15(f, m, b);
@@ -647,6 +668,32 @@ mod tests {
         let lp = log_bvn_rect([30.0, 30.0], [31.0, 31.0], -0.9);
         assert!(lp.is_finite() && lp < -700.0 * 10.0, "{lp}");
         assert_eq!(bvn_rect([30.0, 30.0], [31.0, 31.0], -0.9), 0.0);
+    }
+
+    /// Far in the tail the quadrature stops at the integrand's rounding noise instead
+    /// of bisecting to its panel cap (which took 760 us a box), and stays exact: with
+    /// `rho = 1e-20` the box probability is the product of the two intervals' to far
+    /// below the returned log mass's own rounding.
+    #[test]
+    fn far_tail_boxes_take_few_panels_and_keep_their_accuracy() {
+        for scale in [5.0, 30.0, 600.0, 6e4] {
+            for (l, u) in [([1.2, 1.0], [2.2, 2.0]), ([1.0, -2.0], [3.0, -1.5]), ([-2.0, -1.1], [-1.0, -1.0])] {
+                let (lo, hi) = (l.map(|v: f64| v * scale), u.map(|v: f64| v * scale));
+                let want = log_norm_interval(lo[0], hi[0]) + log_norm_interval(lo[1], hi[1]);
+                let Rect::Robust(r) = classify(lo, hi, 1e-20) else { panic!("{lo:?} {hi:?}: not the robust path") };
+                let (got, panels) = r.log_mass_and_panels();
+                assert!(panels <= 24, "{lo:?} {hi:?}: {panels} panels");
+                let tol = 64.0 * want.abs() * f64::EPSILON + 1e-13;
+                assert!((got - want).abs() <= tol, "{lo:?} {hi:?}: {got} want {want}");
+                // Correlated, the same far boxes end early as well.
+                for rho in [-0.9, 0.5, 0.99] {
+                    if let Rect::Robust(r) = classify(lo, hi, rho) {
+                        let (lp, panels) = r.log_mass_and_panels();
+                        assert!(lp.is_finite() && lp < 0.0 && panels <= 40, "{lo:?} {hi:?} {rho}: {panels} panels");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
