@@ -205,8 +205,21 @@ pub fn bvn_rect(lower: [f64; 2], upper: [f64; 2], rho: f64) -> f64 {
         Rect::Exact(p) => p,
         Rect::Fast(p) => p,
         Rect::LogExact(lp) => lp.exp(),
+        // A box less likely than either of its intervals below `e^UNDERFLOW_LOG` has a
+        // mass whose `exp` is 0: the integral (about 15 us) is skipped, same result.
+        Rect::Robust(_) if interval_bound(lower, upper) < UNDERFLOW_LOG => 0.0,
         Rect::Robust(r) => r.log_mass().exp(),
     }
+}
+
+/// Below this log mass `exp` rounds to zero (it does from about -745.13), with room
+/// for the rounding of a computed log mass of that size (1e-10 relative at most).
+const UNDERFLOW_LOG: f64 = -750.0;
+
+/// `ln` of the smaller of the two intervals' probabilities: a bound on the box's log
+/// mass from above.
+fn interval_bound(lower: [f64; 2], upper: [f64; 2]) -> f64 {
+    log_norm_interval(lower[0], upper[0]).min(log_norm_interval(lower[1], upper[1]))
 }
 
 /// `ln P(l1 < X < u1, l2 < Y < u2)`: as [`bvn_rect`] but without underflow,
@@ -694,6 +707,23 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Boxes whose interval bound is below `e^-750` give `0.0` without the integral,
+    /// which is what the integral gives: checked on both sides of the threshold.
+    #[test]
+    fn boxes_beyond_underflow_are_zero_as_the_integral_says() {
+        let mut skipped = 0;
+        for shift in [35.0, 37.0, 38.5, 39.0, 40.0, 45.0, 600.0] {
+            for rho in [-0.99, -0.5, 0.3, 0.9, 0.999] {
+                let (lo, hi) = ([shift, shift - 2.0], [shift + 1.0, shift + 3.0]);
+                let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
+                let integral = r.log_mass().exp();
+                assert_eq!(bvn_rect(lo, hi, rho).to_bits(), integral.to_bits(), "{lo:?} {hi:?} {rho}");
+                skipped += usize::from(interval_bound(lo, hi) < UNDERFLOW_LOG);
+            }
+        }
+        assert!(skipped >= 10, "the shortcut was taken {skipped} times");
     }
 
     #[test]
