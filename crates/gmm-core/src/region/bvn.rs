@@ -391,7 +391,11 @@ impl Conditional {
     /// golden-section search.
     fn mode(&self, mut a: f64, mut b: f64) -> (f64, f64) {
         const G: f64 = 0.618_033_988_749_894_8;
-        let tol = 1e-10 * (b - a);
+        // The mode only sets the scale `top` (which cancels from `top + ln(total)`),
+        // a panel boundary and the truncation window, none of which needs it to more
+        // than 1e-5 of the bracket; 1e-10 took 48 evaluations instead of 24, a third of
+        // the integral's time.
+        let tol = 1e-5 * (b - a);
         let mut c = b - G * (b - a);
         let mut d = a + G * (b - a);
         let (mut fc, mut fd) = (self.log_f(c), self.log_f(d));
