@@ -17,6 +17,7 @@
 //! latent component is mapped once; the `L K` pairs are sums. Nothing is merged, so
 //! every step is exact: the components never multiply.
 
+use super::products::{congruence_sparse, mul, mul_sparse_left, mul_sparse_right, mul_t_sparse_right};
 use super::{Flat, FlatRef};
 use crate::error::PredictError;
 use crate::human::{HumanModel, Moments};
@@ -70,24 +71,6 @@ pub(super) struct Latent {
 
 fn flat(m: &Mixture) -> Flat {
     Flat { weights: m.weights().to_vec(), means: m.flat_means(), covs: m.flat_covariances() }
-}
-
-/// `out = a b` for `a` (`r x k`) and `b` (`k x c`).
-fn mul(a: &[f64], b: &[f64], r: usize, k: usize, c: usize, out: &mut [f64]) {
-    for i in 0..r {
-        for j in 0..c {
-            out[i * c + j] = (0..k).map(|x| a[i * k + x] * b[x * c + j]).sum();
-        }
-    }
-}
-
-/// `out = a b^T` for `a` (`r x k`) and `b` (`c x k`).
-fn mul_t(a: &[f64], b: &[f64], r: usize, k: usize, c: usize, out: &mut [f64]) {
-    for i in 0..r {
-        for j in 0..c {
-            out[i * c + j] = (0..k).map(|x| a[i * k + x] * b[j * k + x]).sum();
-        }
-    }
 }
 
 impl Latent {
@@ -202,14 +185,16 @@ impl Latent {
         self.moments.at(human, t)?;
         self.process.observation_into(t, &mut self.obs, &mut self.white);
         let (a, b) = (sys.a(), sys.b());
-        // B S (n x m) and G = B S C (n x p).
-        mul(b, &self.moments.chol, n, m, m, &mut self.bs);
+        // B S (n x m) and G = B S C (n x p). The products skip zero entries of the
+        // block-diagonal F, its powers and noise, the system's A and the Cholesky
+        // factor, with the dense products' bits (`products`).
+        mul_sparse_right(b, &self.moments.chol, n, m, m, &mut self.bs);
         mul(&self.bs, &self.obs, n, m, p, &mut self.g);
         // N_xx' = A N_xx A^T + A N_xh G^T + G N_xh^T A^T + G N_hh G^T + W W^T.
         let (s1, s2, s3) = (&mut self.s1, &mut self.s2, &mut self.s3);
-        congruence(a, n, n, &self.n_xx, s1, s2);
-        mul(a, &self.n_xh, n, n, p, s1); // A N_xh (n x p)
-        mul(&self.g, &self.n_hh, n, p, p, s3); // G N_hh (n x p)
+        congruence_sparse(a, n, n, &self.n_xx, s1, s2);
+        mul_sparse_left(a, &self.n_xh, n, n, p, s1); // A N_xh (n x p)
+        mul_sparse_right(&self.g, &self.n_hh, n, p, p, s3); // G N_hh (n x p)
         for i in 0..n {
             for j in 0..=i {
                 let cross: f64 =
@@ -226,20 +211,20 @@ impl Latent {
         for i in 0..n * p {
             s1[i] += s3[i];
         }
-        mul_t(s1, &self.f, n, p, p, &mut self.n_xh);
-        congruence(&self.f, p, p, &self.n_hh, s1, s2);
+        mul_t_sparse_right(s1, &self.f, n, p, p, &mut self.n_xh);
+        congruence_sparse(&self.f, p, p, &self.n_hh, s1, s2);
         for (v, (x, y)) in self.n_hh.iter_mut().zip(s2.iter().zip(&self.q)) {
             *v = x + y;
         }
         // Phi_xh' = A Phi_xh + G Phi_hh, Phi_xx' = A Phi_xx, Phi_hh' = F Phi_hh.
-        mul(a, &self.phi_xh, n, n, p, s1);
-        mul(&self.g, &self.phi_hh, n, p, p, s3);
+        mul_sparse_left(a, &self.phi_xh, n, n, p, s1);
+        mul_sparse_right(&self.g, &self.phi_hh, n, p, p, s3);
         for i in 0..n * p {
             self.phi_xh[i] = s1[i] + s3[i];
         }
-        mul(a, &self.phi_xx, n, n, n, s1);
+        mul_sparse_left(a, &self.phi_xx, n, n, n, s1);
         self.phi_xx.copy_from_slice(&s1[..n * n]);
-        mul(&self.f, &self.phi_hh, p, p, p, s1);
+        mul_sparse_left(&self.f, &self.phi_hh, p, p, p, s1);
         self.phi_hh.copy_from_slice(&s1[..p * p]);
         // c_x' = A c_x + B m.
         mat_vec(a, n, n, &self.c_x, s1);

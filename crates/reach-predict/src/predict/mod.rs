@@ -12,6 +12,7 @@
 
 mod independent;
 mod latent;
+mod products;
 
 use crate::error::PredictError;
 use crate::human::HumanModel;
