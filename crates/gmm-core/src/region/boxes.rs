@@ -155,6 +155,26 @@ fn contains_zero(lo: f64, hi: f64) -> bool {
     lo <= 0.0 && 0.0 <= hi
 }
 
+/// An upper bound on what [`box_probability_raw`] returns for a box over one or two
+/// dimensions: the smaller of its intervals' probabilities (a box is no likelier than
+/// either of its sides), raised by `1e-9` relative and `1e-300` absolute to cover the
+/// rounding of both computations (each is accurate to far better than `1e-10`
+/// relative). About a hundredth of the cost of a small box probability, so a sum of
+/// many of them can skip the terms that cannot change it. `+inf` for boxes over more
+/// dimensions, whose quasi-Monte-Carlo estimate has no such bound.
+pub fn box_probability_bound_raw(mean: &[f64], cov: &[f64], d: usize, region: &BoxRegion) -> f64 {
+    let dims = region.dims();
+    if dims.len() > 2 {
+        return f64::INFINITY;
+    }
+    let side = |a: usize| {
+        let i = dims[a];
+        interval(region.lower[a] - mean[i], region.upper[a] - mean[i], cov[i * d + i])
+    };
+    let least = if dims.len() == 1 { side(0) } else { side(0).min(side(1)) };
+    least * (1.0 + 1e-9) + 1e-300
+}
+
 /// `P(lo <= X <= hi)` for `X ~ N(0, var)`, `var >= 0`.
 fn interval(lo: f64, hi: f64, var: f64) -> f64 {
     if var > 0.0 {
@@ -187,6 +207,34 @@ mod tests {
 
     fn g2(mean: [f64; 2], cov: [f64; 4]) -> Gaussian {
         Gaussian::new(mean.to_vec(), cov.to_vec()).unwrap()
+    }
+
+    /// The bound is above the box probability, near and far, correlated or not, and
+    /// infinite past two dimensions.
+    #[test]
+    fn the_bound_is_above_the_box_probability() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..2000 {
+            let (s1, s2, rho) = (0.01 + 3.0 * next(), 0.01 + 3.0 * next(), 1.98 * next() - 0.99);
+            let cov = [s1 * s1, rho * s1 * s2, rho * s1 * s2, s2 * s2];
+            let far = 40.0 * next();
+            let mean = [far * (next() - 0.5), far * (next() - 0.5)];
+            let lo = [4.0 * next() - 2.0, 4.0 * next() - 2.0];
+            let b = BoxRegion::new(vec![0, 1], lo.to_vec(), vec![lo[0] + 3.0 * next(), lo[1] + 0.5 * next() + 1e-3])
+                .unwrap();
+            let p = box_probability_raw(&mean, &cov, 2, &b).probability;
+            let bound = box_probability_bound_raw(&mean, &cov, 2, &b);
+            assert!(p <= bound, "{mean:?} {cov:?} {b:?}: {p} > {bound}");
+        }
+        let b3 = BoxRegion::new(vec![0, 1, 2], vec![0.0; 3], vec![1.0; 3]).unwrap();
+        let eye: Vec<f64> = (0..9).map(|e| if e % 4 == 0 { 1.0 } else { 0.0 }).collect();
+        assert_eq!(box_probability_bound_raw(&[0.0; 3], &eye, 3, &b3), f64::INFINITY);
     }
 
     #[test]

@@ -124,7 +124,7 @@ mod bvn;
 mod mvn;
 mod normal;
 
-pub use boxes::box_probability_raw;
+pub use boxes::{box_probability_bound_raw, box_probability_raw};
 pub use bvn::{bvn_rect, bvn_upper, log_bvn_rect};
 pub use mvn::mvn_rect_qmc;
 pub use normal::{
