@@ -148,83 +148,136 @@ pub(crate) fn stationary_times_c(block: &super::remainder::RemainderBlock) -> [f
 }
 
 /// The sum, over each input `d` and each functional `w` of [`functionals`], of
-/// `ln p(sum_k w_k u_kd)` under a latent process, for each of several factor priors.
+/// `ln p(sum_k w_k u_kd)` under a latent process, for each of several remainders (the
+/// outer index) and factor priors (the inner one).
 ///
 /// `u_kd = m_kd + sum_q S_k[d][q] eps_kq` and `eps_kq = Lambda_k[q] f + sd_kq e_kq`
 /// with `e` the unit correlated-plus-white remainder, so the functional is
 /// `base + g^T f + R` with `R` Gaussian: its variance is summed per residual input
 /// with the remainder's covariance in one pass over the rows. Each prior component then
-/// gives a Gaussian; the score is the log of their mixture.
+/// gives a Gaussian; the score is the log of their mixture. Only `R`'s variance depends
+/// on the remainder: `g`, the white part and each prior component's projection are
+/// computed once for all remainders.
 pub(crate) fn integral_log_score(
     trial: &ResidualTrial,
     knots: &Knots,
     fit: &FactorFit,
-    remainder: &Remainder,
+    remainders: &[Remainder],
     priors: &[Vec<PriorComponent>],
     m: usize,
     step: f64,
-) -> Vec<f64> {
-    let (r, len) = (fit.r, trial.times.len());
-    let (rows_lam, rows_sd) = trial_rows(trial, knots, fit, m);
-    let moves = transitions(trial, remainder);
-    let mut totals = vec![0.0; priors.len()];
-    let mut g = vec![0.0; r];
-    let mut beta = vec![0.0; len];
+) -> Vec<Vec<f64>> {
+    let rows = trial_rows(trial, knots, fit, m);
+    let moves: Vec<Vec<Vec<Move>>> = remainders.iter().map(|rem| transitions(trial, rem)).collect();
+    let mut totals = vec![vec![0.0; priors.len()]; remainders.len()];
+    let mut sums = FunctionalSums::new(fit.r, trial.times.len(), remainders.len());
+    let log_weights: Vec<Vec<f64>> = priors.iter().map(|p| p.iter().map(|c| c.weight.ln()).collect()).collect();
+    let mut projected: Vec<Vec<(f64, f64)>> = priors.iter().map(|p| Vec::with_capacity(p.len())).collect();
     let mut terms = Vec::new();
     for w in functionals(trial, step) {
         for d in 0..m {
-            let (mut base, mut obs) = (0.0, 0.0);
-            g.fill(0.0);
-            let mut rem_var = 0.0;
-            for k in 0..len {
-                base += w[k] * trial.mean[k * m + d];
-                obs += w[k] * trial.u[k * m + d];
+            let x = sums.compute(trial, &rows, remainders, &moves, &w, d, m);
+            for (out, prior) in projected.iter_mut().zip(priors) {
+                out.clear();
+                out.extend(prior.iter().map(|c| sums.project(c)));
             }
-            for q in 0..=d {
-                let share = remainder.share[q];
-                let mut white = 0.0;
-                for k in 0..len {
-                    let b = w[k] * trial.chol[k * m * m + d * m + q];
-                    for a in 0..r {
-                        g[a] += b * rows_lam[(k * m + q) * r + a];
+            for (kind_totals, &rem_var) in totals.iter_mut().zip(&sums.rem_var) {
+                for ((total, proj), logw) in kind_totals.iter_mut().zip(&projected).zip(&log_weights) {
+                    if fit.r == 0 || proj.is_empty() {
+                        *total += normal_log_density(x, rem_var);
+                        continue;
                     }
-                    beta[k] = b * rows_sd[k * m + q];
-                    white += beta[k] * beta[k];
+                    terms.clear();
+                    terms.extend(
+                        proj.iter()
+                            .zip(logw)
+                            .map(|(&(mean, spread), lw)| lw + normal_log_density(x - mean, spread + rem_var)),
+                    );
+                    *total += log_sum_exp(&terms);
                 }
-                // Var(sum beta_k y_k) for the unit remainder y = c^T h: sum beta_k^2 + 2
-                // sum beta_k c^T D_k, D_k = cov(h_k, sum_{j<k} beta_j y_j) = F (D_(k-1) +
-                // beta_(k-1) P c).
-                let mut ar = white;
-                if share > 0.0 {
-                    let block = remainder.blocks[q];
-                    let (c, pc) = (block.observation(), stationary_times_c(&block));
-                    let mut dd = [0.0; 2];
-                    for k in 1..len {
-                        let f = &moves[q][k - 1].0;
-                        let x = [dd[0] + beta[k - 1] * pc[0], dd[1] + beta[k - 1] * pc[1]];
-                        dd = [f[0] * x[0] + f[1] * x[1], f[2] * x[0] + f[3] * x[1]];
-                        ar += 2.0 * beta[k] * (c[0] * dd[0] + c[1] * dd[1]);
-                    }
-                }
-                rem_var += (1.0 - share) * white + share * ar;
-            }
-            let x = obs - base;
-            for (total, prior) in totals.iter_mut().zip(priors) {
-                if r == 0 || prior.is_empty() {
-                    *total += normal_log_density(x, rem_var);
-                    continue;
-                }
-                terms.clear();
-                terms.extend(prior.iter().map(|c| {
-                    let mean: f64 = (0..r).map(|a| g[a] * c.mean[a]).sum();
-                    let spread: f64 = (0..r).map(|a| g[a] * (0..r).map(|b| c.cov[a * r + b] * g[b]).sum::<f64>()).sum();
-                    c.weight.ln() + normal_log_density(x - mean, spread + rem_var)
-                }));
-                *total += log_sum_exp(&terms);
             }
         }
     }
     totals
+}
+
+/// One functional's sums for one input in [`integral_log_score`]: the factors'
+/// coefficients `g` and, per remainder, the variance of `R`.
+struct FunctionalSums {
+    g: Vec<f64>,
+    beta: Vec<f64>,
+    rem_var: Vec<f64>,
+}
+
+impl FunctionalSums {
+    fn new(r: usize, len: usize, kinds: usize) -> Self {
+        FunctionalSums { g: vec![0.0; r], beta: vec![0.0; len], rem_var: vec![0.0; kinds] }
+    }
+
+    /// Fills `g` and `rem_var` for functional `w` of input `d`; returns `obs - base`.
+    #[allow(clippy::too_many_arguments)]
+    fn compute(
+        &mut self,
+        trial: &ResidualTrial,
+        (rows_lam, rows_sd): &(Vec<f64>, Vec<f64>),
+        remainders: &[Remainder],
+        moves: &[Vec<Vec<Move>>],
+        w: &[f64],
+        d: usize,
+        m: usize,
+    ) -> f64 {
+        let (r, len) = (self.g.len(), trial.times.len());
+        let (mut base, mut obs) = (0.0, 0.0);
+        for k in 0..len {
+            base += w[k] * trial.mean[k * m + d];
+            obs += w[k] * trial.u[k * m + d];
+        }
+        self.g.fill(0.0);
+        self.rem_var.fill(0.0);
+        let (g, beta) = (&mut self.g, &mut self.beta);
+        for q in 0..=d {
+            let mut white = 0.0;
+            for k in 0..len {
+                let b = w[k] * trial.chol[k * m * m + d * m + q];
+                for a in 0..r {
+                    g[a] += b * rows_lam[(k * m + q) * r + a];
+                }
+                beta[k] = b * rows_sd[k * m + q];
+                white += beta[k] * beta[k];
+            }
+            for ((rem_var, remainder), moves) in self.rem_var.iter_mut().zip(remainders).zip(moves) {
+                let share = remainder.share[q];
+                let ar =
+                    if share > 0.0 { correlated_variance(beta, white, &remainder.blocks[q], &moves[q]) } else { white };
+                *rem_var += (1.0 - share) * white + share * ar;
+            }
+        }
+        obs - base
+    }
+
+    /// A prior component's mean and variance of `g^T f`.
+    fn project(&self, c: &PriorComponent) -> (f64, f64) {
+        let (g, r) = (&self.g, self.g.len());
+        let mean: f64 = (0..r).map(|a| g[a] * c.mean[a]).sum();
+        let spread: f64 = (0..r).map(|a| g[a] * (0..r).map(|b| c.cov[a * r + b] * g[b]).sum::<f64>()).sum();
+        (mean, spread)
+    }
+}
+
+/// `Var(sum beta_k y_k)` for the unit remainder `y = c^T h` of `block`: `sum beta_k^2`
+/// (`white`) `+ 2 sum beta_k c^T D_k`, `D_k = cov(h_k, sum_{j<k} beta_j y_j) = F
+/// (D_(k-1) + beta_(k-1) P c)`.
+fn correlated_variance(beta: &[f64], white: f64, block: &super::remainder::RemainderBlock, moves: &[Move]) -> f64 {
+    let (c, pc) = (block.observation(), stationary_times_c(block));
+    let mut dd = [0.0; 2];
+    let mut ar = white;
+    for k in 1..beta.len() {
+        let f = &moves[k - 1].0;
+        let x = [dd[0] + beta[k - 1] * pc[0], dd[1] + beta[k - 1] * pc[1]];
+        dd = [f[0] * x[0] + f[1] * x[1], f[2] * x[0] + f[3] * x[1]];
+        ar += 2.0 * beta[k] * (c[0] * dd[0] + c[1] * dd[1]);
+    }
+    ar
 }
 
 #[cfg(test)]
@@ -233,33 +286,54 @@ mod tests {
     use crate::process::remainder::RemainderBlock;
 
     /// The integral score against the dense Gaussian of one functional: one input, one
-    /// factor, an AR(1) or increments remainder (its closed-form correlation); the
-    /// functional's mean and variance written out.
+    /// factor, a white, AR(1) or increments remainder (its closed-form correlation),
+    /// all scored in one call; the functional's mean and variance written out.
     #[test]
     fn the_integral_score_equals_the_dense_functionals() {
-        for block in [RemainderBlock { rate: 2.0, slow: 0.0 }, RemainderBlock { rate: 6.0, slow: 0.8 }] {
-            integral_score_matches_dense(block);
+        let remainders = [
+            (0.0, RemainderBlock { rate: 1.0, slow: 0.0 }),
+            (0.7, RemainderBlock { rate: 2.0, slow: 0.0 }),
+            (0.7, RemainderBlock { rate: 6.0, slow: 0.8 }),
+            (0.4, RemainderBlock { rate: 6.0, slow: 0.8 }),
+        ];
+        let got = integral_scores(&remainders);
+        for (&(share, block), got) in remainders.iter().zip(&got) {
+            let want = dense_integral_score(share, block);
+            assert!((got - want).abs() < 1e-10 * want.abs().max(1.0), "{got} vs {want}");
+        }
+        // Each remainder's score is its own, whatever is scored beside it.
+        for (i, rem) in remainders.iter().enumerate() {
+            assert_eq!(integral_scores(std::slice::from_ref(rem))[0], got[i]);
         }
     }
 
-    fn integral_score_matches_dense(block: RemainderBlock) {
+    /// The test trial, its fit and the one-component prior of the integral test.
+    fn integral_case() -> (ResidualTrial, Knots, FactorFit, Vec<PriorComponent>, f64) {
         let (knots, fit) = crate::process::fit::one_factor_fit();
         let times = vec![0.0, 0.2, 0.3, 0.7, 1.0, 1.1, 1.3, 1.6];
         let n = times.len();
         let u: Vec<f64> = (0..n).map(|k| 0.3 * k as f64 - 0.5).collect();
         let mean: Vec<f64> = (0..n).map(|k| 0.1 * k as f64).collect();
         let chol: Vec<f64> = (0..n).map(|k| 0.8 + 0.05 * k as f64).collect();
-        let trial = ResidualTrial {
-            times: times.clone(),
-            eps: vec![0.0; n],
-            u: u.clone(),
-            mean: mean.clone(),
-            chol: chol.clone(),
-        };
-        let rem = Remainder { share: vec![0.7], blocks: vec![block] };
+        let trial = ResidualTrial { times, eps: vec![0.0; n], u, mean, chol };
         let prior = vec![PriorComponent::new(1.0, vec![0.2], vec![1.5])];
-        let step = 0.3;
-        let got = integral_log_score(&trial, &knots, &fit, &rem, std::slice::from_ref(&prior), 1, step)[0];
+        (trial, knots, fit, prior, 0.3)
+    }
+
+    /// The integral scores of one-input remainders `(share, block)`, in one call.
+    fn integral_scores(remainders: &[(f64, RemainderBlock)]) -> Vec<f64> {
+        let (trial, knots, fit, prior, step) = integral_case();
+        let rems: Vec<Remainder> =
+            remainders.iter().map(|&(share, block)| Remainder { share: vec![share], blocks: vec![block] }).collect();
+        let got = integral_log_score(&trial, &knots, &fit, &rems, std::slice::from_ref(&prior), 1, step);
+        got.iter().map(|per_prior| per_prior[0]).collect()
+    }
+
+    /// The integral score of the dense Gaussian of each functional.
+    fn dense_integral_score(share: f64, block: RemainderBlock) -> f64 {
+        let (trial, knots, fit, _, step) = integral_case();
+        let (times, u, mean, chol) = (&trial.times, &trial.u, &trial.mean, &trial.chol);
+        let n = times.len();
         let (mut lam, mut psi) = (vec![0.0], vec![0.0]);
         let mut want = 0.0;
         for w in functionals(&trial, step) {
@@ -275,13 +349,14 @@ mod tests {
             let mut var = g * 1.5 * g;
             for i in 0..n {
                 for j in 0..n {
-                    let c = 0.7 * block.correlation((times[i] - times[j]).abs()) + if i == j { 0.3 } else { 0.0 };
+                    let white = if i == j { 1.0 - share } else { 0.0 };
+                    let c = share * block.correlation((times[i] - times[j]).abs()) + white;
                     var += beta[i] * c * beta[j];
                 }
             }
             want += normal_log_density(obs - base - g * 0.2, var);
         }
-        assert!((got - want).abs() < 1e-10 * want.abs().max(1.0), "{got} vs {want}");
         assert_eq!(functionals(&trial, step).len(), 12);
+        want
     }
 }

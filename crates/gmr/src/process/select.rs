@@ -5,7 +5,7 @@ use super::factor_em::fit_factors;
 use super::fit::{Knots, PrincipalStart, Residuals};
 use super::lookahead::{independent_lookahead_score, lookahead_count, lookahead_log_score};
 use super::prior::{FactorPrior, prior_components};
-use super::remainder::{RemainderFit, RemainderKind};
+use super::remainder::{Remainder, RemainderFit, RemainderKind};
 use super::score::{PriorComponent, independent_integral_score, integral_log_score};
 use super::trials::Trials;
 use super::{InputProcess, LatentProcess, LatentProcessParts};
@@ -241,20 +241,26 @@ impl ValidProcessParams {
                     .map(|&prior| prior_components(&fit, prior, p.prior_components))
                     .collect::<Result<_, _>>()?
             };
-            for &kind in &kinds {
-                let picked: Vec<usize> =
-                    (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].remainder == kind).collect();
-                if picked.is_empty() {
-                    continue;
+            // Each remainder's candidates, in the order of `priors`.
+            let picked: Vec<Vec<usize>> = kinds
+                .iter()
+                .map(|&kind| {
+                    (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].remainder == kind).collect()
+                })
+                .collect();
+            debug_assert!(picked.iter().all(|p| p.len() == priors.len()));
+            let rems: Vec<Remainder> = kinds.iter().map(|&kind| remainders.remainder(kind)).collect();
+            for &j in &test {
+                let integral = integral_log_score(&res.trials[j], &knots, &fit, &rems, &priors, m, step);
+                for (scores, picked) in integral.iter().zip(&picked) {
+                    for (&s, v) in picked.iter().zip(scores) {
+                        totals[s] += v;
+                    }
                 }
-                debug_assert_eq!(picked.len(), priors.len());
-                let rem = remainders.remainder(kind);
-                for &j in &test {
-                    let integral = integral_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
-                    let look = lookahead_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
-                    for (i, &s) in picked.iter().enumerate() {
-                        totals[s] += integral[i];
-                        ahead[s] += look[i];
+                for (rem, picked) in rems.iter().zip(&picked) {
+                    let look = lookahead_log_score(&res.trials[j], &knots, &fit, rem, &priors, m, step);
+                    for (&s, v) in picked.iter().zip(&look) {
+                        ahead[s] += v;
                     }
                 }
             }
