@@ -1,27 +1,20 @@
 //! The factor model's EM: each trial's posterior of its factors (E-step), then the
 //! knots' loadings (block-tridiagonal normal equations) and remainder variances.
 
-use super::fit::{FactorFit, Knots, MIN_VARIANCE, PrincipalStart, ResidualTrial, Residuals, at_row};
+use super::estep;
+use super::fit::{FactorFit, Knots, MIN_VARIANCE, PrincipalStart, ResidualTrial, Residuals};
+use super::knot_forms::KnotForms;
 use crate::error::GmrError;
 use gmm_core::linalg::{cholesky, invert_lower, solve_block_tridiagonal};
-/// Every fitted row's `Lambda(t_k)` (`m x r`) and `psi(t_k)` (`m`), computed once per
-/// EM half-step and shared by the steps that read them.
+/// Every fitted row's `psi(t_k)` (`m`), computed once per EM half-step and shared by
+/// the steps that read it.
 struct RowModel {
-    lam: Vec<f64>,
     psi: Vec<f64>,
 }
 
 impl RowModel {
-    fn new(rows: usize, m: usize, r: usize) -> Self {
-        RowModel { lam: vec![0.0; rows * m * r], psi: vec![0.0; rows * m] }
-    }
-
-    fn update(&mut self, fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize) {
-        let r = fit.r;
-        for (k, &h) in hats.iter().enumerate() {
-            let (lam, psi) = (&mut self.lam[k * m * r..(k + 1) * m * r], &mut self.psi[k * m..(k + 1) * m]);
-            at_row(fit, m, h, g, lam, psi);
-        }
+    fn new(rows: usize, m: usize) -> Self {
+        RowModel { psi: vec![0.0; rows * m] }
     }
 
     /// Only `psi(t_k)`, when the loadings have not changed.
@@ -64,8 +57,7 @@ pub(crate) fn fit_factors(
         post_inv_chol: vec![vec![0.0; r * r]; subset.len()],
     };
     let em = Em { res, subset, hats: &hats, first: &first, m, g };
-    let mut rows = RowModel::new(hats.len(), m, r);
-    rows.update(&fit, &hats, m, g);
+    let mut rows = RowModel::new(hats.len(), m);
     em.update_variance(&mut fit, true);
     for _ in 0..iterations {
         // The loadings are as the last update left them; only the variance moved.
@@ -73,13 +65,27 @@ pub(crate) fn fit_factors(
         em.posteriors(&rows, &mut fit)?;
         if r > 0 {
             em.update_loadings(&rows, &mut fit)?;
-            rows.update(&fit, &hats, m, g);
         }
         em.update_variance(&mut fit, false);
     }
     rows.update_variance(&fit, &hats, m, g);
     em.posteriors(&rows, &mut fit)?;
     Ok(fit)
+}
+
+/// `Lambda(t_k)` of rows with hat weights `hats`: `m` rows of `r` loadings each,
+/// written into the first `r` entries of each [`estep::padded`]-long row of `out`.
+fn row_loadings(fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize, out: &mut [f64]) {
+    let (r, w) = (fit.r, estep::padded(fit.r));
+    for (lam, &(i, t)) in out.chunks_exact_mut(m * w).zip(hats) {
+        let j = (i + 1).min(g - 1);
+        let (la, lb) = (&fit.loadings[i * m * r..(i + 1) * m * r], &fit.loadings[j * m * r..(j + 1) * m * r]);
+        for ((row, a), b) in lam.chunks_exact_mut(w).zip(la.chunks_exact(r)).zip(lb.chunks_exact(r)) {
+            for ((o, x), y) in row.iter_mut().zip(a).zip(b) {
+                *o = (1.0 - t) * x + t * y;
+            }
+        }
+    }
 }
 
 /// The fixed inputs of the EM steps.
@@ -106,8 +112,9 @@ impl Em<'_> {
         if r == 0 {
             return Ok(());
         }
-        let (mut prec, mut l) = (vec![0.0; r * r], vec![0.0; r * r]);
-        let mut rhs = vec![0.0; r];
+        let (w, mut prec, mut l) = (estep::padded(r), vec![0.0; r * r], vec![0.0; r * r]);
+        let mut rhs = vec![0.0; w];
+        let (mut lam, mut inv_psi) = (Vec::new(), Vec::new());
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
             prec.fill(0.0);
@@ -116,19 +123,19 @@ impl Em<'_> {
                 prec[a * r + a] = 1.0;
             }
             let len = trial.times.len();
-            let lams = rows.lam[base * m * r..(base + len) * m * r].chunks_exact(r);
-            let rest = rows.psi[base * m..(base + len) * m].iter().zip(&trial.eps[..len * m]);
-            for (lam, (psi, eps)) in lams.zip(rest) {
-                let inv = 1.0 / psi;
+            // The padding of `lam` is never written: it stays zero whatever the trial.
+            lam.resize(len * m * w, 0.0);
+            row_loadings(fit, &self.hats[base..base + len], m, self.g, &mut lam);
+            inv_psi.clear();
+            inv_psi.extend(rows.psi[base * m..(base + len) * m].iter().map(|p| 1.0 / p));
+            // rhs = sum_k lam_k eps_k / psi_k (the padding's entries stay zero).
+            for ((row, &inv), eps) in lam.chunks_exact(w).zip(&inv_psi).zip(&trial.eps[..len * m]) {
                 let e = eps * inv;
-                for (a, &l) in lam.iter().enumerate() {
-                    rhs[a] += l * e;
-                    let la = l * inv;
-                    for (p, &lb) in prec[a * r..=a * r + a].iter_mut().zip(&lam[..=a]) {
-                        *p += la * lb;
-                    }
+                for (x, l) in rhs.iter_mut().zip(row) {
+                    *x += l * e;
                 }
             }
+            estep::add_gram(&lam, &inv_psi, r, &mut prec);
             for a in 0..r {
                 for b in 0..a {
                     prec[b * r + a] = prec[a * r + b];
@@ -140,15 +147,8 @@ impl Em<'_> {
             let inv_l = &mut fit.post_inv_chol[s];
             invert_lower(&l, r, inv_l);
             let cov = &mut fit.post_cov[s];
-            for a in 0..r {
-                for b in 0..r {
-                    cov[a * r + b] = (a.max(b)..r).map(|k| inv_l[k * r + a] * inv_l[k * r + b]).sum();
-                }
-            }
-            let mean = &mut fit.post_mean[s];
-            for a in 0..r {
-                mean[a] = (0..r).map(|b| cov[a * r + b] * rhs[b]).sum();
-            }
+            estep::covariance_from_inverse_factor(inv_l, r, cov);
+            estep::times_symmetric(cov, &rhs[..r], &mut fit.post_mean[s]);
         }
         Ok(())
     }
@@ -262,7 +262,7 @@ impl Em<'_> {
         // Per knot and input: Lambda_i^T mu, and L^-1 Lambda_i; per knot pair (i, i + 1)
         // the inner products of the latter. A row's loadings interpolate two knots', so
         // its fitted value and spread lam^T cov lam = |L^-1 lam|^2 follow from these.
-        let mut forms = KnotForms::new(g, m, r);
+        let mut forms = KnotForms::new(fit, g, m);
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
             let len = trial.times.len();
@@ -298,56 +298,6 @@ impl Em<'_> {
             let src = *with_data.iter().min_by_key(|&&k| k.abs_diff(i)).expect("the trials have rows");
             for d in 0..m {
                 fit.variance[i * m + d] = (num[src * m + d] / den[src]).max(MIN_VARIANCE);
-            }
-        }
-    }
-}
-
-/// Per knot `i` and input `d`, for one trial's posterior `N(mu, cov)`, `cov = L^-T L^-1`:
-/// `fitted = Lambda_id^T mu`, `v = L^-1 Lambda_id`, `q_self = |v_id|^2` and `q_next =
-/// v_id . v_(i+1)d` (the last knot pairs with itself). A row's loadings interpolate two
-/// knots', so its fitted value and spread `lam^T cov lam = |L^-1 lam|^2` follow from these
-/// at a fraction of the cost of forming them row by row.
-struct KnotForms {
-    fitted: Vec<f64>,
-    v: Vec<f64>,
-    q_self: Vec<f64>,
-    q_next: Vec<f64>,
-}
-
-impl KnotForms {
-    fn new(g: usize, m: usize, r: usize) -> Self {
-        KnotForms {
-            fitted: vec![0.0; g * m],
-            v: vec![0.0; g * m * r],
-            q_self: vec![0.0; g * m],
-            q_next: vec![0.0; g * m],
-        }
-    }
-
-    /// The forms of trial `s` at the knots `range` (the others keep stale values).
-    fn update(&mut self, fit: &FactorFit, m: usize, s: usize, range: std::ops::RangeInclusive<usize>) {
-        let r = fit.r;
-        let (mu, inv_l) = (&fit.post_mean[s], &fit.post_inv_chol[s]);
-        for i in range.clone() {
-            for d in 0..m {
-                let at = i * m + d;
-                let lam = &fit.loadings[at * r..(at + 1) * r];
-                self.fitted[at] = lam.iter().zip(mu).map(|(l, u)| l * u).sum();
-                let out = &mut self.v[at * r..(at + 1) * r];
-                for (a, (o, row)) in out.iter_mut().zip(inv_l.chunks_exact(r)).enumerate() {
-                    *o = row[..=a].iter().zip(lam).map(|(x, y)| x * y).sum();
-                }
-                self.q_self[at] = out.iter().map(|x| x * x).sum();
-            }
-        }
-        let (lo, hi) = (*range.start(), *range.end());
-        for i in lo..=hi {
-            let j = if i < hi { i + 1 } else { i };
-            for d in 0..m {
-                let (a, b) = (i * m + d, j * m + d);
-                let (va, vb) = (&self.v[a * r..(a + 1) * r], &self.v[b * r..(b + 1) * r]);
-                self.q_next[a] = va.iter().zip(vb).map(|(x, y)| x * y).sum();
             }
         }
     }

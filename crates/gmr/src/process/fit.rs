@@ -132,7 +132,7 @@ pub(crate) struct FactorFit {
 pub(super) const MIN_VARIANCE: f64 = 1e-8;
 
 /// `Lambda(t)` (`m x r`) and `psi(t)` (`m`) at a row with hat weights `(i, w)`.
-pub(super) fn at_row(fit: &FactorFit, m: usize, (i, w): (usize, f64), g: usize, lam: &mut [f64], psi: &mut [f64]) {
+fn at_row(fit: &FactorFit, m: usize, (i, w): (usize, f64), g: usize, lam: &mut [f64], psi: &mut [f64]) {
     let r = fit.r;
     let j = (i + 1).min(g - 1);
     let (wa, wb) = (1.0 - w, w);

@@ -35,10 +35,12 @@
 //! increments remainder) by their held-out log score across trials
 //! ([`ProcessReport`]).
 
+mod estep;
 mod factor_em;
 mod fit;
 #[cfg(feature = "serde")]
 mod json;
+mod knot_forms;
 mod lookahead;
 mod prior;
 mod remainder;

@@ -1,0 +1,156 @@
+//! The factor E-step's sums, ordered so that independent sums run side by side.
+//!
+//! A trial's posterior precision is `I + sum_k lam_k lam_k^T / psi_k` over its rows
+//! (`lam_k`: `r` loadings). Summed row by row, every row loads and stores the whole
+//! triangle; here each `TILE x TILE` block of the triangle is summed over all rows in
+//! registers instead (rows padded to a multiple of the tile). The posterior's
+//! covariance and mean are dot products, each a chain of dependent additions; here the
+//! entries are summed a term at a time across the whole row, so the chains overlap.
+//! Every entry still adds the same products in the same order (from `-0.0`, as
+//! `Iterator::sum` does), so the results are the same bits as the plain loops.
+
+/// The side of a tile; rows are padded with zeros to a multiple of it.
+const TILE: usize = 4;
+
+/// The padded length of a row of `r` loadings.
+pub(super) fn padded(r: usize) -> usize {
+    r.div_ceil(TILE) * TILE
+}
+
+/// Adds `sum_k (lam_k / psi_k) lam_k^T` to the lower triangle of `prec` (`r x r`,
+/// row-major; the upper triangle is left alone), for rows `lam` of [`padded`] length
+/// (zero beyond `r`) and their `inv_psi = 1 / psi`.
+pub(super) fn add_gram(lam: &[f64], inv_psi: &[f64], r: usize, prec: &mut [f64]) {
+    for a0 in (0..r).step_by(TILE) {
+        for b0 in (0..=a0).step_by(TILE) {
+            let inside = |i: usize, j: usize| a0 + i < r && b0 + j <= a0 + i;
+            let mut acc = [[0.0; TILE]; TILE];
+            for (i, row) in acc.iter_mut().enumerate() {
+                for (j, x) in row.iter_mut().enumerate().filter(|&(j, _)| inside(i, j)) {
+                    *x = prec[(a0 + i) * r + b0 + j];
+                }
+            }
+            tile(lam, inv_psi, padded(r), a0, b0, &mut acc);
+            for (i, row) in acc.iter().enumerate() {
+                for (j, &x) in row.iter().enumerate().filter(|&(j, _)| inside(i, j)) {
+                    prec[(a0 + i) * r + b0 + j] = x;
+                }
+            }
+        }
+    }
+}
+
+/// `acc[i][j] += sum_k (lam_k[a0 + i] inv_psi_k) lam_k[b0 + j]`, row by row.
+fn tile(lam: &[f64], inv_psi: &[f64], width: usize, a0: usize, b0: usize, acc: &mut [[f64; TILE]; TILE]) {
+    for (row, &inv) in lam.chunks_exact(width).zip(inv_psi) {
+        let s: &[f64; TILE] = row[a0..a0 + TILE].try_into().expect("a tile of the padded row");
+        let l: &[f64; TILE] = row[b0..b0 + TILE].try_into().expect("a tile of the padded row");
+        for (out, &si) in acc.iter_mut().zip(s) {
+            let si = si * inv;
+            for (x, &lj) in out.iter_mut().zip(l) {
+                *x += si * lj;
+            }
+        }
+    }
+}
+
+/// `cov = L^-T L^-1` from `inv_l = L^-1` (lower, `r x r`): entry `(a, b)` is `sum_{k >=
+/// max(a, b)} inv_l[k][a] inv_l[k][b]`, summed in increasing `k`. Entries `(a, b)` and
+/// `(b, a)` add the same products in the same order, so `cov` is exactly symmetric.
+pub(super) fn covariance_from_inverse_factor(inv_l: &[f64], r: usize, cov: &mut [f64]) {
+    cov[..r * r].fill(-0.0);
+    for k in 0..r {
+        let row = &inv_l[k * r..k * r + k + 1];
+        for (a, &x) in row.iter().enumerate() {
+            for (c, &y) in cov[a * r..a * r + k + 1].iter_mut().zip(row) {
+                *c += x * y;
+            }
+        }
+    }
+}
+
+/// `out = s x` for an exactly symmetric `s` (`r x r`): `out[a] = sum_b s[a][b] x[b]`,
+/// summed in increasing `b`, reading `s[a][b]` as `s[b][a]` (row `b`).
+pub(super) fn times_symmetric(s: &[f64], x: &[f64], out: &mut [f64]) {
+    let r = x.len();
+    out[..r].fill(-0.0);
+    for (row, &xb) in s.chunks_exact(r).zip(x) {
+        for (o, &v) in out.iter_mut().zip(row) {
+            *o += v * xb;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The covariance and mean equal the plain dot products bit for bit.
+    #[test]
+    fn the_moments_are_the_plain_dot_products() {
+        for r in [1, 2, 5, 12] {
+            let inv_l: Vec<f64> =
+                (0..r * r).map(|e| if e % r <= e / r { ((e * 7919) % 23) as f64 / 7.0 - 1.1 } else { 0.0 }).collect();
+            let x: Vec<f64> = (0..r).map(|a| 0.37 * a as f64 - 0.9).collect();
+            let want: Vec<f64> = (0..r * r)
+                .map(|e| {
+                    let (a, b) = (e / r, e % r);
+                    (a.max(b)..r).map(|k| inv_l[k * r + a] * inv_l[k * r + b]).sum()
+                })
+                .collect();
+            let want_mean: Vec<f64> = (0..r).map(|a| (0..r).map(|b| want[a * r + b] * x[b]).sum()).collect();
+            let (mut cov, mut mean) = (vec![f64::NAN; r * r], vec![f64::NAN; r]);
+            covariance_from_inverse_factor(&inv_l, r, &mut cov);
+            times_symmetric(&cov, &x, &mut mean);
+            assert_eq!(
+                cov.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+            assert_eq!(
+                mean.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want_mean.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
+    }
+
+    /// The tiled sums equal the row-by-row ones bit for bit, for sizes around the
+    /// tile's.
+    #[test]
+    fn the_tiled_gram_is_the_row_by_row_sum() {
+        for r in [1, 3, 4, 5, 8, 9, 12] {
+            let n = 37;
+            let lam: Vec<f64> = (0..n * r).map(|i| ((i * 7919) % 101) as f64 / 37.0 - 1.3).collect();
+            let psi: Vec<f64> = (0..n).map(|k| 0.3 + (k % 5) as f64 * 0.21).collect();
+            let mut want = vec![0.0; r * r];
+            for a in 0..r {
+                want[a * r + a] = 1.0;
+            }
+            for k in 0..n {
+                let (row, inv) = (&lam[k * r..(k + 1) * r], 1.0 / psi[k]);
+                for a in 0..r {
+                    for b in 0..=a {
+                        want[a * r + b] += row[a] * inv * row[b];
+                    }
+                }
+            }
+            let mut got = vec![0.0; r * r];
+            for a in 0..r {
+                got[a * r + a] = 1.0;
+                for b in a + 1..r {
+                    got[a * r + b] = f64::NAN;
+                }
+            }
+            let w = padded(r);
+            let mut rows = vec![0.0; n * w];
+            for k in 0..n {
+                rows[k * w..k * w + r].copy_from_slice(&lam[k * r..(k + 1) * r]);
+            }
+            let inv: Vec<f64> = psi.iter().map(|p| 1.0 / p).collect();
+            add_gram(&rows, &inv, r, &mut got);
+            for a in 0..r {
+                assert_eq!(got[a * r..a * r + a + 1], want[a * r..a * r + a + 1], "r = {r}, row {a}");
+                assert!(got[a * r + a + 1..(a + 1) * r].iter().all(|v| v.is_nan()), "the upper triangle is left alone");
+            }
+        }
+    }
+}
