@@ -1,6 +1,7 @@
 //! The factor model's EM: each trial's posterior of its factors (E-step), then the
 //! knots' loadings (block-tridiagonal normal equations) and remainder variances.
 
+use super::blocks;
 use super::estep;
 use super::fit::{FactorFit, Knots, MIN_VARIANCE, PrincipalStart, ResidualTrial, Residuals};
 use super::knot_forms::KnotForms;
@@ -161,19 +162,19 @@ impl Em<'_> {
         let mut diag = vec![0.0; m * g * rr];
         let mut lower = vec![0.0; m * g.saturating_sub(1) * rr];
         let mut rhs = vec![0.0; m * g * r];
-        // Per trial: the scalar sums of w_i w_j / psi for each knot pair, then times E[f f^T].
-        let mut sd = vec![0.0; m * g];
-        let mut sl = vec![0.0; m * g];
+        // Per trial: the scalar sums of w_i w_j / psi for each knot (sd) and knot pair
+        // (sl, the last knot's unused), and E[f f^T]; the blocks are their products
+        // summed over the trials.
+        let n = self.subset.len();
+        let mut sd = vec![0.0; n * m * g];
+        let mut sl = vec![0.0; n * m * g];
         let mut eff = vec![0.0; rr];
         let tri_index: Vec<(usize, usize)> = (0..r).flat_map(|a| (0..=a).map(move |b| (a, b))).collect();
-        let nt = tri_index.len();
-        let mut tri = vec![0.0; nt];
-        let mut diag_tri = vec![0.0; m * g * nt];
-        let mut lower_tri = vec![0.0; m * g.saturating_sub(1) * nt];
-        for s in 0..self.subset.len() {
+        let nt = blocks::padded(tri_index.len());
+        let mut tri = vec![0.0; n * nt];
+        for s in 0..n {
             let (trial, base) = self.trial(s);
-            sd.fill(0.0);
-            sl.fill(0.0);
+            let (sd, sl) = (&mut sd[s * m * g..(s + 1) * m * g], &mut sl[s * m * g..(s + 1) * m * g]);
             let mu = &fit.post_mean[s];
             for k in 0..trial.times.len() {
                 let (i, w) = self.hats[base + k];
@@ -186,15 +187,11 @@ impl Em<'_> {
                         sd[d * g + i] += wa * wa * inv;
                         sd[d * g + i1] += wb * wb * inv;
                         sl[d * g + i] += wa * wb * inv;
-                        for a in 0..r {
-                            rhs[(d * g + i) * r + a] += wa * e * mu[a];
-                            rhs[(d * g + i1) * r + a] += wb * e * mu[a];
-                        }
+                        add_scaled(&mut rhs[(d * g + i) * r..(d * g + i + 1) * r], wa * e, mu);
+                        add_scaled(&mut rhs[(d * g + i1) * r..(d * g + i1 + 1) * r], wb * e, mu);
                     } else {
                         sd[d * g + i] += inv;
-                        for a in 0..r {
-                            rhs[(d * g + i) * r + a] += e * mu[a];
-                        }
+                        add_scaled(&mut rhs[(d * g + i) * r..(d * g + i + 1) * r], e, mu);
                     }
                 }
             }
@@ -206,29 +203,17 @@ impl Em<'_> {
             }
             // E[f f^T] is symmetric, and so is every block it is summed into: the lower
             // triangles (packed in `tri`) carry all of it.
-            for (t, (a, b)) in tri.iter_mut().zip(tri_index.iter()) {
+            for (t, (a, b)) in tri[s * nt..].iter_mut().zip(tri_index.iter()) {
                 *t = eff[a * r + b];
             }
-            for d in 0..m {
-                for i in 0..g {
-                    let (vd, vl) = (sd[d * g + i], sl[d * g + i]);
-                    if vd != 0.0 {
-                        let block = &mut diag_tri[(d * g + i) * nt..(d * g + i + 1) * nt];
-                        for (out, t) in block.iter_mut().zip(&tri) {
-                            *out += vd * t;
-                        }
-                    }
-                    if vl != 0.0 {
-                        let block = &mut lower_tri[(d * (g - 1) + i) * nt..(d * (g - 1) + i + 1) * nt];
-                        for (out, t) in block.iter_mut().zip(&tri) {
-                            *out += vl * t;
-                        }
-                    }
-                }
-            }
         }
-        unpack_symmetric(&diag_tri, &tri_index, r, &mut diag);
-        unpack_symmetric(&lower_tri, &tri_index, r, &mut lower);
+        let (mut diag_tri, mut lower_tri) = (vec![0.0; m * g * nt], vec![0.0; m * g * nt]);
+        blocks::weighted_sums(&sd, &sl, &tri, nt, &mut diag_tri, &mut lower_tri);
+        unpack_symmetric(&diag_tri, nt, &tri_index, r, &mut diag);
+        // The pair blocks of each input's last knot are not used.
+        let pairs = lower_tri.chunks_exact(g * nt).flat_map(|input| input[..g.saturating_sub(1) * nt].iter().copied());
+        let lower_tri: Vec<f64> = pairs.collect();
+        unpack_symmetric(&lower_tri, nt, &tri_index, r, &mut lower);
         for d in 0..m {
             // A ridge keeps knots without data (outside a fold's time range) solvable:
             // their loadings go to zero.
@@ -303,10 +288,17 @@ impl Em<'_> {
     }
 }
 
-/// Writes the packed lower triangles `tri` (`nt` entries each, in `index` order) out
-/// as full symmetric `r x r` blocks into `full`.
-fn unpack_symmetric(tri: &[f64], index: &[(usize, usize)], r: usize, full: &mut [f64]) {
-    for (packed, block) in tri.chunks_exact(index.len().max(1)).zip(full.chunks_exact_mut((r * r).max(1))) {
+/// `out += c x`, entry by entry (each term `c * x_a`).
+fn add_scaled(out: &mut [f64], c: f64, x: &[f64]) {
+    for (o, v) in out.iter_mut().zip(x) {
+        *o += c * v;
+    }
+}
+
+/// Writes the packed lower triangles `tri` (`index.len()` entries each, in `index` order,
+/// `stride` apart) out as full symmetric `r x r` blocks into `full`.
+fn unpack_symmetric(tri: &[f64], stride: usize, index: &[(usize, usize)], r: usize, full: &mut [f64]) {
+    for (packed, block) in tri.chunks_exact(stride.max(1)).zip(full.chunks_exact_mut((r * r).max(1))) {
         for (&v, &(a, b)) in packed.iter().zip(index) {
             block[a * r + b] = v;
             block[b * r + a] = v;

@@ -35,6 +35,7 @@
 //! increments remainder) by their held-out log score across trials
 //! ([`ProcessReport`]).
 
+mod blocks;
 mod estep;
 mod factor_em;
 mod fit;
