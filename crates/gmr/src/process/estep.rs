@@ -40,6 +40,21 @@ pub(super) fn add_gram(lam: &[f64], inv_psi: &[f64], r: usize, prec: &mut [f64])
     }
 }
 
+/// Adds `sum_k lam_k e_k` to `rhs` (the padded length of the rows), for rows `lam` of
+/// [`padded`] length, each entry summed over the rows in order in a register.
+pub(super) fn add_rhs(lam: &[f64], e: &[f64], rhs: &mut [f64]) {
+    let width = rhs.len();
+    for a0 in (0..width).step_by(TILE) {
+        let mut acc: [f64; TILE] = rhs[a0..a0 + TILE].try_into().expect("a tile of the padded row");
+        for (row, &ek) in lam.chunks_exact(width).zip(e) {
+            for (x, &l) in acc.iter_mut().zip(&row[a0..a0 + TILE]) {
+                *x += l * ek;
+            }
+        }
+        rhs[a0..a0 + TILE].copy_from_slice(&acc);
+    }
+}
+
 /// `acc[i][j] += sum_k (lam_k[a0 + i] inv_psi_k) lam_k[b0 + j]`, row by row.
 fn tile(lam: &[f64], inv_psi: &[f64], width: usize, a0: usize, b0: usize, acc: &mut [[f64; TILE]; TILE]) {
     for (row, &inv) in lam.chunks_exact(width).zip(inv_psi) {
@@ -147,6 +162,12 @@ mod tests {
             }
             let inv: Vec<f64> = psi.iter().map(|p| 1.0 / p).collect();
             add_gram(&rows, &inv, r, &mut got);
+            let e: Vec<f64> = (0..n).map(|k| (((k * 31) % 13) as f64 / 6.0 - 1.0) * inv[k]).collect();
+            let mut rhs = vec![0.0; w];
+            add_rhs(&rows, &e, &mut rhs);
+            let want_rhs: Vec<f64> = (0..r).map(|a| (0..n).fold(0.0, |acc, k| acc + lam[k * r + a] * e[k])).collect();
+            assert_eq!(rhs[..r], want_rhs[..], "r = {r}");
+            assert!(rhs[r..].iter().all(|&v| v == 0.0), "the padding stays zero");
             for a in 0..r {
                 assert_eq!(got[a * r..a * r + a + 1], want[a * r..a * r + a + 1], "r = {r}, row {a}");
                 assert!(got[a * r + a + 1..(a + 1) * r].iter().all(|v| v.is_nan()), "the upper triangle is left alone");

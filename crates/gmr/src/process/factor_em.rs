@@ -115,7 +115,7 @@ impl Em<'_> {
         }
         let (w, mut prec, mut l) = (estep::padded(r), vec![0.0; r * r], vec![0.0; r * r]);
         let mut rhs = vec![0.0; w];
-        let (mut lam, mut inv_psi) = (Vec::new(), Vec::new());
+        let (mut lam, mut inv_psi, mut scaled_eps) = (Vec::new(), Vec::new(), Vec::new());
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
             prec.fill(0.0);
@@ -129,13 +129,9 @@ impl Em<'_> {
             row_loadings(fit, &self.hats[base..base + len], m, self.g, &mut lam);
             inv_psi.clear();
             inv_psi.extend(rows.psi[base * m..(base + len) * m].iter().map(|p| 1.0 / p));
-            // rhs = sum_k lam_k eps_k / psi_k (the padding's entries stay zero).
-            for ((row, &inv), eps) in lam.chunks_exact(w).zip(&inv_psi).zip(&trial.eps[..len * m]) {
-                let e = eps * inv;
-                for (x, l) in rhs.iter_mut().zip(row) {
-                    *x += l * e;
-                }
-            }
+            scaled_eps.clear();
+            scaled_eps.extend(trial.eps[..len * m].iter().zip(&inv_psi).map(|(eps, inv)| eps * inv));
+            estep::add_rhs(&lam, &scaled_eps, &mut rhs);
             estep::add_gram(&lam, &inv_psi, r, &mut prec);
             for a in 0..r {
                 for b in 0..a {
