@@ -9,14 +9,13 @@
 //! two states) whose state mean is affine in `f` (the filter's gains do not depend on `f`), so the past's
 //! likelihood is a Gaussian function of `f`, `exp(g^T f - f^T H f / 2)`, accumulated
 //! once for every prior; each prior component then has a closed-form posterior and
-//! weight (a two-stage, bias-separated Kalman filter; exact).
+//! weight (a two-stage, bias-separated Kalman filter; exact; `super::posterior`).
 
 use super::fit::{FactorFit, Knots, ResidualTrial};
+use super::posterior::{PastLikelihood, Posterior, posterior};
 use super::remainder::Remainder;
 use super::score::{Move, PriorComponent, normal_log_density, transitions, trial_rows};
-use gmm_core::linalg::{
-    cholesky, log_det_from_cholesky, log_sum_exp, solve_lower_in_place, solve_lower_transpose_in_place,
-};
+use gmm_core::linalg::log_sum_exp;
 
 /// The rows predictions are issued at: a quarter and half of the trial (each with
 /// rows before and after it).
@@ -110,106 +109,6 @@ fn dot2(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[0] + a[1] * b[1]
 }
 
-/// The past's likelihood as a function of `f`: `exp(g^T f - f^T H f / 2)` up to a
-/// factor common to every prior component.
-#[derive(Debug, Clone)]
-struct PastLikelihood {
-    h: Vec<f64>,
-    g: Vec<f64>,
-}
-
-/// The posterior of one prior component given the past: its log weight (unnormalised),
-/// its mean, and a factor `F` of its covariance (`cov = F F^T`) as the lower Cholesky
-/// factor `la` of a matrix and an optional left factor: `cov = Lambda^-1` with
-/// `Lambda = la la^T` (information form), or `cov = L A^-1 L^T` with `A = la la^T`.
-struct Posterior<'a> {
-    log_w: f64,
-    mean: Vec<f64>,
-    la: Vec<f64>,
-    left: Option<&'a [f64]>,
-}
-
-impl Posterior<'_> {
-    /// The posterior of a model without factors.
-    fn none() -> Self {
-        Posterior { log_w: 0.0, mean: vec![], la: vec![], left: None }
-    }
-
-    /// `beta^T mean` and `beta^T cov beta`.
-    fn project(&self, beta: &[f64], r: usize, scratch: &mut [f64]) -> (f64, f64) {
-        let mean = beta.iter().zip(&self.mean).map(|(a, b)| a * b).sum();
-        match self.left {
-            // cov = L A^-1 L^T: |la^-1 L^T beta|^2.
-            Some(l) => {
-                for (a, s) in scratch.iter_mut().enumerate() {
-                    *s = (0..r).map(|x| l[x * r + a] * beta[x]).sum();
-                }
-            }
-            // cov = Lambda^-1: |la^-1 beta|^2.
-            None => scratch.copy_from_slice(beta),
-        }
-        solve_lower_in_place(&self.la, r, scratch);
-        (mean, scratch.iter().map(|v| v * v).sum())
-    }
-}
-
-/// `c`'s posterior under the past's likelihood `exp(g^T f - f^T H f / 2)`.
-///
-/// With a positive-definite prior, in information form: `Lambda = P^-1 + H`, `eta =
-/// P^-1 mu + g`, mean `Lambda^-1 eta`, weight `w exp(eta^T Lambda^-1 eta / 2 - mu^T P^-1
-/// mu / 2) / sqrt(det P det Lambda)`. Otherwise (a singular prior, `P = L L^T`, `f = mu
-/// + L z`): `A = I + L^T H L`, `b = L^T (g - H mu)`, weight `w exp(g^T mu - mu^T H mu / 2
-/// + b^T A^-1 b / 2) / sqrt(det A)`, mean `mu + L A^-1 b`, covariance `L A^-1 L^T`. Both
-/// weights are the same integral, `w E_prior[exp(g^T f - f^T H f / 2)]`.
-fn posterior<'a>(c: &'a PriorComponent, past: &PastLikelihood, r: usize) -> Posterior<'a> {
-    let mut la = vec![0.0; r * r];
-    if let Some(info) = &c.info {
-        let lambda: Vec<f64> = info.prec.iter().zip(&past.h).map(|(p, h)| p + h).collect();
-        // Lambda >= P^-1 is positive definite.
-        let _ = cholesky(&lambda, r, &mut la);
-        let eta: Vec<f64> = info.prec_mean.iter().zip(&past.g).map(|(a, b)| a + b).collect();
-        let mut y = eta.clone();
-        solve_lower_in_place(&la, r, &mut y);
-        let quad: f64 = y.iter().map(|v| v * v).sum();
-        let mut mean = y;
-        solve_lower_transpose_in_place(&la, r, &mut mean);
-        let mu_p_mu: f64 = c.mean.iter().zip(&info.prec_mean).map(|(a, b)| a * b).sum();
-        let log_w =
-            c.weight.ln() + 0.5 * quad - 0.5 * mu_p_mu - 0.5 * info.log_det_cov - 0.5 * log_det_from_cholesky(&la, r);
-        return Posterior { log_w, mean, la, left: None };
-    }
-    let l = &c.chol;
-    let hmu: Vec<f64> = (0..r).map(|a| (0..r).map(|b| past.h[a * r + b] * c.mean[b]).sum()).collect();
-    let resid: Vec<f64> = (0..r).map(|a| past.g[a] - hmu[a]).collect();
-    let b: Vec<f64> = (0..r).map(|a| (0..r).map(|x| l[x * r + a] * resid[x]).sum()).collect();
-    let mut hl = vec![0.0; r * r];
-    for x in 0..r {
-        for a in 0..r {
-            hl[x * r + a] = (0..r).map(|y| past.h[x * r + y] * l[y * r + a]).sum();
-        }
-    }
-    let mut big_a = vec![0.0; r * r];
-    for a in 0..r {
-        for bb in 0..=a {
-            let v: f64 = (0..r).map(|x| l[x * r + a] * hl[x * r + bb]).sum::<f64>() + if a == bb { 1.0 } else { 0.0 };
-            big_a[a * r + bb] = v;
-            big_a[bb * r + a] = v;
-        }
-    }
-    // A >= I is positive definite.
-    let _ = cholesky(&big_a, r, &mut la);
-    let mut y = b;
-    solve_lower_in_place(&la, r, &mut y);
-    let quad: f64 = y.iter().map(|v| v * v).sum();
-    let mut ainv_b = y;
-    solve_lower_transpose_in_place(&la, r, &mut ainv_b);
-    let mean: Vec<f64> = (0..r).map(|a| c.mean[a] + (0..r).map(|x| l[a * r + x] * ainv_b[x]).sum::<f64>()).collect();
-    let g_mu: f64 = (0..r).map(|a| past.g[a] * c.mean[a]).sum();
-    let mu_h_mu: f64 = (0..r).map(|a| c.mean[a] * hmu[a]).sum();
-    let log_w = c.weight.ln() + g_mu - 0.5 * mu_h_mu + 0.5 * quad - 0.5 * log_det_from_cholesky(&la, r);
-    Posterior { log_w, mean, la, left: Some(l) }
-}
-
 /// The sum, over each issue row, each functional of [`window_functionals`] and each
 /// input `d`, of `ln p(sum_k w_k u_kd | eps_0, .., eps_(ki-1))` under a latent process,
 /// for each of several factor priors.
@@ -237,6 +136,7 @@ pub(crate) fn lookahead_log_score(
     let mut big_m = vec![0.0; r];
     for k in 0..=last {
         if issues.contains(&k) {
+            past.mirror(r);
             score_issue(trial, &rows_lam, &rows_sd, remainder, &ar, &past, priors, m, r, step, k, &moves, &mut totals);
         }
         if k == last {
@@ -283,9 +183,10 @@ pub(crate) fn lookahead_log_score(
                 big_m.copy_from_slice(lam);
                 (eps, sd * sd)
             };
+            // H's lower triangle only: its entry (y, x) adds the same terms as (x, y).
             for x in 0..r {
                 past.g[x] += big_m[x] * nu0 / s;
-                for y in 0..r {
+                for y in 0..=x {
                     past.h[x * r + y] += big_m[x] * big_m[y] / s;
                 }
             }
@@ -311,8 +212,6 @@ fn score_issue(
     moves: &[Vec<Move>],
     totals: &mut [f64],
 ) {
-    let len = trial.times.len();
-    let share = &remainder.share;
     let posteriors: Vec<Vec<Posterior<'_>>> = priors
         .iter()
         .map(|prior| {
@@ -325,75 +224,116 @@ fn score_issue(
         .collect();
     let norms: Vec<f64> =
         posteriors.iter().map(|post| log_sum_exp(&post.iter().map(|p| p.log_w).collect::<Vec<_>>())).collect();
-    let mut scratch = vec![0.0; r];
-    let mut terms = Vec::new();
+    // Every functional's and input's sums first, so that each posterior projects all
+    // of their coefficients at once; then the scores, in the same order.
+    let mut cases = Vec::new();
     for w in window_functionals(trial, step, ki) {
         for d in 0..m {
-            let (mut base, mut obs) = (0.0, 0.0);
-            for k in ki..len {
-                base += w[k] * trial.mean[k * m + d];
-                obs += w[k] * trial.u[k * m + d];
-            }
-            let mut beta = vec![0.0; r];
-            let mut var = 0.0;
-            for q in 0..=d {
-                let c = share[q];
-                let o = remainder.blocks[q].observation();
-                // e: the functional's coefficients on the remainder state at ki; its
-                // innovations after ki by the recursion of the block started at 0:
-                // vz = cov(z_k), cz = cov(z_k, sum_{j<k} b_j c^T z_j), phi = F^(k - ki).
-                let (mut e, mut phi) = ([0.0; 2], [1.0, 0.0, 0.0, 1.0]);
-                let (mut vz, mut cz, mut var_run) = ([0.0; 4], [0.0; 2], 0.0);
-                for k in ki..len {
-                    if w[k] == 0.0 {
-                        continue;
-                    }
-                    let b = w[k] * trial.chol[k * m * m + d * m + q];
-                    let sd = rows_sd[k * m + q];
-                    for (x, l) in beta.iter_mut().zip(&rows_lam[(k * m + q) * r..(k * m + q + 1) * r]) {
-                        *x += b * l;
-                    }
-                    var += b * b * sd * sd * (1.0 - c);
-                    if c > 0.0 {
-                        let bk = b * sd * c.sqrt();
-                        e[0] += bk * (phi[0] * o[0] + phi[2] * o[1]);
-                        e[1] += bk * (phi[1] * o[0] + phi[3] * o[1]);
-                        var_run += bk * bk * dot2(o, mat_vec2(&vz, o)) + 2.0 * bk * dot2(o, cz);
-                        if k + 1 < len {
-                            let (f, qq) = &moves[q][k];
-                            let vzo = mat_vec2(&vz, o);
-                            cz = mat_vec2(f, [cz[0] + bk * vzo[0], cz[1] + bk * vzo[1]]);
-                            vz = predict2(f, &vz, qq);
-                            phi = mul2(f, &phi);
-                        }
-                    }
-                }
-                if c > 0.0 {
-                    base += dot2(e, ar[q].m0);
-                    for (x, bx) in beta.iter_mut().enumerate() {
-                        *bx -= e[0] * ar[q].n[x] + e[1] * ar[q].n[r + x];
-                    }
-                    var += dot2(e, mat_vec2(&ar[q].v, e)) + var_run;
-                }
-            }
-            let x = obs - base;
-            for ((total, post), norm) in totals.iter_mut().zip(&posteriors).zip(&norms) {
-                terms.clear();
-                for p in post {
-                    let (mean, spread) = p.project(&beta, r, &mut scratch);
-                    terms.push(p.log_w - norm + normal_log_density(x - mean, var + spread));
-                }
-                *total += log_sum_exp(&terms);
-            }
+            cases.push(stretch_sums(trial, rows_lam, rows_sd, remainder, ar, moves, &w, m, r, ki, d));
         }
     }
+    let nc = cases.len();
+    let mut betas = vec![0.0; r * nc];
+    for (c, case) in cases.iter().enumerate() {
+        for (a, &b) in case.beta.iter().enumerate() {
+            betas[a * nc + c] = b;
+        }
+    }
+    let mut scratch = vec![0.0; r * nc];
+    let projected: Vec<Vec<(Vec<f64>, Vec<f64>)>> =
+        posteriors.iter().map(|post| post.iter().map(|p| p.project(&betas, r, nc, &mut scratch)).collect()).collect();
+    let mut terms = Vec::new();
+    for (c, case) in cases.iter().enumerate() {
+        for (((total, post), norm), proj) in totals.iter_mut().zip(&posteriors).zip(&norms).zip(&projected) {
+            terms.clear();
+            for (p, (mean, spread)) in post.iter().zip(proj) {
+                terms.push(p.log_w - norm + normal_log_density(case.x - mean[c], case.var + spread[c]));
+            }
+            *total += log_sum_exp(&terms);
+        }
+    }
+}
+
+/// One functional's sums for one input after issue row `ki`: the observed value less
+/// its mean given the remainder's state (`x`), its variance given the factors, and its
+/// coefficients on the factors.
+struct StretchSums {
+    x: f64,
+    var: f64,
+    beta: Vec<f64>,
+}
+
+/// [`StretchSums`] of functional `w` and input `d`.
+#[allow(clippy::too_many_arguments)]
+fn stretch_sums(
+    trial: &ResidualTrial,
+    rows_lam: &[f64],
+    rows_sd: &[f64],
+    remainder: &Remainder,
+    ar: &[ArState],
+    moves: &[Vec<Move>],
+    w: &[f64],
+    m: usize,
+    r: usize,
+    ki: usize,
+    d: usize,
+) -> StretchSums {
+    let (len, share) = (trial.times.len(), &remainder.share);
+    let (mut base, mut obs) = (0.0, 0.0);
+    for k in ki..len {
+        base += w[k] * trial.mean[k * m + d];
+        obs += w[k] * trial.u[k * m + d];
+    }
+    let mut beta = vec![0.0; r];
+    let mut var = 0.0;
+    for q in 0..=d {
+        let c = share[q];
+        let o = remainder.blocks[q].observation();
+        // e: the functional's coefficients on the remainder state at ki; its
+        // innovations after ki by the recursion of the block started at 0:
+        // vz = cov(z_k), cz = cov(z_k, sum_{j<k} b_j c^T z_j), phi = F^(k - ki).
+        let (mut e, mut phi) = ([0.0; 2], [1.0, 0.0, 0.0, 1.0]);
+        let (mut vz, mut cz, mut var_run) = ([0.0; 4], [0.0; 2], 0.0);
+        for k in ki..len {
+            if w[k] == 0.0 {
+                continue;
+            }
+            let b = w[k] * trial.chol[k * m * m + d * m + q];
+            let sd = rows_sd[k * m + q];
+            for (x, l) in beta.iter_mut().zip(&rows_lam[(k * m + q) * r..(k * m + q + 1) * r]) {
+                *x += b * l;
+            }
+            var += b * b * sd * sd * (1.0 - c);
+            if c > 0.0 {
+                let bk = b * sd * c.sqrt();
+                e[0] += bk * (phi[0] * o[0] + phi[2] * o[1]);
+                e[1] += bk * (phi[1] * o[0] + phi[3] * o[1]);
+                var_run += bk * bk * dot2(o, mat_vec2(&vz, o)) + 2.0 * bk * dot2(o, cz);
+                if k + 1 < len {
+                    let (f, qq) = &moves[q][k];
+                    let vzo = mat_vec2(&vz, o);
+                    cz = mat_vec2(f, [cz[0] + bk * vzo[0], cz[1] + bk * vzo[1]]);
+                    vz = predict2(f, &vz, qq);
+                    phi = mul2(f, &phi);
+                }
+            }
+        }
+        if c > 0.0 {
+            base += dot2(e, ar[q].m0);
+            for (x, bx) in beta.iter_mut().enumerate() {
+                *bx -= e[0] * ar[q].n[x] + e[1] * ar[q].n[r + x];
+            }
+            var += dot2(e, mat_vec2(&ar[q].v, e)) + var_run;
+        }
+    }
+    StretchSums { x: obs - base, var, beta }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::process::remainder::RemainderBlock;
-    use gmm_core::linalg::cholesky;
+    use gmm_core::linalg::{cholesky, log_det_from_cholesky, solve_lower_in_place};
 
     /// The look-ahead score against the dense Gaussian of the past and each
     /// functional, conditioned by hand: one input, one factor with a two-component

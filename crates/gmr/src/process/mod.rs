@@ -43,6 +43,7 @@ mod fit;
 mod json;
 mod knot_forms;
 mod lookahead;
+mod posterior;
 mod prior;
 mod remainder;
 mod score;
