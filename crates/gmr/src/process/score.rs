@@ -167,38 +167,88 @@ pub(crate) fn integral_log_score(
     m: usize,
     step: f64,
 ) -> Vec<Vec<f64>> {
+    let (r, kinds) = (fit.r, remainders.len());
     let rows = trial_rows(trial, knots, fit, m);
     let moves: Vec<Vec<Vec<Move>>> = remainders.iter().map(|rem| transitions(trial, rem)).collect();
-    let mut totals = vec![vec![0.0; priors.len()]; remainders.len()];
-    let mut sums = FunctionalSums::new(fit.r, trial.times.len(), remainders.len());
-    let log_weights: Vec<Vec<f64>> = priors.iter().map(|p| p.iter().map(|c| c.weight.ln()).collect()).collect();
-    let mut projected: Vec<Vec<(f64, f64)>> = priors.iter().map(|p| Vec::with_capacity(p.len())).collect();
-    let mut terms = Vec::new();
-    for w in functionals(trial, step) {
+    let mut sums = FunctionalSums::new(r, trial.times.len(), kinds);
+    // Every functional's and input's sums first (case c: x, each remainder's variance,
+    // and g as column c of `gs`), so that each prior component projects all of them at
+    // once; then the scores, in the same order.
+    let ws = functionals(trial, step);
+    let nc = ws.len() * m;
+    let (mut xs, mut rem_vars, mut gs) = (Vec::with_capacity(nc), Vec::with_capacity(nc * kinds), vec![0.0; r * nc]);
+    for w in &ws {
         for d in 0..m {
-            let x = sums.compute(trial, &rows, remainders, &moves, &w, d, m);
-            for (out, prior) in projected.iter_mut().zip(priors) {
-                out.clear();
-                out.extend(prior.iter().map(|c| sums.project(c)));
+            let c = xs.len();
+            xs.push(sums.compute(trial, &rows, remainders, &moves, w, d, m));
+            rem_vars.extend_from_slice(&sums.rem_var);
+            for (a, &g) in sums.g.iter().enumerate() {
+                gs[a * nc + c] = g;
             }
-            for (kind_totals, &rem_var) in totals.iter_mut().zip(&sums.rem_var) {
-                for ((total, proj), logw) in kind_totals.iter_mut().zip(&projected).zip(&log_weights) {
-                    if fit.r == 0 || proj.is_empty() {
-                        *total += normal_log_density(x, rem_var);
-                        continue;
-                    }
-                    terms.clear();
-                    terms.extend(
-                        proj.iter()
-                            .zip(logw)
-                            .map(|(&(mean, spread), lw)| lw + normal_log_density(x - mean, spread + rem_var)),
-                    );
-                    *total += log_sum_exp(&terms);
+        }
+    }
+    let mut scratch = vec![0.0; r * nc];
+    let projected: Vec<Vec<Projected>> = priors
+        .iter()
+        .map(|prior| {
+            let mut one = |comp: &PriorComponent| {
+                let (mean, spread) = project(comp, &gs, nc, &mut scratch);
+                (comp.weight.ln(), mean, spread)
+            };
+            prior.iter().map(&mut one).collect()
+        })
+        .collect();
+    let mut totals = vec![vec![0.0; priors.len()]; kinds];
+    let mut terms = Vec::new();
+    for (c, &x) in xs.iter().enumerate() {
+        for (kind_totals, &rem_var) in totals.iter_mut().zip(&rem_vars[c * kinds..(c + 1) * kinds]) {
+            for (total, proj) in kind_totals.iter_mut().zip(&projected) {
+                if r == 0 || proj.is_empty() {
+                    *total += normal_log_density(x, rem_var);
+                    continue;
                 }
+                terms.clear();
+                terms.extend(
+                    proj.iter().map(|(lw, mean, spread)| lw + normal_log_density(x - mean[c], spread[c] + rem_var)),
+                );
+                *total += log_sum_exp(&terms);
             }
         }
     }
     totals
+}
+
+/// A prior component's log weight, and its means and variances of each case's `g^T f`.
+type Projected = (f64, Vec<f64>, Vec<f64>);
+
+/// A prior component's mean and variance of `g_c^T f` for `nc` vectors `g_c` side by
+/// side (`gs`: `r x nc`, row `a` holding entry `a` of each; `scratch`: as long), each
+/// entry summed in the order of the plain dot products `sum_a g_a mu_a` and `sum_a g_a
+/// (sum_b P_ab g_b)`.
+fn project(c: &PriorComponent, gs: &[f64], nc: usize, scratch: &mut [f64]) -> (Vec<f64>, Vec<f64>) {
+    let r = c.mean.len();
+    let mut mean = vec![-0.0; nc];
+    for (&mu, row) in c.mean.iter().zip(gs.chunks_exact(nc)) {
+        for (out, g) in mean.iter_mut().zip(row) {
+            *out += g * mu;
+        }
+    }
+    // scratch row a: sum_b P_ab g_b.
+    scratch[..r * nc].fill(-0.0);
+    for (a, out) in scratch.chunks_exact_mut(nc).take(r).enumerate() {
+        for (&p, row) in c.cov[a * r..(a + 1) * r].iter().zip(gs.chunks_exact(nc)) {
+            for (o, g) in out.iter_mut().zip(row) {
+                *o += p * g;
+            }
+        }
+    }
+    let mut spread = vec![-0.0; nc];
+    for (row, pg) in gs.chunks_exact(nc).zip(scratch.chunks_exact(nc)).take(r) {
+        for ((out, g), v) in spread.iter_mut().zip(row).zip(pg) {
+            *out += g * v;
+        }
+    }
+    (mean, spread)
 }
 
 /// One functional's sums for one input in [`integral_log_score`]: the factors'
@@ -254,14 +304,6 @@ impl FunctionalSums {
         }
         obs - base
     }
-
-    /// A prior component's mean and variance of `g^T f`.
-    fn project(&self, c: &PriorComponent) -> (f64, f64) {
-        let (g, r) = (&self.g, self.g.len());
-        let mean: f64 = (0..r).map(|a| g[a] * c.mean[a]).sum();
-        let spread: f64 = (0..r).map(|a| g[a] * (0..r).map(|b| c.cov[a * r + b] * g[b]).sum::<f64>()).sum();
-        (mean, spread)
-    }
 }
 
 /// `Var(sum beta_k y_k)` for the unit remainder `y = c^T h` of `block`: `sum beta_k^2`
@@ -304,6 +346,23 @@ mod tests {
         // Each remainder's score is its own, whatever is scored beside it.
         for (i, rem) in remainders.iter().enumerate() {
             assert_eq!(integral_scores(std::slice::from_ref(rem))[0], got[i]);
+        }
+    }
+
+    /// Projections side by side are each vector's own dot products, bit for bit.
+    #[test]
+    fn projections_side_by_side_are_one_at_a_time() {
+        let r = 3;
+        let comp =
+            PriorComponent::new(0.4, vec![0.3, -0.8, 0.1], vec![1.0, 0.2, -0.1, 0.2, 0.7, 0.05, -0.1, 0.05, 1.3]);
+        let vectors = [[0.3, -1.2, 0.7], [2.0, 0.1, -0.4], [-0.6, 0.9, 1.3]];
+        let nc = vectors.len();
+        let gs: Vec<f64> = (0..r * nc).map(|e| vectors[e % nc][e / nc]).collect();
+        let (means, spreads) = project(&comp, &gs, nc, &mut vec![0.0; r * nc]);
+        for (c, g) in vectors.iter().enumerate() {
+            let mean: f64 = (0..r).map(|a| g[a] * comp.mean[a]).sum();
+            let spread: f64 = (0..r).map(|a| g[a] * (0..r).map(|b| comp.cov[a * r + b] * g[b]).sum::<f64>()).sum();
+            assert_eq!((means[c].to_bits(), spreads[c].to_bits()), (mean.to_bits(), spread.to_bits()));
         }
     }
 
