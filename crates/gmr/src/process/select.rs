@@ -222,7 +222,9 @@ impl ValidProcessParams {
             ((0..n).filter(|&j| fold_of(j) != f).collect(), (0..n).filter(|&j| fold_of(j) == f).collect())
         };
         // One task per fold and factor count (35 on the defaults, so that 2 threads
-        // share them evenly), each with its fold's principal start.
+        // share them evenly), each with its fold's principal start. Start `folds` is
+        // every trial's, for the refit: computed beside the folds' (fold `folds` holds
+        // no trial).
         let start_of = |f: usize| PrincipalStart::new(&res, &split(f).0, &knots);
         let tasks: Vec<(usize, usize)> = (0..folds).flat_map(|f| ranks.iter().map(move |&r| (f, r))).collect();
         let per_task = |starts: &[PrincipalStart], (f, r): (usize, usize)| -> Result<FoldScores, GmrError> {
@@ -267,15 +269,17 @@ impl ValidProcessParams {
             Ok((totals, ahead))
         };
         #[cfg(feature = "rayon")]
-        let task_totals: Vec<Result<FoldScores, GmrError>> = {
+        let (starts, task_totals) = {
             use rayon::prelude::*;
-            let starts: Vec<PrincipalStart> = (0..folds).into_par_iter().map(start_of).collect();
-            tasks.par_iter().map(|&t| per_task(&starts, t)).collect()
+            let starts: Vec<PrincipalStart> = (0..=folds).into_par_iter().map(start_of).collect();
+            let totals = largest_first(&tasks, |&(_, r)| r, |&t| per_task(&starts, t));
+            (starts, totals)
         };
         #[cfg(not(feature = "rayon"))]
-        let task_totals: Vec<Result<FoldScores, GmrError>> = {
-            let starts: Vec<PrincipalStart> = (0..folds).map(start_of).collect();
-            tasks.iter().map(|&t| per_task(&starts, t)).collect()
+        let (starts, task_totals) = {
+            let starts: Vec<PrincipalStart> = (0..=folds).map(start_of).collect();
+            let totals: Vec<Result<FoldScores, GmrError>> = tasks.iter().map(|&t| per_task(&starts, t)).collect();
+            (starts, totals)
         };
         // Each candidate's totals come from its own factor count's tasks alone, summed
         // over the folds in order: the same bits whatever the thread count.
@@ -319,7 +323,7 @@ impl ValidProcessParams {
             .fold(0, |best, i| if candidates[i].cv_score > candidates[best].cv_score { i } else { best });
         let process = match chosen {
             0 => InputProcess::Independent,
-            i => InputProcess::Latent(Box::new(refit(&res, &knots, step, specs[i - 1], p)?)),
+            i => InputProcess::Latent(Box::new(refit(&res, &knots, step, specs[i - 1], p, &starts[folds])?)),
         };
         let report = ProcessReport { candidates, chosen, folds, trials: n, rows, knots: knots.len() };
         Ok(FittedProcess { process, report })
@@ -346,10 +350,17 @@ fn check_variation(res: &Residuals, trials: &Trials) -> Result<(), GmrError> {
     Ok(())
 }
 
-/// The chosen candidate fitted on every trial.
-fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, p: &ProcessParams) -> Result<LatentProcess, GmrError> {
+/// The chosen candidate fitted on every trial (`start`: every trial's principal start).
+fn refit(
+    res: &Residuals,
+    knots: &Knots,
+    step: f64,
+    spec: Spec,
+    p: &ProcessParams,
+    start: &PrincipalStart,
+) -> Result<LatentProcess, GmrError> {
     let all: Vec<usize> = (0..res.trials.len()).collect();
-    let fit = fit_factors(res, &all, knots, spec.factors, p.em_iterations, &PrincipalStart::new(res, &all, knots))?;
+    let fit = fit_factors(res, &all, knots, spec.factors, p.em_iterations, start)?;
     let rem = RemainderFit::new(res, &all, knots, &fit, step).remainder(spec.remainder);
     // A white input's rate is never used; 1 / step keeps files readable.
     let ar_rate = rem.blocks.iter().zip(&rem.share).map(|(b, &c)| if c > 0.0 { b.rate } else { 1.0 / step }).collect();
@@ -373,4 +384,19 @@ fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, p: &ProcessParam
         ar_slow_rate,
         prior,
     })
+}
+
+/// `run` of every task, in the order of `tasks`, computed on the thread pool largest
+/// first: each thread takes the largest task left (by `size`) when it is free, so the
+/// last to finish are the smallest and the threads finish together. Each result is
+/// the task's own, whatever thread ran it.
+#[cfg(feature = "rayon")]
+fn largest_first<T: Sync, R: Send>(tasks: &[T], size: impl Fn(&T) -> usize, run: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    use rayon::prelude::*;
+    let mut order: Vec<usize> = (0..tasks.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(size(&tasks[i])));
+    // `par_bridge` hands the tasks out one at a time, in this order.
+    let mut done: Vec<(usize, R)> = order.iter().par_bridge().map(|&i| (i, run(&tasks[i]))).collect();
+    done.sort_by_key(|d| d.0);
+    done.into_iter().map(|d| d.1).collect()
 }
