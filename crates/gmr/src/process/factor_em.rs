@@ -7,27 +7,46 @@ use super::fit::{FactorFit, Knots, MIN_VARIANCE, PrincipalStart, ResidualTrial, 
 use super::knot_forms::KnotForms;
 use crate::error::GmrError;
 use gmm_core::linalg::{cholesky, invert_lower, solve_block_tridiagonal};
-/// Every fitted row's `psi(t_k)` (`m`), computed once per EM half-step and shared by
-/// the steps that read it.
+
+/// Every fitted row's `1 / psi(t_k)` and `eps_k / psi(t_k)` (`m` each), computed once per
+/// EM half-step and shared by the steps that read them.
 struct RowModel {
-    psi: Vec<f64>,
+    inv: Vec<f64>,
+    e: Vec<f64>,
 }
 
 impl RowModel {
     fn new(rows: usize, m: usize) -> Self {
-        RowModel { psi: vec![0.0; rows * m] }
+        RowModel { inv: vec![0.0; rows * m], e: vec![0.0; rows * m] }
     }
 
-    /// Only `psi(t_k)`, when the loadings have not changed.
-    fn update_variance(&mut self, fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize) {
-        for (psi, &(i, w)) in self.psi.chunks_exact_mut(m).zip(hats) {
+    /// After the variance has changed (`eps`: every fitted row's residuals).
+    fn update_variance(&mut self, fit: &FactorFit, hats: &[(usize, f64)], eps: &[f64], m: usize, g: usize) {
+        let rows = self.inv.chunks_exact_mut(m).zip(self.e.chunks_exact_mut(m)).zip(eps.chunks_exact(m));
+        for (((inv, e), eps), &(i, w)) in rows.zip(hats) {
             let j = (i + 1).min(g - 1);
             let (va, vb) = (&fit.variance[i * m..(i + 1) * m], &fit.variance[j * m..(j + 1) * m]);
-            for ((out, a), b) in psi.iter_mut().zip(va).zip(vb) {
-                *out = ((1.0 - w) * a + w * b).max(MIN_VARIANCE);
+            for d in 0..m {
+                inv[d] = 1.0 / ((1.0 - w) * va[d] + w * vb[d]).max(MIN_VARIANCE);
+                e[d] = eps[d] * inv[d];
             }
         }
     }
+}
+
+/// The maximal runs of consecutive rows in the same knot interval: `(i, rows)`. A
+/// trial's times increase, so each interval is one run, and sums into a knot's
+/// accumulator can be carried in a register along a run (adding the same terms in the
+/// same order).
+fn interval_runs(hats: &[(usize, f64)]) -> impl Iterator<Item = (usize, std::ops::Range<usize>)> + '_ {
+    let mut start = 0;
+    std::iter::from_fn(move || {
+        let i = hats.get(start)?.0;
+        let end = start + hats[start..].iter().take_while(|h| h.0 == i).count();
+        let run = (i, start..end);
+        start = end;
+        Some(run)
+    })
 }
 
 /// Fits the factor model with `r` factors to the trials `subset` by `iterations` EM
@@ -49,6 +68,7 @@ pub(crate) fn fit_factors(
         hats.extend(res.trials[j].times.iter().map(|&t| knots.hat(t)));
     }
     first.push(hats.len());
+    let eps: Vec<f64> = subset.iter().flat_map(|&j| res.trials[j].eps.iter().copied()).collect();
     let mut fit = FactorFit {
         r,
         loadings: start.loadings(r),
@@ -57,19 +77,20 @@ pub(crate) fn fit_factors(
         post_cov: vec![vec![0.0; r * r]; subset.len()],
         post_inv_chol: vec![vec![0.0; r * r]; subset.len()],
     };
-    let em = Em { res, subset, hats: &hats, first: &first, m, g };
+    let den = knot_weights(&hats, g);
+    let em = Em { res, subset, hats: &hats, first: &first, den: &den, m, g };
     let mut rows = RowModel::new(hats.len(), m);
     em.update_variance(&mut fit, true);
     for _ in 0..iterations {
         // The loadings are as the last update left them; only the variance moved.
-        rows.update_variance(&fit, &hats, m, g);
+        rows.update_variance(&fit, &hats, &eps, m, g);
         em.posteriors(&rows, &mut fit)?;
         if r > 0 {
             em.update_loadings(&rows, &mut fit)?;
         }
         em.update_variance(&mut fit, false);
     }
-    rows.update_variance(&fit, &hats, m, g);
+    rows.update_variance(&fit, &hats, &eps, m, g);
     em.posteriors(&rows, &mut fit)?;
     Ok(fit)
 }
@@ -97,6 +118,8 @@ struct Em<'a> {
     hats: &'a [(usize, f64)],
     /// Trial `s`'s rows are `first[s]..first[s + 1]`.
     first: &'a [usize],
+    /// Each knot's total hat weight over the rows ([`knot_weights`]).
+    den: &'a [f64],
     m: usize,
     g: usize,
 }
@@ -115,7 +138,7 @@ impl Em<'_> {
         }
         let (w, mut prec, mut l) = (estep::padded(r), vec![0.0; r * r], vec![0.0; r * r]);
         let mut rhs = vec![0.0; w];
-        let (mut lam, mut inv_psi, mut scaled_eps) = (Vec::new(), Vec::new(), Vec::new());
+        let mut lam = Vec::new();
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
             prec.fill(0.0);
@@ -127,12 +150,9 @@ impl Em<'_> {
             // The padding of `lam` is never written: it stays zero whatever the trial.
             lam.resize(len * m * w, 0.0);
             row_loadings(fit, &self.hats[base..base + len], m, self.g, &mut lam);
-            inv_psi.clear();
-            inv_psi.extend(rows.psi[base * m..(base + len) * m].iter().map(|p| 1.0 / p));
-            scaled_eps.clear();
-            scaled_eps.extend(trial.eps[..len * m].iter().zip(&inv_psi).map(|(eps, inv)| eps * inv));
-            estep::add_rhs(&lam, &scaled_eps, &mut rhs);
-            estep::add_gram(&lam, &inv_psi, r, &mut prec);
+            let (inv, e) = (&rows.inv[base * m..(base + len) * m], &rows.e[base * m..(base + len) * m]);
+            estep::add_rhs(&lam, e, &mut rhs);
+            estep::add_gram(&lam, inv, r, &mut prec);
             for a in 0..r {
                 for b in 0..a {
                     prec[b * r + a] = prec[a * r + b];
@@ -172,23 +192,30 @@ impl Em<'_> {
             let (trial, base) = self.trial(s);
             let (sd, sl) = (&mut sd[s * m * g..(s + 1) * m * g], &mut sl[s * m * g..(s + 1) * m * g]);
             let mu = &fit.post_mean[s];
-            for k in 0..trial.times.len() {
-                let (i, w) = self.hats[base + k];
+            let len = trial.times.len();
+            let hats = &self.hats[base..base + len];
+            let (inv, e) = (&rows.inv[base * m..(base + len) * m], &rows.e[base * m..(base + len) * m]);
+            for (i, run) in interval_runs(hats) {
                 let i1 = (i + 1).min(g - 1);
                 for d in 0..m {
-                    let inv = 1.0 / rows.psi[(base + k) * m + d];
-                    let e = trial.eps[k * m + d] * inv;
-                    let (wa, wb) = (1.0 - w, w);
-                    if i1 != i {
-                        sd[d * g + i] += wa * wa * inv;
-                        sd[d * g + i1] += wb * wb * inv;
-                        sl[d * g + i] += wa * wb * inv;
-                        add_scaled(&mut rhs[(d * g + i) * r..(d * g + i + 1) * r], wa * e, mu);
-                        add_scaled(&mut rhs[(d * g + i1) * r..(d * g + i1 + 1) * r], wb * e, mu);
-                    } else {
-                        sd[d * g + i] += inv;
-                        add_scaled(&mut rhs[(d * g + i) * r..(d * g + i + 1) * r], e, mu);
+                    let block = |k: usize| (d * g + k) * r..(d * g + k + 1) * r;
+                    if i1 == i {
+                        for k in run.clone() {
+                            sd[d * g + i] += inv[k * m + d];
+                            add_scaled(&mut rhs[block(i)], e[k * m + d], mu);
+                        }
+                        continue;
                     }
+                    let (mut da, mut db, mut dl) = (sd[d * g + i], sd[d * g + i1], sl[d * g + i]);
+                    for k in run.clone() {
+                        let (wa, wb, inv, e) = (1.0 - hats[k].1, hats[k].1, inv[k * m + d], e[k * m + d]);
+                        da += wa * wa * inv;
+                        db += wb * wb * inv;
+                        dl += wa * wb * inv;
+                        add_scaled(&mut rhs[block(i)], wa * e, mu);
+                        add_scaled(&mut rhs[block(i1)], wb * e, mu);
+                    }
+                    (sd[d * g + i], sd[d * g + i1], sl[d * g + i]) = (da, db, dl);
                 }
             }
             let cov = &fit.post_cov[s];
@@ -238,8 +265,7 @@ impl Em<'_> {
     /// expected squared residual. With `raw`, of the residuals themselves (the start).
     fn update_variance(&self, fit: &mut FactorFit, raw: bool) {
         let (m, g, r) = (self.m, self.g, fit.r);
-        let mut num = vec![0.0; g * m];
-        let mut den = vec![0.0; g];
+        let (mut num, den) = (vec![0.0; g * m], self.den);
         // Per knot and input: Lambda_i^T mu, and L^-1 Lambda_i; per knot pair (i, i + 1)
         // the inner products of the latter. A row's loadings interpolate two knots', so
         // its fitted value and spread lam^T cov lam = |L^-1 lam|^2 follow from these.
@@ -247,29 +273,41 @@ impl Em<'_> {
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
             let len = trial.times.len();
+            let hats = &self.hats[base..base + len];
             let use_model = !raw && r > 0;
             if use_model {
-                let (lo, hi) = (self.hats[base].0, (self.hats[base + len - 1].0 + 1).min(g - 1));
+                let (lo, hi) = (hats[0].0, (hats[len - 1].0 + 1).min(g - 1));
                 forms.update(fit, m, s, lo..=hi);
             }
-            for k in 0..len {
-                let (i, w) = self.hats[base + k];
+            for (i, run) in interval_runs(hats) {
                 let i1 = (i + 1).min(g - 1);
-                let (wa, wb) = (1.0 - w, w);
-                den[i] += wa;
-                den[i1] += wb;
                 for d in 0..m {
-                    let eps = trial.eps[k * m + d];
-                    let e2 = if use_model {
-                        let (a, b) = (i * m + d, i1 * m + d);
+                    // The expected squared residual of row k.
+                    let e2 = |k: usize| {
+                        let eps = trial.eps[k * m + d];
+                        if !use_model {
+                            return eps * eps;
+                        }
+                        let (wa, wb, a, b) = (1.0 - hats[k].1, hats[k].1, i * m + d, i1 * m + d);
                         let spread =
                             wa * wa * forms.q_self[a] + 2.0 * wa * wb * forms.q_next[a] + wb * wb * forms.q_self[b];
                         (eps - (wa * forms.fitted[a] + wb * forms.fitted[b])).powi(2) + spread
-                    } else {
-                        eps * eps
                     };
-                    num[i * m + d] += wa * e2;
-                    num[i1 * m + d] += wb * e2;
+                    let (mut na, mut nb) = (num[i * m + d], num[i1 * m + d]);
+                    for k in run.clone() {
+                        let (w, v) = (hats[k].1, e2(k));
+                        na += (1.0 - w) * v;
+                        // One knot: both weights go to the same sum, in turn.
+                        if i1 == i {
+                            na += w * v;
+                        } else {
+                            nb += w * v;
+                        }
+                    }
+                    num[i * m + d] = na;
+                    if i1 != i {
+                        num[i1 * m + d] = nb;
+                    }
                 }
             }
         }
@@ -282,6 +320,16 @@ impl Em<'_> {
             }
         }
     }
+}
+
+/// Each knot's total hat weight over the rows `hats`, summed row by row.
+fn knot_weights(hats: &[(usize, f64)], g: usize) -> Vec<f64> {
+    let mut den = vec![0.0; g];
+    for &(i, w) in hats {
+        den[i] += 1.0 - w;
+        den[(i + 1).min(g - 1)] += w;
+    }
+    den
 }
 
 /// `out += c x`, entry by entry (each term `c * x_a`).
@@ -299,5 +347,24 @@ fn unpack_symmetric(tri: &[f64], stride: usize, index: &[(usize, usize)], r: usi
             block[a * r + b] = v;
             block[b * r + a] = v;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The runs cover every row once, in order, each in one interval and as long as it
+    /// can be.
+    #[test]
+    fn interval_runs_split_rows_where_the_interval_changes() {
+        let hats = [(0, 0.1), (0, 0.5), (1, 0.2), (3, 0.0), (3, 0.9), (3, 0.95), (1, 0.3)];
+        let runs: Vec<(usize, std::ops::Range<usize>)> = interval_runs(&hats).collect();
+        assert_eq!(runs, vec![(0, 0..2), (1, 2..3), (3, 3..6), (1, 6..7)]);
+        assert_eq!(interval_runs(&[]).count(), 0);
+        let den = knot_weights(&hats, 5);
+        assert_eq!(den.len(), 5);
+        assert!((den.iter().sum::<f64>() - hats.len() as f64).abs() < 1e-12, "each row's weights sum to 1");
+        assert!((den[2] - 0.5).abs() < 1e-15, "knot 2 only from interval 1's rows: {}", den[2]);
     }
 }
