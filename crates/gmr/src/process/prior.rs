@@ -139,9 +139,17 @@ fn distance2(a: &[f64], b: &[f64]) -> f64 {
 
 /// Lloyd's k-means from `centres`: the labels and the within-cluster sum of squares.
 fn lloyd(points: &[Vec<f64>], centres: &mut [Vec<f64>]) -> (Vec<usize>, f64) {
-    let (n, k) = (points.len(), centres.len());
+    let n = points.len();
+    // The first centre of the least distance (as `min_by` picks), each distance once.
     let nearest = |p: &[f64], centres: &[Vec<f64>]| {
-        (0..k).min_by(|&a, &b| distance2(p, &centres[a]).total_cmp(&distance2(p, &centres[b]))).unwrap_or(0)
+        let mut best = (0, f64::NAN);
+        for (c, centre) in centres.iter().enumerate() {
+            let d = distance2(p, centre);
+            if c == 0 || d.total_cmp(&best.1).is_lt() {
+                best = (c, d);
+            }
+        }
+        best.0
     };
     let mut label = vec![usize::MAX; n];
     for _ in 0..LLOYD_ITERATIONS {
