@@ -164,6 +164,8 @@ pub fn symmetric_eigen(a: &[f64], d: usize, vectors: &mut [f64]) -> Vec<f64> {
 pub fn symmetric_eigen_into(a: &[f64], d: usize, work: &mut [f64], vectors: &mut [f64], values: &mut [f64]) {
     let m = work;
     m[..d * d].copy_from_slice(&a[..d * d]);
+    // The eigenvectors are rotated as rows (of the transpose), which are contiguous, and
+    // transposed at the end: the same operations on the same entries as rotating columns.
     for i in 0..d {
         for j in 0..d {
             vectors[i * d + j] = if i == j { 1.0 } else { 0.0 };
@@ -207,13 +209,18 @@ pub fn symmetric_eigen_into(a: &[f64], d: usize, work: &mut [f64], vectors: &mut
                     m[p * d + k] = c * mpk - s * mqk;
                     m[q * d + k] = s * mpk + c * mqk;
                 }
-                for k in 0..d {
-                    let vkp = vectors[k * d + p];
-                    let vkq = vectors[k * d + q];
-                    vectors[k * d + p] = c * vkp - s * vkq;
-                    vectors[k * d + q] = s * vkp + c * vkq;
+                let (head, tail) = vectors[..d * d].split_at_mut(q * d);
+                for (vkp, vkq) in head[p * d..(p + 1) * d].iter_mut().zip(&mut tail[..d]) {
+                    let (x, y) = (*vkp, *vkq);
+                    *vkp = c * x - s * y;
+                    *vkq = s * x + c * y;
                 }
             }
+        }
+    }
+    for i in 0..d {
+        for j in 0..i {
+            vectors.swap(i * d + j, j * d + i);
         }
     }
     for i in 0..d {
@@ -450,6 +457,65 @@ mod tests {
         let mut e = symmetric_eigen(&a, 2, &mut v);
         e.sort_by(f64::total_cmp);
         assert!((e[0] - 1.0).abs() < 1e-14 && (e[1] - 3.0).abs() < 1e-14);
+    }
+
+    /// The eigenvectors, rotated as rows and transposed, are the bits of rotating them
+    /// as columns (the plain Jacobi sweep, written out here).
+    #[test]
+    fn jacobi_rotates_the_vectors_as_columns_would() {
+        let d = 7;
+        let mut a = vec![0.0; d * d];
+        for i in 0..d {
+            for j in 0..=i {
+                let v = ((i * 31 + j * 17) % 23) as f64 / 7.0 - 1.5 + if i == j { 3.0 } else { 0.0 };
+                (a[i * d + j], a[j * d + i]) = (v, v);
+            }
+        }
+        let (mut m, mut want) = (a.clone(), vec![0.0; d * d]);
+        for i in 0..d {
+            want[i * d + i] = 1.0;
+        }
+        for _ in 0..100 {
+            let (mut off, mut diag) = (0.0, 0.0);
+            for i in 0..d {
+                diag += m[i * d + i] * m[i * d + i];
+                for j in 0..i {
+                    off += m[i * d + j] * m[i * d + j];
+                }
+            }
+            if off <= 1e-30 * diag || off == 0.0 {
+                break;
+            }
+            for p in 0..d {
+                for q in p + 1..d {
+                    let apq = m[p * d + q];
+                    if apq == 0.0 {
+                        continue;
+                    }
+                    let tau = (m[q * d + q] - m[p * d + p]) / (2.0 * apq);
+                    let t = if tau == 0.0 { 1.0 } else { tau.signum() / (tau.abs() + (1.0 + tau * tau).sqrt()) };
+                    let c = 1.0 / (1.0 + t * t).sqrt();
+                    let s = t * c;
+                    for k in 0..d {
+                        let (x, y) = (m[k * d + p], m[k * d + q]);
+                        (m[k * d + p], m[k * d + q]) = (c * x - s * y, s * x + c * y);
+                    }
+                    for k in 0..d {
+                        let (x, y) = (m[p * d + k], m[q * d + k]);
+                        (m[p * d + k], m[q * d + k]) = (c * x - s * y, s * x + c * y);
+                    }
+                    for k in 0..d {
+                        let (x, y) = (want[k * d + p], want[k * d + q]);
+                        (want[k * d + p], want[k * d + q]) = (c * x - s * y, s * x + c * y);
+                    }
+                }
+            }
+        }
+        let mut v = vec![0.0; d * d];
+        let e = symmetric_eigen(&a, d, &mut v);
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&v), bits(&want));
+        assert_eq!(bits(&e), bits(&(0..d).map(|i| m[i * d + i]).collect::<Vec<_>>()));
     }
 
     /// Distance in units in the last place between two positive finite values.
