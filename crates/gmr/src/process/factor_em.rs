@@ -95,21 +95,6 @@ pub(crate) fn fit_factors(
     Ok(fit)
 }
 
-/// `Lambda(t_k)` of rows with hat weights `hats`: `m` rows of `r` loadings each,
-/// written into the first `r` entries of each [`estep::padded`]-long row of `out`.
-fn row_loadings(fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize, out: &mut [f64]) {
-    let (r, w) = (fit.r, estep::padded(fit.r));
-    for (lam, &(i, t)) in out.chunks_exact_mut(m * w).zip(hats) {
-        let j = (i + 1).min(g - 1);
-        let (la, lb) = (&fit.loadings[i * m * r..(i + 1) * m * r], &fit.loadings[j * m * r..(j + 1) * m * r]);
-        for ((row, a), b) in lam.chunks_exact_mut(w).zip(la.chunks_exact(r)).zip(lb.chunks_exact(r)) {
-            for ((o, x), y) in row.iter_mut().zip(a).zip(b) {
-                *o = (1.0 - t) * x + t * y;
-            }
-        }
-    }
-}
-
 /// The fixed inputs of the EM steps.
 struct Em<'a> {
     res: &'a Residuals,
@@ -149,10 +134,16 @@ impl Em<'_> {
             let len = trial.times.len();
             // The padding of `lam` is never written: it stays zero whatever the trial.
             lam.resize(len * m * w, 0.0);
-            row_loadings(fit, &self.hats[base..base + len], m, self.g, &mut lam);
-            let (inv, e) = (&rows.inv[base * m..(base + len) * m], &rows.e[base * m..(base + len) * m]);
-            estep::add_rhs(&lam, e, &mut rhs);
-            estep::add_gram(&lam, inv, r, &mut prec);
+            let rows = estep::TrialRows {
+                loadings: &fit.loadings,
+                hats: &self.hats[base..base + len],
+                inv_psi: &rows.inv[base * m..(base + len) * m],
+                e: &rows.e[base * m..(base + len) * m],
+                m,
+                g: self.g,
+                r,
+            };
+            rows.sums(&mut lam, &mut rhs, &mut prec);
             for a in 0..r {
                 for b in 0..a {
                     prec[b * r + a] = prec[a * r + b];

@@ -38,6 +38,12 @@ impl KnotForms {
 
     /// The forms of trial `s` at the knots `range` (the others keep stale values).
     pub fn update(&mut self, fit: &FactorFit, m: usize, s: usize, range: std::ops::RangeInclusive<usize>) {
+        super::simd::dispatch(Update { forms: self, fit, m, s, range });
+    }
+
+    /// The body of [`KnotForms::update`].
+    #[inline(always)]
+    fn update_here(&mut self, fit: &FactorFit, m: usize, s: usize, range: std::ops::RangeInclusive<usize>) {
         let (n, r) = (self.n, fit.r);
         let (mu, inv_l) = (&fit.post_mean[s], &fit.post_inv_chol[s]);
         let (lo, hi) = (range.start() * m, (range.end() + 1) * m);
@@ -71,7 +77,26 @@ impl KnotForms {
     }
 }
 
+/// [`KnotForms::update`] as a dispatched kernel.
+struct Update<'a> {
+    forms: &'a mut KnotForms,
+    fit: &'a FactorFit,
+    m: usize,
+    s: usize,
+    range: std::ops::RangeInclusive<usize>,
+}
+
+impl pulp::WithSimd for Update<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.forms.update_here(self.fit, self.m, self.s, self.range);
+    }
+}
+
 /// `out += x a`, entry by entry (each product `a * x`).
+#[inline(always)]
 fn axpy(out: &mut [f64], a: &[f64], x: f64) {
     for (o, v) in out.iter_mut().zip(a) {
         *o += v * x;
@@ -79,6 +104,7 @@ fn axpy(out: &mut [f64], a: &[f64], x: f64) {
 }
 
 /// `out += c a`, entry by entry (each product `c * a`).
+#[inline(always)]
 fn axpy_scaled_first(out: &mut [f64], c: f64, a: &[f64]) {
     for (o, v) in out.iter_mut().zip(a) {
         *o += c * v;

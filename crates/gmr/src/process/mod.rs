@@ -48,6 +48,7 @@ mod prior;
 mod remainder;
 mod score;
 mod select;
+mod simd;
 mod trials;
 
 pub use prior::FactorPrior;
