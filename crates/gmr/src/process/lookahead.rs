@@ -11,10 +11,10 @@
 //! once for every prior; each prior component then has a closed-form posterior and
 //! weight (a two-stage, bias-separated Kalman filter; exact; `super::posterior`).
 
-use super::fit::{FactorFit, Knots, ResidualTrial};
+use super::fit::ResidualTrial;
 use super::posterior::{PastLikelihood, Posterior, posterior};
 use super::remainder::Remainder;
-use super::score::{Move, PriorComponent, normal_log_density, transitions, trial_rows};
+use super::score::{Move, PriorComponent, TrialRows, normal_log_density, transitions};
 use gmm_core::linalg::log_sum_exp;
 
 /// The rows predictions are issued at: a quarter and half of the trial (each with
@@ -114,20 +114,19 @@ fn dot2(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// for each of several factor priors.
 pub(crate) fn lookahead_log_score(
     trial: &ResidualTrial,
-    knots: &Knots,
-    fit: &FactorFit,
+    rows: &TrialRows,
     remainder: &Remainder,
     priors: &[Vec<PriorComponent>],
     m: usize,
     step: f64,
 ) -> Vec<f64> {
-    let (r, len) = (fit.r, trial.times.len());
+    let (r, len) = (rows.r, trial.times.len());
     let mut totals = vec![0.0; priors.len()];
     let issues = issue_rows(len);
     let Some(&last) = issues.last() else {
         return totals;
     };
-    let (rows_lam, rows_sd) = trial_rows(trial, knots, fit, m);
+    let (rows_lam, rows_sd) = (&rows.lam, &rows.sd);
     let moves = transitions(trial, remainder);
     let share = &remainder.share;
     let mut ar: Vec<ArState> =
@@ -137,7 +136,7 @@ pub(crate) fn lookahead_log_score(
     for k in 0..=last {
         if issues.contains(&k) {
             past.mirror(r);
-            score_issue(trial, &rows_lam, &rows_sd, remainder, &ar, &past, priors, m, r, step, k, &moves, &mut totals);
+            score_issue(trial, rows_lam, rows_sd, remainder, &ar, &past, priors, m, r, step, k, &moves, &mut totals);
         }
         if k == last {
             break;
@@ -333,6 +332,7 @@ fn stretch_sums(
 mod tests {
     use super::*;
     use crate::process::remainder::RemainderBlock;
+    use crate::process::score::trial_rows;
     use gmm_core::linalg::{cholesky, log_det_from_cholesky, solve_lower_in_place};
 
     /// The look-ahead score against the dense Gaussian of the past and each
@@ -366,7 +366,8 @@ mod tests {
         let prior =
             vec![PriorComponent::new(0.4, vec![0.2], vec![1.5]), PriorComponent::new(0.6, vec![-0.5], vec![0.0])];
         let step = 0.1;
-        let got = lookahead_log_score(&trial, &knots, &fit, &rem, std::slice::from_ref(&prior), 1, step)[0];
+        let rows = trial_rows(&trial, &knots, &fit, 1);
+        let got = lookahead_log_score(&trial, &rows, &rem, std::slice::from_ref(&prior), 1, step)[0];
 
         let (mut lam, mut psi) = (vec![0.0], vec![0.0]);
         let (mut l_k, mut sd_k) = (vec![0.0; n], vec![0.0; n]);

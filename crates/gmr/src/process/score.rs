@@ -105,9 +105,17 @@ pub(crate) fn normal_log_density(x: f64, var: f64) -> f64 {
     -0.5 * (x * x / var + LN_2PI + var.ln())
 }
 
-/// Every row's loadings `Lambda(t_k)` (`len x m x r`) and remainder standard
-/// deviations `sd(t_k)` (`len x m`) under a factor fit.
-pub(crate) fn trial_rows(trial: &ResidualTrial, knots: &Knots, fit: &FactorFit, m: usize) -> (Vec<f64>, Vec<f64>) {
+/// One test trial's rows under a factor fit, shared by its held-out scores: every row's
+/// loadings `Lambda(t_k)` (`lam`, `len x m x r`) and remainder standard deviations
+/// `sd(t_k)` (`len x m`).
+pub(crate) struct TrialRows {
+    pub r: usize,
+    pub lam: Vec<f64>,
+    pub sd: Vec<f64>,
+}
+
+/// [`TrialRows`] of `trial` under `fit`.
+pub(crate) fn trial_rows(trial: &ResidualTrial, knots: &Knots, fit: &FactorFit, m: usize) -> TrialRows {
     let (r, len) = (fit.r, trial.times.len());
     let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
     let mut rows_lam = vec![0.0; len * m * r];
@@ -119,7 +127,7 @@ pub(crate) fn trial_rows(trial: &ResidualTrial, knots: &Knots, fit: &FactorFit, 
             *sd = v.sqrt();
         }
     }
-    (rows_lam, rows_sd)
+    TrialRows { r, lam: rows_lam, sd: rows_sd }
 }
 
 /// A remainder block's `F` and `Q` over one interval.
@@ -160,15 +168,13 @@ pub(crate) fn stationary_times_c(block: &super::remainder::RemainderBlock) -> [f
 /// computed once for all remainders.
 pub(crate) fn integral_log_score(
     trial: &ResidualTrial,
-    knots: &Knots,
-    fit: &FactorFit,
+    rows: &TrialRows,
     remainders: &[Remainder],
     priors: &[Vec<PriorComponent>],
     m: usize,
     step: f64,
 ) -> Vec<Vec<f64>> {
-    let (r, kinds) = (fit.r, remainders.len());
-    let rows = trial_rows(trial, knots, fit, m);
+    let (r, kinds) = (rows.r, remainders.len());
     let moves: Vec<Vec<Vec<Move>>> = remainders.iter().map(|rem| transitions(trial, rem)).collect();
     let mut sums = FunctionalSums::new(r, trial.times.len(), kinds);
     // Every functional's and input's sums first (case c: x, each remainder's variance,
@@ -180,7 +186,7 @@ pub(crate) fn integral_log_score(
     for w in &ws {
         for d in 0..m {
             let c = xs.len();
-            xs.push(sums.compute(trial, &rows, remainders, &moves, w, d, m));
+            xs.push(sums.compute(trial, rows, remainders, &moves, w, d, m));
             rem_vars.extend_from_slice(&sums.rem_var);
             for (a, &g) in sums.g.iter().enumerate() {
                 gs[a * nc + c] = g;
@@ -269,7 +275,7 @@ impl FunctionalSums {
     fn compute(
         &mut self,
         trial: &ResidualTrial,
-        (rows_lam, rows_sd): &(Vec<f64>, Vec<f64>),
+        TrialRows { lam: rows_lam, sd: rows_sd, .. }: &TrialRows,
         remainders: &[Remainder],
         moves: &[Vec<Vec<Move>>],
         w: &[f64],
@@ -384,7 +390,8 @@ mod tests {
         let (trial, knots, fit, prior, step) = integral_case();
         let rems: Vec<Remainder> =
             remainders.iter().map(|&(share, block)| Remainder { share: vec![share], blocks: vec![block] }).collect();
-        let got = integral_log_score(&trial, &knots, &fit, &rems, std::slice::from_ref(&prior), 1, step);
+        let rows = trial_rows(&trial, &knots, &fit, 1);
+        let got = integral_log_score(&trial, &rows, &rems, std::slice::from_ref(&prior), 1, step);
         got.iter().map(|per_prior| per_prior[0]).collect()
     }
 

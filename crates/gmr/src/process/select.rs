@@ -6,7 +6,7 @@ use super::fit::{Knots, PrincipalStart, Residuals};
 use super::lookahead::{independent_lookahead_score, lookahead_count, lookahead_log_score};
 use super::prior::{FactorPrior, prior_components};
 use super::remainder::{Remainder, RemainderFit, RemainderKind};
-use super::score::{PriorComponent, independent_integral_score, integral_log_score};
+use super::score::{PriorComponent, independent_integral_score, integral_log_score, trial_rows};
 use super::trials::Trials;
 use super::{InputProcess, LatentProcess, LatentProcessParts};
 use crate::condition::Conditioner;
@@ -253,14 +253,15 @@ impl ValidProcessParams {
             debug_assert!(picked.iter().all(|p| p.len() == priors.len()));
             let rems: Vec<Remainder> = kinds.iter().map(|&kind| remainders.remainder(kind)).collect();
             for &j in &test {
-                let integral = integral_log_score(&res.trials[j], &knots, &fit, &rems, &priors, m, step);
+                let rows = trial_rows(&res.trials[j], &knots, &fit, m);
+                let integral = integral_log_score(&res.trials[j], &rows, &rems, &priors, m, step);
                 for (scores, picked) in integral.iter().zip(&picked) {
                     for (&s, v) in picked.iter().zip(scores) {
                         totals[s] += v;
                     }
                 }
                 for (rem, picked) in rems.iter().zip(&picked) {
-                    let look = lookahead_log_score(&res.trials[j], &knots, &fit, rem, &priors, m, step);
+                    let look = lookahead_log_score(&res.trials[j], &rows, rem, &priors, m, step);
                     for (&s, v) in picked.iter().zip(&look) {
                         ahead[s] += v;
                     }
