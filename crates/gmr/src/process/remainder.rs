@@ -139,7 +139,7 @@ fn autocorrelations(res: &Residuals, subset: &[usize], knots: &Knots, fit: &Fact
     let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
     let mut sums = vec![vec![0.0; lags + 1]; m];
     let mut counts = vec![0.0; lags + 1];
-    let mut z = Vec::new();
+    let (mut z, mut zd, mut partial) = (Vec::new(), Vec::new(), Vec::new());
     for (s, &j) in subset.iter().enumerate() {
         let trial = &res.trials[j];
         let len = trial.times.len();
@@ -151,10 +151,24 @@ fn autocorrelations(res: &Residuals, subset: &[usize], knots: &Knots, fit: &Fact
                 z.push((trial.eps[k * m + d] - fitted) / psi[d].sqrt());
             }
         }
-        for h in 0..=lags.min(len - 1) {
+        let top = lags.min(len - 1);
+        for h in 0..=top {
             counts[h] += (len - h) as f64;
-            for (d, sum) in sums.iter_mut().enumerate() {
-                sum[h] += (h..len).map(|k| z[k * m + d] * z[(k - h) * m + d]).sum::<f64>();
+        }
+        // Each lag's sum over this trial, all lags side by side (each from -0.0 in
+        // increasing k, as the plain sum), then added to the total.
+        for (d, sum) in sums.iter_mut().enumerate() {
+            zd.clear();
+            zd.extend((0..len).map(|k| z[k * m + d]));
+            partial.clear();
+            partial.resize(top + 1, -0.0);
+            for (k, &zk) in zd.iter().enumerate() {
+                for (p, &zl) in partial.iter_mut().zip(zd[..=k].iter().rev()) {
+                    *p += zk * zl;
+                }
+            }
+            for (total, p) in sum.iter_mut().zip(&partial) {
+                *total += p;
             }
         }
     }
