@@ -1,39 +1,52 @@
 //! The factor model's EM: each trial's posterior of its factors (E-step), then the
 //! knots' loadings (block-tridiagonal normal equations) and remainder variances.
 
-use super::fit::{FactorFit, Knots, MIN_VARIANCE, PrincipalStart, ResidualTrial, Residuals, at_row};
+use super::blocks;
+use super::estep;
+use super::fit::{FactorFit, Knots, MIN_VARIANCE, PrincipalStart, ResidualTrial, Residuals};
+use super::knot_forms::KnotForms;
 use crate::error::GmrError;
 use gmm_core::linalg::{cholesky, invert_lower, solve_block_tridiagonal};
-/// Every fitted row's `Lambda(t_k)` (`m x r`) and `psi(t_k)` (`m`), computed once per
+
+/// Every fitted row's `1 / psi(t_k)` and `eps_k / psi(t_k)` (`m` each), computed once per
 /// EM half-step and shared by the steps that read them.
 struct RowModel {
-    lam: Vec<f64>,
-    psi: Vec<f64>,
+    inv: Vec<f64>,
+    e: Vec<f64>,
 }
 
 impl RowModel {
-    fn new(rows: usize, m: usize, r: usize) -> Self {
-        RowModel { lam: vec![0.0; rows * m * r], psi: vec![0.0; rows * m] }
+    fn new(rows: usize, m: usize) -> Self {
+        RowModel { inv: vec![0.0; rows * m], e: vec![0.0; rows * m] }
     }
 
-    fn update(&mut self, fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize) {
-        let r = fit.r;
-        for (k, &h) in hats.iter().enumerate() {
-            let (lam, psi) = (&mut self.lam[k * m * r..(k + 1) * m * r], &mut self.psi[k * m..(k + 1) * m]);
-            at_row(fit, m, h, g, lam, psi);
-        }
-    }
-
-    /// Only `psi(t_k)`, when the loadings have not changed.
-    fn update_variance(&mut self, fit: &FactorFit, hats: &[(usize, f64)], m: usize, g: usize) {
-        for (psi, &(i, w)) in self.psi.chunks_exact_mut(m).zip(hats) {
+    /// After the variance has changed (`eps`: every fitted row's residuals).
+    fn update_variance(&mut self, fit: &FactorFit, hats: &[(usize, f64)], eps: &[f64], m: usize, g: usize) {
+        let rows = self.inv.chunks_exact_mut(m).zip(self.e.chunks_exact_mut(m)).zip(eps.chunks_exact(m));
+        for (((inv, e), eps), &(i, w)) in rows.zip(hats) {
             let j = (i + 1).min(g - 1);
             let (va, vb) = (&fit.variance[i * m..(i + 1) * m], &fit.variance[j * m..(j + 1) * m]);
-            for ((out, a), b) in psi.iter_mut().zip(va).zip(vb) {
-                *out = ((1.0 - w) * a + w * b).max(MIN_VARIANCE);
+            for d in 0..m {
+                inv[d] = 1.0 / ((1.0 - w) * va[d] + w * vb[d]).max(MIN_VARIANCE);
+                e[d] = eps[d] * inv[d];
             }
         }
     }
+}
+
+/// The maximal runs of consecutive rows in the same knot interval: `(i, rows)`. A
+/// trial's times increase, so each interval is one run, and sums into a knot's
+/// accumulator can be carried in a register along a run (adding the same terms in the
+/// same order).
+fn interval_runs(hats: &[(usize, f64)]) -> impl Iterator<Item = (usize, std::ops::Range<usize>)> + '_ {
+    let mut start = 0;
+    std::iter::from_fn(move || {
+        let i = hats.get(start)?.0;
+        let end = start + hats[start..].iter().take_while(|h| h.0 == i).count();
+        let run = (i, start..end);
+        start = end;
+        Some(run)
+    })
 }
 
 /// Fits the factor model with `r` factors to the trials `subset` by `iterations` EM
@@ -55,6 +68,7 @@ pub(crate) fn fit_factors(
         hats.extend(res.trials[j].times.iter().map(|&t| knots.hat(t)));
     }
     first.push(hats.len());
+    let eps: Vec<f64> = subset.iter().flat_map(|&j| res.trials[j].eps.iter().copied()).collect();
     let mut fit = FactorFit {
         r,
         loadings: start.loadings(r),
@@ -63,21 +77,20 @@ pub(crate) fn fit_factors(
         post_cov: vec![vec![0.0; r * r]; subset.len()],
         post_inv_chol: vec![vec![0.0; r * r]; subset.len()],
     };
-    let em = Em { res, subset, hats: &hats, first: &first, m, g };
-    let mut rows = RowModel::new(hats.len(), m, r);
-    rows.update(&fit, &hats, m, g);
+    let den = knot_weights(&hats, g);
+    let em = Em { res, subset, hats: &hats, first: &first, den: &den, m, g };
+    let mut rows = RowModel::new(hats.len(), m);
     em.update_variance(&mut fit, true);
     for _ in 0..iterations {
         // The loadings are as the last update left them; only the variance moved.
-        rows.update_variance(&fit, &hats, m, g);
+        rows.update_variance(&fit, &hats, &eps, m, g);
         em.posteriors(&rows, &mut fit)?;
         if r > 0 {
             em.update_loadings(&rows, &mut fit)?;
-            rows.update(&fit, &hats, m, g);
         }
         em.update_variance(&mut fit, false);
     }
-    rows.update_variance(&fit, &hats, m, g);
+    rows.update_variance(&fit, &hats, &eps, m, g);
     em.posteriors(&rows, &mut fit)?;
     Ok(fit)
 }
@@ -90,6 +103,8 @@ struct Em<'a> {
     hats: &'a [(usize, f64)],
     /// Trial `s`'s rows are `first[s]..first[s + 1]`.
     first: &'a [usize],
+    /// Each knot's total hat weight over the rows ([`knot_weights`]).
+    den: &'a [f64],
     m: usize,
     g: usize,
 }
@@ -106,8 +121,9 @@ impl Em<'_> {
         if r == 0 {
             return Ok(());
         }
-        let (mut prec, mut l) = (vec![0.0; r * r], vec![0.0; r * r]);
-        let mut rhs = vec![0.0; r];
+        let (w, mut prec, mut l) = (estep::padded(r), vec![0.0; r * r], vec![0.0; r * r]);
+        let mut rhs = vec![0.0; w];
+        let mut lam = Vec::new();
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
             prec.fill(0.0);
@@ -116,19 +132,18 @@ impl Em<'_> {
                 prec[a * r + a] = 1.0;
             }
             let len = trial.times.len();
-            let lams = rows.lam[base * m * r..(base + len) * m * r].chunks_exact(r);
-            let rest = rows.psi[base * m..(base + len) * m].iter().zip(&trial.eps[..len * m]);
-            for (lam, (psi, eps)) in lams.zip(rest) {
-                let inv = 1.0 / psi;
-                let e = eps * inv;
-                for (a, &l) in lam.iter().enumerate() {
-                    rhs[a] += l * e;
-                    let la = l * inv;
-                    for (p, &lb) in prec[a * r..=a * r + a].iter_mut().zip(&lam[..=a]) {
-                        *p += la * lb;
-                    }
-                }
-            }
+            // The padding of `lam` is never written: it stays zero whatever the trial.
+            lam.resize(len * m * w, 0.0);
+            let rows = estep::TrialRows {
+                loadings: &fit.loadings,
+                hats: &self.hats[base..base + len],
+                inv_psi: &rows.inv[base * m..(base + len) * m],
+                e: &rows.e[base * m..(base + len) * m],
+                m,
+                g: self.g,
+                r,
+            };
+            rows.sums(&mut lam, &mut rhs, &mut prec);
             for a in 0..r {
                 for b in 0..a {
                     prec[b * r + a] = prec[a * r + b];
@@ -140,15 +155,8 @@ impl Em<'_> {
             let inv_l = &mut fit.post_inv_chol[s];
             invert_lower(&l, r, inv_l);
             let cov = &mut fit.post_cov[s];
-            for a in 0..r {
-                for b in 0..r {
-                    cov[a * r + b] = (a.max(b)..r).map(|k| inv_l[k * r + a] * inv_l[k * r + b]).sum();
-                }
-            }
-            let mean = &mut fit.post_mean[s];
-            for a in 0..r {
-                mean[a] = (0..r).map(|b| cov[a * r + b] * rhs[b]).sum();
-            }
+            estep::covariance_from_inverse_factor(inv_l, r, cov);
+            estep::times_symmetric(cov, &rhs[..r], &mut fit.post_mean[s]);
         }
         Ok(())
     }
@@ -161,41 +169,44 @@ impl Em<'_> {
         let mut diag = vec![0.0; m * g * rr];
         let mut lower = vec![0.0; m * g.saturating_sub(1) * rr];
         let mut rhs = vec![0.0; m * g * r];
-        // Per trial: the scalar sums of w_i w_j / psi for each knot pair, then times E[f f^T].
-        let mut sd = vec![0.0; m * g];
-        let mut sl = vec![0.0; m * g];
+        // Per trial: the scalar sums of w_i w_j / psi for each knot (sd) and knot pair
+        // (sl, the last knot's unused), and E[f f^T]; the blocks are their products
+        // summed over the trials.
+        let n = self.subset.len();
+        let mut sd = vec![0.0; n * m * g];
+        let mut sl = vec![0.0; n * m * g];
         let mut eff = vec![0.0; rr];
         let tri_index: Vec<(usize, usize)> = (0..r).flat_map(|a| (0..=a).map(move |b| (a, b))).collect();
-        let nt = tri_index.len();
-        let mut tri = vec![0.0; nt];
-        let mut diag_tri = vec![0.0; m * g * nt];
-        let mut lower_tri = vec![0.0; m * g.saturating_sub(1) * nt];
-        for s in 0..self.subset.len() {
+        let nt = blocks::padded(tri_index.len());
+        let mut tri = vec![0.0; n * nt];
+        for s in 0..n {
             let (trial, base) = self.trial(s);
-            sd.fill(0.0);
-            sl.fill(0.0);
+            let (sd, sl) = (&mut sd[s * m * g..(s + 1) * m * g], &mut sl[s * m * g..(s + 1) * m * g]);
             let mu = &fit.post_mean[s];
-            for k in 0..trial.times.len() {
-                let (i, w) = self.hats[base + k];
+            let len = trial.times.len();
+            let hats = &self.hats[base..base + len];
+            let (inv, e) = (&rows.inv[base * m..(base + len) * m], &rows.e[base * m..(base + len) * m]);
+            for (i, run) in interval_runs(hats) {
                 let i1 = (i + 1).min(g - 1);
                 for d in 0..m {
-                    let inv = 1.0 / rows.psi[(base + k) * m + d];
-                    let e = trial.eps[k * m + d] * inv;
-                    let (wa, wb) = (1.0 - w, w);
-                    if i1 != i {
-                        sd[d * g + i] += wa * wa * inv;
-                        sd[d * g + i1] += wb * wb * inv;
-                        sl[d * g + i] += wa * wb * inv;
-                        for a in 0..r {
-                            rhs[(d * g + i) * r + a] += wa * e * mu[a];
-                            rhs[(d * g + i1) * r + a] += wb * e * mu[a];
+                    let block = |k: usize| (d * g + k) * r..(d * g + k + 1) * r;
+                    if i1 == i {
+                        for k in run.clone() {
+                            sd[d * g + i] += inv[k * m + d];
+                            add_scaled(&mut rhs[block(i)], e[k * m + d], mu);
                         }
-                    } else {
-                        sd[d * g + i] += inv;
-                        for a in 0..r {
-                            rhs[(d * g + i) * r + a] += e * mu[a];
-                        }
+                        continue;
                     }
+                    let (mut da, mut db, mut dl) = (sd[d * g + i], sd[d * g + i1], sl[d * g + i]);
+                    for k in run.clone() {
+                        let (wa, wb, inv, e) = (1.0 - hats[k].1, hats[k].1, inv[k * m + d], e[k * m + d]);
+                        da += wa * wa * inv;
+                        db += wb * wb * inv;
+                        dl += wa * wb * inv;
+                        add_scaled(&mut rhs[block(i)], wa * e, mu);
+                        add_scaled(&mut rhs[block(i1)], wb * e, mu);
+                    }
+                    (sd[d * g + i], sd[d * g + i1], sl[d * g + i]) = (da, db, dl);
                 }
             }
             let cov = &fit.post_cov[s];
@@ -206,29 +217,17 @@ impl Em<'_> {
             }
             // E[f f^T] is symmetric, and so is every block it is summed into: the lower
             // triangles (packed in `tri`) carry all of it.
-            for (t, (a, b)) in tri.iter_mut().zip(tri_index.iter()) {
+            for (t, (a, b)) in tri[s * nt..].iter_mut().zip(tri_index.iter()) {
                 *t = eff[a * r + b];
             }
-            for d in 0..m {
-                for i in 0..g {
-                    let (vd, vl) = (sd[d * g + i], sl[d * g + i]);
-                    if vd != 0.0 {
-                        let block = &mut diag_tri[(d * g + i) * nt..(d * g + i + 1) * nt];
-                        for (out, t) in block.iter_mut().zip(&tri) {
-                            *out += vd * t;
-                        }
-                    }
-                    if vl != 0.0 {
-                        let block = &mut lower_tri[(d * (g - 1) + i) * nt..(d * (g - 1) + i + 1) * nt];
-                        for (out, t) in block.iter_mut().zip(&tri) {
-                            *out += vl * t;
-                        }
-                    }
-                }
-            }
         }
-        unpack_symmetric(&diag_tri, &tri_index, r, &mut diag);
-        unpack_symmetric(&lower_tri, &tri_index, r, &mut lower);
+        let (mut diag_tri, mut lower_tri) = (vec![0.0; m * g * nt], vec![0.0; m * g * nt]);
+        blocks::weighted_sums(&sd, &sl, &tri, nt, &mut diag_tri, &mut lower_tri);
+        unpack_symmetric(&diag_tri, nt, &tri_index, r, &mut diag);
+        // The pair blocks of each input's last knot are not used.
+        let pairs = lower_tri.chunks_exact(g * nt).flat_map(|input| input[..g.saturating_sub(1) * nt].iter().copied());
+        let lower_tri: Vec<f64> = pairs.collect();
+        unpack_symmetric(&lower_tri, nt, &tri_index, r, &mut lower);
         for d in 0..m {
             // A ridge keeps knots without data (outside a fold's time range) solvable:
             // their loadings go to zero.
@@ -257,38 +256,49 @@ impl Em<'_> {
     /// expected squared residual. With `raw`, of the residuals themselves (the start).
     fn update_variance(&self, fit: &mut FactorFit, raw: bool) {
         let (m, g, r) = (self.m, self.g, fit.r);
-        let mut num = vec![0.0; g * m];
-        let mut den = vec![0.0; g];
+        let (mut num, den) = (vec![0.0; g * m], self.den);
         // Per knot and input: Lambda_i^T mu, and L^-1 Lambda_i; per knot pair (i, i + 1)
         // the inner products of the latter. A row's loadings interpolate two knots', so
         // its fitted value and spread lam^T cov lam = |L^-1 lam|^2 follow from these.
-        let mut forms = KnotForms::new(g, m, r);
+        let mut forms = KnotForms::new(fit, g, m);
         for s in 0..self.subset.len() {
             let (trial, base) = self.trial(s);
             let len = trial.times.len();
+            let hats = &self.hats[base..base + len];
             let use_model = !raw && r > 0;
             if use_model {
-                let (lo, hi) = (self.hats[base].0, (self.hats[base + len - 1].0 + 1).min(g - 1));
+                let (lo, hi) = (hats[0].0, (hats[len - 1].0 + 1).min(g - 1));
                 forms.update(fit, m, s, lo..=hi);
             }
-            for k in 0..len {
-                let (i, w) = self.hats[base + k];
+            for (i, run) in interval_runs(hats) {
                 let i1 = (i + 1).min(g - 1);
-                let (wa, wb) = (1.0 - w, w);
-                den[i] += wa;
-                den[i1] += wb;
                 for d in 0..m {
-                    let eps = trial.eps[k * m + d];
-                    let e2 = if use_model {
-                        let (a, b) = (i * m + d, i1 * m + d);
+                    // The expected squared residual of row k.
+                    let e2 = |k: usize| {
+                        let eps = trial.eps[k * m + d];
+                        if !use_model {
+                            return eps * eps;
+                        }
+                        let (wa, wb, a, b) = (1.0 - hats[k].1, hats[k].1, i * m + d, i1 * m + d);
                         let spread =
                             wa * wa * forms.q_self[a] + 2.0 * wa * wb * forms.q_next[a] + wb * wb * forms.q_self[b];
                         (eps - (wa * forms.fitted[a] + wb * forms.fitted[b])).powi(2) + spread
-                    } else {
-                        eps * eps
                     };
-                    num[i * m + d] += wa * e2;
-                    num[i1 * m + d] += wb * e2;
+                    let (mut na, mut nb) = (num[i * m + d], num[i1 * m + d]);
+                    for k in run.clone() {
+                        let (w, v) = (hats[k].1, e2(k));
+                        na += (1.0 - w) * v;
+                        // One knot: both weights go to the same sum, in turn.
+                        if i1 == i {
+                            na += w * v;
+                        } else {
+                            nb += w * v;
+                        }
+                    }
+                    num[i * m + d] = na;
+                    if i1 != i {
+                        num[i1 * m + d] = nb;
+                    }
                 }
             }
         }
@@ -303,63 +313,49 @@ impl Em<'_> {
     }
 }
 
-/// Per knot `i` and input `d`, for one trial's posterior `N(mu, cov)`, `cov = L^-T L^-1`:
-/// `fitted = Lambda_id^T mu`, `v = L^-1 Lambda_id`, `q_self = |v_id|^2` and `q_next =
-/// v_id . v_(i+1)d` (the last knot pairs with itself). A row's loadings interpolate two
-/// knots', so its fitted value and spread `lam^T cov lam = |L^-1 lam|^2` follow from these
-/// at a fraction of the cost of forming them row by row.
-struct KnotForms {
-    fitted: Vec<f64>,
-    v: Vec<f64>,
-    q_self: Vec<f64>,
-    q_next: Vec<f64>,
+/// Each knot's total hat weight over the rows `hats`, summed row by row.
+fn knot_weights(hats: &[(usize, f64)], g: usize) -> Vec<f64> {
+    let mut den = vec![0.0; g];
+    for &(i, w) in hats {
+        den[i] += 1.0 - w;
+        den[(i + 1).min(g - 1)] += w;
+    }
+    den
 }
 
-impl KnotForms {
-    fn new(g: usize, m: usize, r: usize) -> Self {
-        KnotForms {
-            fitted: vec![0.0; g * m],
-            v: vec![0.0; g * m * r],
-            q_self: vec![0.0; g * m],
-            q_next: vec![0.0; g * m],
-        }
-    }
-
-    /// The forms of trial `s` at the knots `range` (the others keep stale values).
-    fn update(&mut self, fit: &FactorFit, m: usize, s: usize, range: std::ops::RangeInclusive<usize>) {
-        let r = fit.r;
-        let (mu, inv_l) = (&fit.post_mean[s], &fit.post_inv_chol[s]);
-        for i in range.clone() {
-            for d in 0..m {
-                let at = i * m + d;
-                let lam = &fit.loadings[at * r..(at + 1) * r];
-                self.fitted[at] = lam.iter().zip(mu).map(|(l, u)| l * u).sum();
-                let out = &mut self.v[at * r..(at + 1) * r];
-                for (a, (o, row)) in out.iter_mut().zip(inv_l.chunks_exact(r)).enumerate() {
-                    *o = row[..=a].iter().zip(lam).map(|(x, y)| x * y).sum();
-                }
-                self.q_self[at] = out.iter().map(|x| x * x).sum();
-            }
-        }
-        let (lo, hi) = (*range.start(), *range.end());
-        for i in lo..=hi {
-            let j = if i < hi { i + 1 } else { i };
-            for d in 0..m {
-                let (a, b) = (i * m + d, j * m + d);
-                let (va, vb) = (&self.v[a * r..(a + 1) * r], &self.v[b * r..(b + 1) * r]);
-                self.q_next[a] = va.iter().zip(vb).map(|(x, y)| x * y).sum();
-            }
-        }
+/// `out += c x`, entry by entry (each term `c * x_a`).
+fn add_scaled(out: &mut [f64], c: f64, x: &[f64]) {
+    for (o, v) in out.iter_mut().zip(x) {
+        *o += c * v;
     }
 }
 
-/// Writes the packed lower triangles `tri` (`nt` entries each, in `index` order) out
-/// as full symmetric `r x r` blocks into `full`.
-fn unpack_symmetric(tri: &[f64], index: &[(usize, usize)], r: usize, full: &mut [f64]) {
-    for (packed, block) in tri.chunks_exact(index.len().max(1)).zip(full.chunks_exact_mut((r * r).max(1))) {
+/// Writes the packed lower triangles `tri` (`index.len()` entries each, in `index` order,
+/// `stride` apart) out as full symmetric `r x r` blocks into `full`.
+fn unpack_symmetric(tri: &[f64], stride: usize, index: &[(usize, usize)], r: usize, full: &mut [f64]) {
+    for (packed, block) in tri.chunks_exact(stride.max(1)).zip(full.chunks_exact_mut((r * r).max(1))) {
         for (&v, &(a, b)) in packed.iter().zip(index) {
             block[a * r + b] = v;
             block[b * r + a] = v;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The runs cover every row once, in order, each in one interval and as long as it
+    /// can be.
+    #[test]
+    fn interval_runs_split_rows_where_the_interval_changes() {
+        let hats = [(0, 0.1), (0, 0.5), (1, 0.2), (3, 0.0), (3, 0.9), (3, 0.95), (1, 0.3)];
+        let runs: Vec<(usize, std::ops::Range<usize>)> = interval_runs(&hats).collect();
+        assert_eq!(runs, vec![(0, 0..2), (1, 2..3), (3, 3..6), (1, 6..7)]);
+        assert_eq!(interval_runs(&[]).count(), 0);
+        let den = knot_weights(&hats, 5);
+        assert_eq!(den.len(), 5);
+        assert!((den.iter().sum::<f64>() - hats.len() as f64).abs() < 1e-12, "each row's weights sum to 1");
+        assert!((den[2] - 0.5).abs() < 1e-15, "knot 2 only from interval 1's rows: {}", den[2]);
     }
 }

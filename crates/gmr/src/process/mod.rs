@@ -35,15 +35,20 @@
 //! increments remainder) by their held-out log score across trials
 //! ([`ProcessReport`]).
 
+mod blocks;
+mod estep;
 mod factor_em;
 mod fit;
 #[cfg(feature = "serde")]
 mod json;
+mod knot_forms;
 mod lookahead;
+mod posterior;
 mod prior;
 mod remainder;
 mod score;
 mod select;
+mod simd;
 mod trials;
 
 pub use prior::FactorPrior;

@@ -105,9 +105,17 @@ pub(crate) fn normal_log_density(x: f64, var: f64) -> f64 {
     -0.5 * (x * x / var + LN_2PI + var.ln())
 }
 
-/// Every row's loadings `Lambda(t_k)` (`len x m x r`) and remainder standard
-/// deviations `sd(t_k)` (`len x m`) under a factor fit.
-pub(crate) fn trial_rows(trial: &ResidualTrial, knots: &Knots, fit: &FactorFit, m: usize) -> (Vec<f64>, Vec<f64>) {
+/// One test trial's rows under a factor fit, shared by its held-out scores: every row's
+/// loadings `Lambda(t_k)` (`lam`, `len x m x r`) and remainder standard deviations
+/// `sd(t_k)` (`len x m`).
+pub(crate) struct TrialRows {
+    pub r: usize,
+    pub lam: Vec<f64>,
+    pub sd: Vec<f64>,
+}
+
+/// [`TrialRows`] of `trial` under `fit`.
+pub(crate) fn trial_rows(trial: &ResidualTrial, knots: &Knots, fit: &FactorFit, m: usize) -> TrialRows {
     let (r, len) = (fit.r, trial.times.len());
     let (mut lam, mut psi) = (vec![0.0; m * r], vec![0.0; m]);
     let mut rows_lam = vec![0.0; len * m * r];
@@ -119,7 +127,7 @@ pub(crate) fn trial_rows(trial: &ResidualTrial, knots: &Knots, fit: &FactorFit, 
             *sd = v.sqrt();
         }
     }
-    (rows_lam, rows_sd)
+    TrialRows { r, lam: rows_lam, sd: rows_sd }
 }
 
 /// A remainder block's `F` and `Q` over one interval.
@@ -148,83 +156,176 @@ pub(crate) fn stationary_times_c(block: &super::remainder::RemainderBlock) -> [f
 }
 
 /// The sum, over each input `d` and each functional `w` of [`functionals`], of
-/// `ln p(sum_k w_k u_kd)` under a latent process, for each of several factor priors.
+/// `ln p(sum_k w_k u_kd)` under a latent process, for each of several remainders (the
+/// outer index) and factor priors (the inner one).
 ///
 /// `u_kd = m_kd + sum_q S_k[d][q] eps_kq` and `eps_kq = Lambda_k[q] f + sd_kq e_kq`
 /// with `e` the unit correlated-plus-white remainder, so the functional is
 /// `base + g^T f + R` with `R` Gaussian: its variance is summed per residual input
 /// with the remainder's covariance in one pass over the rows. Each prior component then
-/// gives a Gaussian; the score is the log of their mixture.
+/// gives a Gaussian; the score is the log of their mixture. Only `R`'s variance depends
+/// on the remainder: `g`, the white part and each prior component's projection are
+/// computed once for all remainders.
 pub(crate) fn integral_log_score(
     trial: &ResidualTrial,
-    knots: &Knots,
-    fit: &FactorFit,
-    remainder: &Remainder,
+    rows: &TrialRows,
+    remainders: &[Remainder],
     priors: &[Vec<PriorComponent>],
     m: usize,
     step: f64,
-) -> Vec<f64> {
-    let (r, len) = (fit.r, trial.times.len());
-    let (rows_lam, rows_sd) = trial_rows(trial, knots, fit, m);
-    let moves = transitions(trial, remainder);
-    let mut totals = vec![0.0; priors.len()];
-    let mut g = vec![0.0; r];
-    let mut beta = vec![0.0; len];
-    let mut terms = Vec::new();
-    for w in functionals(trial, step) {
+) -> Vec<Vec<f64>> {
+    let (r, kinds) = (rows.r, remainders.len());
+    let moves: Vec<Vec<Vec<Move>>> = remainders.iter().map(|rem| transitions(trial, rem)).collect();
+    let mut sums = FunctionalSums::new(r, trial.times.len(), kinds);
+    // Every functional's and input's sums first (case c: x, each remainder's variance,
+    // and g as column c of `gs`), so that each prior component projects all of them at
+    // once; then the scores, in the same order.
+    let ws = functionals(trial, step);
+    let nc = ws.len() * m;
+    let (mut xs, mut rem_vars, mut gs) = (Vec::with_capacity(nc), Vec::with_capacity(nc * kinds), vec![0.0; r * nc]);
+    for w in &ws {
         for d in 0..m {
-            let (mut base, mut obs) = (0.0, 0.0);
-            g.fill(0.0);
-            let mut rem_var = 0.0;
-            for k in 0..len {
-                base += w[k] * trial.mean[k * m + d];
-                obs += w[k] * trial.u[k * m + d];
+            let c = xs.len();
+            xs.push(sums.compute(trial, rows, remainders, &moves, w, d, m));
+            rem_vars.extend_from_slice(&sums.rem_var);
+            for (a, &g) in sums.g.iter().enumerate() {
+                gs[a * nc + c] = g;
             }
-            for q in 0..=d {
-                let share = remainder.share[q];
-                let mut white = 0.0;
-                for k in 0..len {
-                    let b = w[k] * trial.chol[k * m * m + d * m + q];
-                    for a in 0..r {
-                        g[a] += b * rows_lam[(k * m + q) * r + a];
-                    }
-                    beta[k] = b * rows_sd[k * m + q];
-                    white += beta[k] * beta[k];
-                }
-                // Var(sum beta_k y_k) for the unit remainder y = c^T h: sum beta_k^2 + 2
-                // sum beta_k c^T D_k, D_k = cov(h_k, sum_{j<k} beta_j y_j) = F (D_(k-1) +
-                // beta_(k-1) P c).
-                let mut ar = white;
-                if share > 0.0 {
-                    let block = remainder.blocks[q];
-                    let (c, pc) = (block.observation(), stationary_times_c(&block));
-                    let mut dd = [0.0; 2];
-                    for k in 1..len {
-                        let f = &moves[q][k - 1].0;
-                        let x = [dd[0] + beta[k - 1] * pc[0], dd[1] + beta[k - 1] * pc[1]];
-                        dd = [f[0] * x[0] + f[1] * x[1], f[2] * x[0] + f[3] * x[1]];
-                        ar += 2.0 * beta[k] * (c[0] * dd[0] + c[1] * dd[1]);
-                    }
-                }
-                rem_var += (1.0 - share) * white + share * ar;
-            }
-            let x = obs - base;
-            for (total, prior) in totals.iter_mut().zip(priors) {
-                if r == 0 || prior.is_empty() {
+        }
+    }
+    let mut scratch = vec![0.0; r * nc];
+    let projected: Vec<Vec<Projected>> = priors
+        .iter()
+        .map(|prior| {
+            let mut one = |comp: &PriorComponent| {
+                let (mean, spread) = project(comp, &gs, nc, &mut scratch);
+                (comp.weight.ln(), mean, spread)
+            };
+            prior.iter().map(&mut one).collect()
+        })
+        .collect();
+    let mut totals = vec![vec![0.0; priors.len()]; kinds];
+    let mut terms = Vec::new();
+    for (c, &x) in xs.iter().enumerate() {
+        for (kind_totals, &rem_var) in totals.iter_mut().zip(&rem_vars[c * kinds..(c + 1) * kinds]) {
+            for (total, proj) in kind_totals.iter_mut().zip(&projected) {
+                if r == 0 || proj.is_empty() {
                     *total += normal_log_density(x, rem_var);
                     continue;
                 }
                 terms.clear();
-                terms.extend(prior.iter().map(|c| {
-                    let mean: f64 = (0..r).map(|a| g[a] * c.mean[a]).sum();
-                    let spread: f64 = (0..r).map(|a| g[a] * (0..r).map(|b| c.cov[a * r + b] * g[b]).sum::<f64>()).sum();
-                    c.weight.ln() + normal_log_density(x - mean, spread + rem_var)
-                }));
+                terms.extend(
+                    proj.iter().map(|(lw, mean, spread)| lw + normal_log_density(x - mean[c], spread[c] + rem_var)),
+                );
                 *total += log_sum_exp(&terms);
             }
         }
     }
     totals
+}
+
+/// A prior component's log weight, and its means and variances of each case's `g^T f`.
+type Projected = (f64, Vec<f64>, Vec<f64>);
+
+/// A prior component's mean and variance of `g_c^T f` for `nc` vectors `g_c` side by
+/// side (`gs`: `r x nc`, row `a` holding entry `a` of each; `scratch`: as long), each
+/// entry summed in the order of the plain dot products `sum_a g_a mu_a` and `sum_a g_a
+/// (sum_b P_ab g_b)`.
+fn project(c: &PriorComponent, gs: &[f64], nc: usize, scratch: &mut [f64]) -> (Vec<f64>, Vec<f64>) {
+    let r = c.mean.len();
+    let mut mean = vec![-0.0; nc];
+    for (&mu, row) in c.mean.iter().zip(gs.chunks_exact(nc)) {
+        for (out, g) in mean.iter_mut().zip(row) {
+            *out += g * mu;
+        }
+    }
+    // scratch row a: sum_b P_ab g_b.
+    scratch[..r * nc].fill(-0.0);
+    for (a, out) in scratch.chunks_exact_mut(nc).take(r).enumerate() {
+        for (&p, row) in c.cov[a * r..(a + 1) * r].iter().zip(gs.chunks_exact(nc)) {
+            for (o, g) in out.iter_mut().zip(row) {
+                *o += p * g;
+            }
+        }
+    }
+    let mut spread = vec![-0.0; nc];
+    for (row, pg) in gs.chunks_exact(nc).zip(scratch.chunks_exact(nc)).take(r) {
+        for ((out, g), v) in spread.iter_mut().zip(row).zip(pg) {
+            *out += g * v;
+        }
+    }
+    (mean, spread)
+}
+
+/// One functional's sums for one input in [`integral_log_score`]: the factors'
+/// coefficients `g` and, per remainder, the variance of `R`.
+struct FunctionalSums {
+    g: Vec<f64>,
+    beta: Vec<f64>,
+    rem_var: Vec<f64>,
+}
+
+impl FunctionalSums {
+    fn new(r: usize, len: usize, kinds: usize) -> Self {
+        FunctionalSums { g: vec![0.0; r], beta: vec![0.0; len], rem_var: vec![0.0; kinds] }
+    }
+
+    /// Fills `g` and `rem_var` for functional `w` of input `d`; returns `obs - base`.
+    #[allow(clippy::too_many_arguments)]
+    fn compute(
+        &mut self,
+        trial: &ResidualTrial,
+        TrialRows { lam: rows_lam, sd: rows_sd, .. }: &TrialRows,
+        remainders: &[Remainder],
+        moves: &[Vec<Vec<Move>>],
+        w: &[f64],
+        d: usize,
+        m: usize,
+    ) -> f64 {
+        let (r, len) = (self.g.len(), trial.times.len());
+        let (mut base, mut obs) = (0.0, 0.0);
+        for k in 0..len {
+            base += w[k] * trial.mean[k * m + d];
+            obs += w[k] * trial.u[k * m + d];
+        }
+        self.g.fill(0.0);
+        self.rem_var.fill(0.0);
+        let (g, beta) = (&mut self.g, &mut self.beta);
+        for q in 0..=d {
+            let mut white = 0.0;
+            for k in 0..len {
+                let b = w[k] * trial.chol[k * m * m + d * m + q];
+                for a in 0..r {
+                    g[a] += b * rows_lam[(k * m + q) * r + a];
+                }
+                beta[k] = b * rows_sd[k * m + q];
+                white += beta[k] * beta[k];
+            }
+            for ((rem_var, remainder), moves) in self.rem_var.iter_mut().zip(remainders).zip(moves) {
+                let share = remainder.share[q];
+                let ar =
+                    if share > 0.0 { correlated_variance(beta, white, &remainder.blocks[q], &moves[q]) } else { white };
+                *rem_var += (1.0 - share) * white + share * ar;
+            }
+        }
+        obs - base
+    }
+}
+
+/// `Var(sum beta_k y_k)` for the unit remainder `y = c^T h` of `block`: `sum beta_k^2`
+/// (`white`) `+ 2 sum beta_k c^T D_k`, `D_k = cov(h_k, sum_{j<k} beta_j y_j) = F
+/// (D_(k-1) + beta_(k-1) P c)`.
+fn correlated_variance(beta: &[f64], white: f64, block: &super::remainder::RemainderBlock, moves: &[Move]) -> f64 {
+    let (c, pc) = (block.observation(), stationary_times_c(block));
+    let mut dd = [0.0; 2];
+    let mut ar = white;
+    for k in 1..beta.len() {
+        let f = &moves[k - 1].0;
+        let x = [dd[0] + beta[k - 1] * pc[0], dd[1] + beta[k - 1] * pc[1]];
+        dd = [f[0] * x[0] + f[1] * x[1], f[2] * x[0] + f[3] * x[1]];
+        ar += 2.0 * beta[k] * (c[0] * dd[0] + c[1] * dd[1]);
+    }
+    ar
 }
 
 #[cfg(test)]
@@ -233,33 +334,72 @@ mod tests {
     use crate::process::remainder::RemainderBlock;
 
     /// The integral score against the dense Gaussian of one functional: one input, one
-    /// factor, an AR(1) or increments remainder (its closed-form correlation); the
-    /// functional's mean and variance written out.
+    /// factor, a white, AR(1) or increments remainder (its closed-form correlation),
+    /// all scored in one call; the functional's mean and variance written out.
     #[test]
     fn the_integral_score_equals_the_dense_functionals() {
-        for block in [RemainderBlock { rate: 2.0, slow: 0.0 }, RemainderBlock { rate: 6.0, slow: 0.8 }] {
-            integral_score_matches_dense(block);
+        let remainders = [
+            (0.0, RemainderBlock { rate: 1.0, slow: 0.0 }),
+            (0.7, RemainderBlock { rate: 2.0, slow: 0.0 }),
+            (0.7, RemainderBlock { rate: 6.0, slow: 0.8 }),
+            (0.4, RemainderBlock { rate: 6.0, slow: 0.8 }),
+        ];
+        let got = integral_scores(&remainders);
+        for (&(share, block), got) in remainders.iter().zip(&got) {
+            let want = dense_integral_score(share, block);
+            assert!((got - want).abs() < 1e-10 * want.abs().max(1.0), "{got} vs {want}");
+        }
+        // Each remainder's score is its own, whatever is scored beside it.
+        for (i, rem) in remainders.iter().enumerate() {
+            assert_eq!(integral_scores(std::slice::from_ref(rem))[0], got[i]);
         }
     }
 
-    fn integral_score_matches_dense(block: RemainderBlock) {
+    /// Projections side by side are each vector's own dot products, bit for bit.
+    #[test]
+    fn projections_side_by_side_are_one_at_a_time() {
+        let r = 3;
+        let comp =
+            PriorComponent::new(0.4, vec![0.3, -0.8, 0.1], vec![1.0, 0.2, -0.1, 0.2, 0.7, 0.05, -0.1, 0.05, 1.3]);
+        let vectors = [[0.3, -1.2, 0.7], [2.0, 0.1, -0.4], [-0.6, 0.9, 1.3]];
+        let nc = vectors.len();
+        let gs: Vec<f64> = (0..r * nc).map(|e| vectors[e % nc][e / nc]).collect();
+        let (means, spreads) = project(&comp, &gs, nc, &mut vec![0.0; r * nc]);
+        for (c, g) in vectors.iter().enumerate() {
+            let mean: f64 = (0..r).map(|a| g[a] * comp.mean[a]).sum();
+            let spread: f64 = (0..r).map(|a| g[a] * (0..r).map(|b| comp.cov[a * r + b] * g[b]).sum::<f64>()).sum();
+            assert_eq!((means[c].to_bits(), spreads[c].to_bits()), (mean.to_bits(), spread.to_bits()));
+        }
+    }
+
+    /// The test trial, its fit and the one-component prior of the integral test.
+    fn integral_case() -> (ResidualTrial, Knots, FactorFit, Vec<PriorComponent>, f64) {
         let (knots, fit) = crate::process::fit::one_factor_fit();
         let times = vec![0.0, 0.2, 0.3, 0.7, 1.0, 1.1, 1.3, 1.6];
         let n = times.len();
         let u: Vec<f64> = (0..n).map(|k| 0.3 * k as f64 - 0.5).collect();
         let mean: Vec<f64> = (0..n).map(|k| 0.1 * k as f64).collect();
         let chol: Vec<f64> = (0..n).map(|k| 0.8 + 0.05 * k as f64).collect();
-        let trial = ResidualTrial {
-            times: times.clone(),
-            eps: vec![0.0; n],
-            u: u.clone(),
-            mean: mean.clone(),
-            chol: chol.clone(),
-        };
-        let rem = Remainder { share: vec![0.7], blocks: vec![block] };
+        let trial = ResidualTrial { times, eps: vec![0.0; n], u, mean, chol };
         let prior = vec![PriorComponent::new(1.0, vec![0.2], vec![1.5])];
-        let step = 0.3;
-        let got = integral_log_score(&trial, &knots, &fit, &rem, std::slice::from_ref(&prior), 1, step)[0];
+        (trial, knots, fit, prior, 0.3)
+    }
+
+    /// The integral scores of one-input remainders `(share, block)`, in one call.
+    fn integral_scores(remainders: &[(f64, RemainderBlock)]) -> Vec<f64> {
+        let (trial, knots, fit, prior, step) = integral_case();
+        let rems: Vec<Remainder> =
+            remainders.iter().map(|&(share, block)| Remainder { share: vec![share], blocks: vec![block] }).collect();
+        let rows = trial_rows(&trial, &knots, &fit, 1);
+        let got = integral_log_score(&trial, &rows, &rems, std::slice::from_ref(&prior), 1, step);
+        got.iter().map(|per_prior| per_prior[0]).collect()
+    }
+
+    /// The integral score of the dense Gaussian of each functional.
+    fn dense_integral_score(share: f64, block: RemainderBlock) -> f64 {
+        let (trial, knots, fit, _, step) = integral_case();
+        let (times, u, mean, chol) = (&trial.times, &trial.u, &trial.mean, &trial.chol);
+        let n = times.len();
         let (mut lam, mut psi) = (vec![0.0], vec![0.0]);
         let mut want = 0.0;
         for w in functionals(&trial, step) {
@@ -275,13 +415,14 @@ mod tests {
             let mut var = g * 1.5 * g;
             for i in 0..n {
                 for j in 0..n {
-                    let c = 0.7 * block.correlation((times[i] - times[j]).abs()) + if i == j { 0.3 } else { 0.0 };
+                    let white = if i == j { 1.0 - share } else { 0.0 };
+                    let c = share * block.correlation((times[i] - times[j]).abs()) + white;
                     var += beta[i] * c * beta[j];
                 }
             }
             want += normal_log_density(obs - base - g * 0.2, var);
         }
-        assert!((got - want).abs() < 1e-10 * want.abs().max(1.0), "{got} vs {want}");
         assert_eq!(functionals(&trial, step).len(), 12);
+        want
     }
 }

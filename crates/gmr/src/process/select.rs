@@ -5,8 +5,8 @@ use super::factor_em::fit_factors;
 use super::fit::{Knots, PrincipalStart, Residuals};
 use super::lookahead::{independent_lookahead_score, lookahead_count, lookahead_log_score};
 use super::prior::{FactorPrior, prior_components};
-use super::remainder::{RemainderFit, RemainderKind};
-use super::score::{PriorComponent, independent_integral_score, integral_log_score};
+use super::remainder::{Remainder, RemainderFit, RemainderKind};
+use super::score::{PriorComponent, independent_integral_score, integral_log_score, trial_rows};
 use super::trials::Trials;
 use super::{InputProcess, LatentProcess, LatentProcessParts};
 use crate::condition::Conditioner;
@@ -222,7 +222,9 @@ impl ValidProcessParams {
             ((0..n).filter(|&j| fold_of(j) != f).collect(), (0..n).filter(|&j| fold_of(j) == f).collect())
         };
         // One task per fold and factor count (35 on the defaults, so that 2 threads
-        // share them evenly), each with its fold's principal start.
+        // share them evenly), each with its fold's principal start. Start `folds` is
+        // every trial's, for the refit: computed beside the folds' (fold `folds` holds
+        // no trial).
         let start_of = |f: usize| PrincipalStart::new(&res, &split(f).0, &knots);
         let tasks: Vec<(usize, usize)> = (0..folds).flat_map(|f| ranks.iter().map(move |&r| (f, r))).collect();
         let per_task = |starts: &[PrincipalStart], (f, r): (usize, usize)| -> Result<FoldScores, GmrError> {
@@ -241,35 +243,44 @@ impl ValidProcessParams {
                     .map(|&prior| prior_components(&fit, prior, p.prior_components))
                     .collect::<Result<_, _>>()?
             };
-            for &kind in &kinds {
-                let picked: Vec<usize> =
-                    (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].remainder == kind).collect();
-                if picked.is_empty() {
-                    continue;
+            // Each remainder's candidates, in the order of `priors`.
+            let picked: Vec<Vec<usize>> = kinds
+                .iter()
+                .map(|&kind| {
+                    (0..specs.len()).filter(|&s| specs[s].factors == r && specs[s].remainder == kind).collect()
+                })
+                .collect();
+            debug_assert!(picked.iter().all(|p| p.len() == priors.len()));
+            let rems: Vec<Remainder> = kinds.iter().map(|&kind| remainders.remainder(kind)).collect();
+            for &j in &test {
+                let rows = trial_rows(&res.trials[j], &knots, &fit, m);
+                let integral = integral_log_score(&res.trials[j], &rows, &rems, &priors, m, step);
+                for (scores, picked) in integral.iter().zip(&picked) {
+                    for (&s, v) in picked.iter().zip(scores) {
+                        totals[s] += v;
+                    }
                 }
-                debug_assert_eq!(picked.len(), priors.len());
-                let rem = remainders.remainder(kind);
-                for &j in &test {
-                    let integral = integral_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
-                    let look = lookahead_log_score(&res.trials[j], &knots, &fit, &rem, &priors, m, step);
-                    for (i, &s) in picked.iter().enumerate() {
-                        totals[s] += integral[i];
-                        ahead[s] += look[i];
+                for (rem, picked) in rems.iter().zip(&picked) {
+                    let look = lookahead_log_score(&res.trials[j], &rows, rem, &priors, m, step);
+                    for (&s, v) in picked.iter().zip(&look) {
+                        ahead[s] += v;
                     }
                 }
             }
             Ok((totals, ahead))
         };
         #[cfg(feature = "rayon")]
-        let task_totals: Vec<Result<FoldScores, GmrError>> = {
+        let (starts, task_totals) = {
             use rayon::prelude::*;
-            let starts: Vec<PrincipalStart> = (0..folds).into_par_iter().map(start_of).collect();
-            tasks.par_iter().map(|&t| per_task(&starts, t)).collect()
+            let starts: Vec<PrincipalStart> = (0..=folds).into_par_iter().map(start_of).collect();
+            let totals = largest_first(&tasks, |&(_, r)| r, |&t| per_task(&starts, t));
+            (starts, totals)
         };
         #[cfg(not(feature = "rayon"))]
-        let task_totals: Vec<Result<FoldScores, GmrError>> = {
-            let starts: Vec<PrincipalStart> = (0..folds).map(start_of).collect();
-            tasks.iter().map(|&t| per_task(&starts, t)).collect()
+        let (starts, task_totals) = {
+            let starts: Vec<PrincipalStart> = (0..=folds).map(start_of).collect();
+            let totals: Vec<Result<FoldScores, GmrError>> = tasks.iter().map(|&t| per_task(&starts, t)).collect();
+            (starts, totals)
         };
         // Each candidate's totals come from its own factor count's tasks alone, summed
         // over the folds in order: the same bits whatever the thread count.
@@ -313,7 +324,7 @@ impl ValidProcessParams {
             .fold(0, |best, i| if candidates[i].cv_score > candidates[best].cv_score { i } else { best });
         let process = match chosen {
             0 => InputProcess::Independent,
-            i => InputProcess::Latent(Box::new(refit(&res, &knots, step, specs[i - 1], p)?)),
+            i => InputProcess::Latent(Box::new(refit(&res, &knots, step, specs[i - 1], p, &starts[folds])?)),
         };
         let report = ProcessReport { candidates, chosen, folds, trials: n, rows, knots: knots.len() };
         Ok(FittedProcess { process, report })
@@ -340,10 +351,17 @@ fn check_variation(res: &Residuals, trials: &Trials) -> Result<(), GmrError> {
     Ok(())
 }
 
-/// The chosen candidate fitted on every trial.
-fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, p: &ProcessParams) -> Result<LatentProcess, GmrError> {
+/// The chosen candidate fitted on every trial (`start`: every trial's principal start).
+fn refit(
+    res: &Residuals,
+    knots: &Knots,
+    step: f64,
+    spec: Spec,
+    p: &ProcessParams,
+    start: &PrincipalStart,
+) -> Result<LatentProcess, GmrError> {
     let all: Vec<usize> = (0..res.trials.len()).collect();
-    let fit = fit_factors(res, &all, knots, spec.factors, p.em_iterations, &PrincipalStart::new(res, &all, knots))?;
+    let fit = fit_factors(res, &all, knots, spec.factors, p.em_iterations, start)?;
     let rem = RemainderFit::new(res, &all, knots, &fit, step).remainder(spec.remainder);
     // A white input's rate is never used; 1 / step keeps files readable.
     let ar_rate = rem.blocks.iter().zip(&rem.share).map(|(b, &c)| if c > 0.0 { b.rate } else { 1.0 / step }).collect();
@@ -367,4 +385,19 @@ fn refit(res: &Residuals, knots: &Knots, step: f64, spec: Spec, p: &ProcessParam
         ar_slow_rate,
         prior,
     })
+}
+
+/// `run` of every task, in the order of `tasks`, computed on the thread pool largest
+/// first: each thread takes the largest task left (by `size`) when it is free, so the
+/// last to finish are the smallest and the threads finish together. Each result is
+/// the task's own, whatever thread ran it.
+#[cfg(feature = "rayon")]
+fn largest_first<T: Sync, R: Send>(tasks: &[T], size: impl Fn(&T) -> usize, run: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    use rayon::prelude::*;
+    let mut order: Vec<usize> = (0..tasks.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(size(&tasks[i])));
+    // `par_bridge` hands the tasks out one at a time, in this order.
+    let mut done: Vec<(usize, R)> = order.iter().par_bridge().map(|&i| (i, run(&tasks[i]))).collect();
+    done.sort_by_key(|d| d.0);
+    done.into_iter().map(|d| d.1).collect()
 }
