@@ -50,14 +50,7 @@ pub(super) fn mul_sparse_left(a: &[f64], b: &[f64], r: usize, k: usize, c: usize
 pub(super) fn mul_sparse_right(a: &[f64], b: &[f64], r: usize, k: usize, c: usize, out: &mut [f64]) {
     for i in 0..r {
         for j in 0..c {
-            let mut acc = 0.0;
-            for x in 0..k {
-                let w = b[x * c + j];
-                if w != 0.0 {
-                    acc += a[i * k + x] * w;
-                }
-            }
-            out[i * c + j] = acc;
+            out[i * c + j] = dot_skipping(&a[i * k..(i + 1) * k], |x| b[x * c + j]);
         }
     }
 }
@@ -66,16 +59,22 @@ pub(super) fn mul_sparse_right(a: &[f64], b: &[f64], r: usize, k: usize, c: usiz
 pub(super) fn mul_t_sparse_right(a: &[f64], b: &[f64], r: usize, k: usize, c: usize, out: &mut [f64]) {
     for i in 0..r {
         for j in 0..c {
-            let mut acc = 0.0;
-            for x in 0..k {
-                let w = b[j * k + x];
-                if w != 0.0 {
-                    acc += a[i * k + x] * w;
-                }
-            }
-            out[i * c + j] = acc;
+            out[i * c + j] = dot_skipping(&a[i * k..(i + 1) * k], |x| b[j * k + x]);
         }
     }
+}
+
+/// `sum_x row[x] b(x)` from `+0.0` in increasing `x`, leaving out the zero `b(x)`.
+#[inline(always)]
+fn dot_skipping(row: &[f64], b: impl Fn(usize) -> f64) -> f64 {
+    let mut acc = 0.0;
+    for (x, &v) in row.iter().enumerate() {
+        let w = b(x);
+        if w != 0.0 {
+            acc += v * w;
+        }
+    }
+    acc
 }
 
 /// [`gmm_core::linalg::congruence`] (`out = a s a^T`, `a` `m x d`, `s` `d x d`, both of
