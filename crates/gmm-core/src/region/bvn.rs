@@ -454,6 +454,12 @@ impl Conditional {
 
     /// `ln P` and the number of quadrature panels it took.
     fn log_mass_and_panels(&self) -> (f64, usize) {
+        self.log_mass_at(quadrature_tolerance)
+    }
+
+    /// [`Conditional::log_mass_and_panels`] with the quadrature's relative tolerance
+    /// `rtol(top)`.
+    fn log_mass_at(&self, rtol: impl Fn(f64) -> f64) -> (f64, usize) {
         let (a, b) = self.bracket();
         let (xm, top) = self.mode(a, b);
         if !top.is_finite() {
@@ -462,7 +468,7 @@ impl Conditional {
         let xa = self.truncate(xm, a, top);
         let xb = self.truncate(xm, b, top);
         let f = |x: f64| (self.log_f(x) - top).exp();
-        let (total, panels) = adaptive_gk(&f, &[xa, xm, xb], quadrature_tolerance(top));
+        let (total, panels) = adaptive_gk(&f, &[xa, xm, xb], rtol(top));
         (top + total.ln(), panels)
     }
 }
@@ -515,8 +521,11 @@ fn gk15(f: &impl Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
 
 /// Relative tolerance of the adaptive quadrature. `|K15 - G7|` overstates
 /// the error of the Kronrod value by orders of magnitude for smooth
-/// integrands, so the delivered accuracy is far better than this.
-const QUAD_RTOL: f64 = 1e-13;
+/// integrands, so the delivered accuracy is far better than this: against the
+/// same quadrature asked for 1e-15, random boxes' `ln P` agree to its own rounding
+/// (`8 |ln P| eps`) plus 2e-15 (a test), and the mpmath references' worst errors are
+/// those of 1e-13. It was 1e-13, which took 4-8 panels a box where this takes 3-6.
+const QUAD_RTOL: f64 = 1e-11;
 
 /// The integrand `exp(ln f(x) - top)` carries the rounding of `ln f(x)`, an absolute
 /// error of a few `|top| eps` in its exponent, so its relative noise is about that; far
@@ -728,6 +737,33 @@ mod tests {
             }
         }
         assert!(skipped >= 10, "the shortcut was taken {skipped} times");
+    }
+
+    /// The tolerance [`QUAD_RTOL`] leaves the box probability where a ten-thousand
+    /// times stricter quadrature puts it, on random boxes of the robust path.
+    #[test]
+    fn the_quadrature_tolerance_costs_no_accuracy() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut robust, mut worst) = (0, 0.0f64);
+        for _ in 0..3000 {
+            let lo = [12.0 * next() - 6.0, 12.0 * next() - 6.0];
+            let hi = [lo[0] + 8.0 * next() * next() + 1e-3, lo[1] + 8.0 * next() * next() + 1e-3];
+            let rho = 1.998 * next() - 0.999;
+            let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
+            robust += 1;
+            let (got, _) = r.log_mass_at(quadrature_tolerance);
+            let (strict, _) = r.log_mass_at(|top| (QUAD_RTOL * 1e-4).max(QUAD_NOISE * top.abs() * f64::EPSILON));
+            // `ln P` to 2e-15 absolute (`P` to 2e-15 relative) beyond its own rounding.
+            worst = worst.max((got - strict).abs() - 8.0 * strict.abs() * f64::EPSILON);
+        }
+        assert!(robust > 500, "{robust} boxes on the robust path");
+        assert!(worst <= 2e-15, "worst excess |d ln P| {worst:e}");
     }
 
     #[test]
