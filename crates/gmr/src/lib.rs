@@ -51,5 +51,5 @@ pub use condition::{Conditional, Conditioner};
 pub use error::GmrError;
 pub use process::{
     Candidate, FactorPrior, FittedProcess, InputProcess, LatentProcess, LatentProcessParts, MIN_TRIAL_ROWS,
-    ProcessParams, ProcessReport, RemainderKind, Trial, TrialRow, Trials, ValidProcessParams,
+    ProcessParams, ProcessReport, RemainderKind, ScaleClass, Trial, TrialRow, Trials, ValidProcessParams,
 };

@@ -2,7 +2,7 @@
 //! under reduction, and Monte-Carlo draws of the same process.
 
 use gmm_core::{Gaussian, Mixture};
-use gmr::{InputProcess, LatentProcess, LatentProcessParts};
+use gmr::{InputProcess, LatentProcess, LatentProcessParts, ScaleClass};
 use hilcps_dynamics::{LinearSystem, TimeGrid};
 use reach_predict::{HumanModel, InputLaw, MonteCarloParams, PredictParams, Predictor, simulate};
 
@@ -30,6 +30,7 @@ fn a_single_factor_integrates_as_written_out_by_hand() {
         ar_share: vec![0.0],
         ar_slow_rate: vec![0.0],
         prior: Some(Mixture::single(Gaussian::new(vec![0.4], vec![2.0]).unwrap())),
+        scale_classes: vec![],
     })
     .unwrap();
     let human =
@@ -85,6 +86,7 @@ fn rich() -> (LinearSystem, HumanModel, Mixture) {
         ar_share: vec![0.8, 0.6],
         ar_slow_rate: vec![0.0, 0.7],
         prior: Some(prior),
+        scale_classes: vec![],
     })
     .unwrap();
     let human = HumanModel::new(&joint, 0, 2).unwrap().with_process(InputProcess::Latent(Box::new(process))).unwrap();
@@ -128,14 +130,75 @@ fn the_components_never_multiply_and_nothing_is_merged() {
 #[test]
 fn monte_carlo_of_the_same_process_agrees_with_the_mixture() {
     let (sys, human, x0) = rich();
+    monte_carlo_agrees(&sys, human.clone(), &x0, 9);
+    // Classes whose mean scale is 1.4: ignoring them would be seen.
+    let classes = vec![ScaleClass { weight: 0.3, scale: 0.25 }, ScaleClass { weight: 0.7, scale: 1.9 }];
+    monte_carlo_agrees(&sys, with_classes(&human, classes), &x0, 10);
+}
+
+/// `human` with the trial scale's `classes`.
+fn with_classes(human: &HumanModel, classes: Vec<ScaleClass>) -> HumanModel {
+    let mut parts = human.process().latent().unwrap().parts().clone();
+    parts.scale_classes = classes;
+    human.clone().with_process(InputProcess::Latent(Box::new(LatentProcess::new(parts).unwrap()))).unwrap()
+}
+
+/// A scale class is the unit process with its loadings `sqrt(s)` and its remainder's
+/// variances `s` times as large: the prediction with classes is each class's
+/// prediction of that process, weighted by the class (class-major within each state
+/// component), to rounding.
+#[test]
+fn a_scale_class_is_the_process_with_a_scaled_residual() {
+    let (sys, human, x0) = rich();
+    let classes = vec![ScaleClass { weight: 0.3, scale: 0.25 }, ScaleClass { weight: 0.7, scale: 1.9 }];
+    let params =
+        PredictParams { grid: grid(25), max_components: 100, danger_zone: None, reduction: Default::default() }
+            .check()
+            .unwrap();
+    let run = |h: &HumanModel| Predictor::new(&sys, h, &params, &x0).unwrap().predict().unwrap();
+    let mixed = run(&with_classes(&human, classes.clone()));
+    let unit = human.process().latent().unwrap().parts().clone();
+    let per_class: Vec<_> = classes
+        .iter()
+        .map(|c| {
+            let mut parts = unit.clone();
+            parts.loadings.iter_mut().for_each(|v| *v *= c.scale.sqrt());
+            parts.remainder_variance.iter_mut().for_each(|v| *v *= c.scale);
+            run(&human
+                .clone()
+                .with_process(InputProcess::Latent(Box::new(LatentProcess::new(parts).unwrap())))
+                .unwrap())
+        })
+        .collect();
+    let close = |a: f64, b: f64, what: &str| assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "{what}: {a} vs {b}");
+    for (k, step) in mixed.iter().enumerate() {
+        assert_eq!(step.mixture.len(), 2 * 2 * 3, "2 state x 2 classes x 3 prior components");
+        for (i, g) in step.mixture.components().iter().enumerate() {
+            let (state, class, prior) = (i / 6, (i / 3) % 2, i % 3);
+            let reference = &per_class[class][k].mixture;
+            let j = state * 3 + prior;
+            close(step.mixture.weights()[i], classes[class].weight * reference.weights()[j], "weight");
+            for (a, b) in g.mean().iter().zip(reference.components()[j].mean()) {
+                close(*a, *b, &format!("step {k} component {i} mean"));
+            }
+            for (a, b) in g.covariance().iter().zip(reference.components()[j].covariance()) {
+                close(*a, *b, &format!("step {k} component {i} covariance"));
+            }
+        }
+    }
+}
+
+/// Monte-Carlo draws of `human`'s process agree with the analytic mixture's mean and
+/// variances (standard errors from the draws' own fourth moments).
+fn monte_carlo_agrees(sys: &LinearSystem, human: HumanModel, x0: &Mixture, seed: u64) {
     let g = grid(25);
     let params = PredictParams { grid: g, max_components: 100, danger_zone: None, reduction: Default::default() }
         .check()
         .unwrap();
-    let pred = Predictor::new(&sys, &human, &params, &x0).unwrap().predict().unwrap();
+    let pred = Predictor::new(sys, &human, &params, x0).unwrap().predict().unwrap();
     let samples = 40_000;
-    let mc = MonteCarloParams { grid: g, samples, seed: 9, record: vec![10, 25], clip: None }.check().unwrap();
-    let s = simulate(&sys, &x0, &InputLaw::Model(human), &mc, &|_| {}).unwrap();
+    let mc = MonteCarloParams { grid: g, samples, seed, record: vec![10, 25], clip: None }.check().unwrap();
+    let s = simulate(sys, x0, &InputLaw::Model(human), &mc, &|_| {}).unwrap();
     for k in [10, 25] {
         let (mean, cov) = (pred[k].mixture.mean(), pred[k].mixture.covariance());
         let x = s.at_step(k).unwrap();
@@ -145,7 +208,8 @@ fn monte_carlo_of_the_same_process_agrees_with_the_mixture() {
             let se = (cov[d * 3 + d] / count).sqrt();
             assert!((sm - mean[d]).abs() < 5.0 * se, "step {k} dim {d}: {sm} vs {} (se {se})", mean[d]);
             let sv: f64 = x.chunks_exact(3).map(|r| (r[d] - sm).powi(2)).sum::<f64>() / (count - 1.0);
-            let var_se = (2.0 / count).sqrt() * cov[d * 3 + d];
+            let m4: f64 = x.chunks_exact(3).map(|r| (r[d] - sm).powi(4)).sum::<f64>() / count;
+            let var_se = ((m4 - sv * sv) / count).sqrt();
             assert!((sv - cov[d * 3 + d]).abs() < 6.0 * var_se, "step {k} dim {d}: var {sv} vs {}", cov[d * 3 + d]);
         }
     }

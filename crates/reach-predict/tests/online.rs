@@ -3,7 +3,7 @@
 //! history, and bad observations.
 
 use gmm_core::{BoxRegion, Gaussian, Mixture};
-use gmr::{InputProcess, LatentProcess, LatentProcessParts};
+use gmr::{InputProcess, LatentProcess, LatentProcessParts, ScaleClass};
 use hilcps_dynamics::{LinearSystem, Scenario, TimeGrid};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -96,6 +96,7 @@ fn scalar_process() -> LatentProcess {
             )
             .unwrap(),
         ),
+        scale_classes: vec![],
     })
     .unwrap()
 }
@@ -107,10 +108,23 @@ fn scalar_process() -> LatentProcess {
 /// prediction is far from it, so the conditioning is what the test sees.
 #[test]
 fn the_conditioned_prediction_matches_weighted_monte_carlo() {
+    conditioned_prediction_matches(&[]);
+}
+
+/// The same with the trial scale's classes: the filter's class posterior (each class
+/// observes `eps / sqrt(s)`) against Monte-Carlo that draws the class too.
+#[test]
+fn the_conditioned_prediction_with_scale_classes_matches_weighted_monte_carlo() {
+    conditioned_prediction_matches(&[ScaleClass { weight: 0.4, scale: 0.5 }, ScaleClass { weight: 0.6, scale: 1.8 }]);
+}
+
+fn conditioned_prediction_matches(classes: &[ScaleClass]) {
     let (dt, k, h) = (0.1, 6usize, 5usize);
     // x' = A x + B u: position and velocity driven by u.
     let sys = LinearSystem::new(2, 1, vec![1.0, dt, 0.0, 1.0], vec![0.5 * dt * dt, dt]).unwrap();
-    let human = scalar_human(scalar_process());
+    let mut parts = scalar_process().parts().clone();
+    parts.scale_classes = classes.to_vec();
+    let human = scalar_human(LatentProcess::new(parts).unwrap());
     let grid = TimeGrid::new(0.0, dt, h).unwrap();
     let params = OnlineParams {
         predict: PredictParams { grid, max_components: 16, danger_zone: None, reduction: Default::default() },
@@ -147,6 +161,14 @@ fn the_conditioned_prediction_matches_weighted_monte_carlo() {
     let mut s1 = [0.0; 2];
     let mut s2 = [0.0; 3];
     for _ in 0..n {
+        let scale = match classes {
+            [] => 1.0,
+            _ => {
+                let v = rng.random::<f64>();
+                if v < classes[0].weight { classes[0].scale } else { classes[1].scale }
+            }
+        };
+        let root = f64::sqrt(scale);
         let (mu, var) = if rng.random::<f64>() < 0.3 { (-1.0, 0.2) } else { (1.0, 0.5) };
         let f = mu + f64::sqrt(var) * rng.sample::<f64, _>(StandardNormal);
         let mut a = rng.sample::<f64, _>(StandardNormal);
@@ -155,8 +177,8 @@ fn the_conditioned_prediction_matches_weighted_monte_carlo() {
             let t = j as f64 * dt;
             let (m, s) = u_moments(t);
             let eps = (u - m) / s;
-            let r = eps - lam(t) * f - (sd2 * c).sqrt() * a;
-            logw += -0.5 * r * r / (white * white);
+            let r = eps - root * (lam(t) * f + (sd2 * c).sqrt() * a);
+            logw += -0.5 * r * r / (scale * white * white) - 0.5 * scale.ln();
             a = rho * a + q * rng.sample::<f64, _>(StandardNormal);
         }
         let w = logw.exp();
@@ -164,7 +186,7 @@ fn the_conditioned_prediction_matches_weighted_monte_carlo() {
         for j in 0..h {
             let t = (k + j) as f64 * dt;
             let (m, s) = u_moments(t);
-            let eps = lam(t) * f + (sd2 * c).sqrt() * a + white * rng.sample::<f64, _>(StandardNormal);
+            let eps = root * (lam(t) * f + (sd2 * c).sqrt() * a + white * rng.sample::<f64, _>(StandardNormal));
             let u = m + s * eps;
             x = [x[0] + dt * x[1] + 0.5 * dt * dt * u, x[1] + dt * u];
             a = rho * a + q * rng.sample::<f64, _>(StandardNormal);

@@ -1,6 +1,6 @@
 //! The process in a model file (JSON), and its report.
 
-use super::{Candidate, InputProcess, LatentProcess, LatentProcessParts, ProcessReport};
+use super::{Candidate, InputProcess, LatentProcess, LatentProcessParts, ProcessReport, ScaleClass};
 use crate::error::GmrError;
 use gmm_core::Mixture;
 use serde_json::{Map, Value, json};
@@ -41,9 +41,10 @@ fn nested(v: &Value, field: &str, shape: &[usize]) -> Result<Vec<f64>, GmrError>
 impl InputProcess {
     /// The JSON form: `{"kind": "independent"}` or `{"kind": "latent", "knots", "factors",
     /// "loadings" (knots x inputs x factors), "remainder_variance" (knots x inputs),
-    /// "ar_rate", "ar_share", "ar_slow_rate", "prior" (a mixture, or null)}`. A file
+    /// "ar_rate", "ar_share", "ar_slow_rate", "prior" (a mixture, or null)}` and, with
+    /// more than the unit class, `"scale_classes": [{"weight", "scale"}, ..]`. A file
     /// without `"ar_slow_rate"` (written before the increments remainder) reads as
-    /// AR(1) remainders.
+    /// AR(1) remainders; one without `"scale_classes"` as one class of scale 1.
     pub fn to_json_value(&self) -> Value {
         match self {
             InputProcess::Independent => json!({"kind": "independent"}),
@@ -55,7 +56,7 @@ impl InputProcess {
                     .collect();
                 let variance: Vec<Vec<f64>> =
                     (0..g).map(|i| parts.remainder_variance[i * m..(i + 1) * m].to_vec()).collect();
-                json!({
+                let mut v = json!({
                     "kind": "latent",
                     "knots": parts.knots,
                     "factors": r,
@@ -65,7 +66,16 @@ impl InputProcess {
                     "ar_share": parts.ar_share,
                     "ar_slow_rate": parts.ar_slow_rate,
                     "prior": parts.prior.as_ref().map(Mixture::to_json_value),
-                })
+                });
+                if p.scale_classes() != [ScaleClass::ONE] {
+                    v["scale_classes"] = p
+                        .scale_classes()
+                        .iter()
+                        .map(|c| json!({"weight": c.weight, "scale": c.scale}))
+                        .collect::<Vec<_>>()
+                        .into();
+                }
+                v
             }
         }
     }
@@ -100,6 +110,23 @@ fn latent(o: &Map<String, Value>) -> Result<LatentProcess, GmrError> {
         None | Some(Value::Null) => None,
         Some(p) => Some(Mixture::from_json_value(p.clone()).map_err(|e| bad("prior", e.to_string()))?),
     };
+    let scale_classes = match o.get("scale_classes") {
+        None | Some(Value::Null) => Vec::new(),
+        Some(v) => {
+            let a = v.as_array().ok_or_else(|| bad("scale_classes", "expected an array of {weight, scale}"))?;
+            a.iter()
+                .enumerate()
+                .map(|(i, c)| {
+                    let num = |k: &str| {
+                        c.get(k)
+                            .and_then(Value::as_f64)
+                            .ok_or_else(|| bad(&format!("scale_classes[{i}].{k}"), "expected a number"))
+                    };
+                    Ok(ScaleClass { weight: num("weight")?, scale: num("scale")? })
+                })
+                .collect::<Result<_, GmrError>>()?
+        }
+    };
     LatentProcess::new(LatentProcessParts {
         knots,
         loadings,
@@ -109,15 +136,17 @@ fn latent(o: &Map<String, Value>) -> Result<LatentProcess, GmrError> {
         ar_share,
         ar_slow_rate,
         prior,
+        scale_classes,
     })
 }
 
 impl Candidate {
-    /// `{"name", "factors", "prior", "remainder", "cv_integral_score",
+    /// `{"name", "factors", "prior", "remainder", "scale_spread", "cv_integral_score",
     /// "cv_lookahead_score", "cv_score"}`.
     pub fn to_json_value(&self) -> Value {
         json!({"name": self.name, "factors": self.factors, "prior": self.prior.map(|p| p.name()),
-               "remainder": self.remainder.name(), "cv_integral_score": self.cv_integral_score,
+               "remainder": self.remainder.name(), "scale_spread": self.scale_spread,
+               "cv_integral_score": self.cv_integral_score,
                "cv_lookahead_score": self.cv_lookahead_score, "cv_score": self.cv_score})
     }
 }
@@ -154,6 +183,7 @@ mod tests {
                 ar_share: vec![0.0, 0.9],
                 ar_slow_rate: vec![0.0, 0.5],
                 prior: Some(Mixture::single(Gaussian::new(vec![0.1], vec![1.0]).unwrap())),
+                scale_classes: vec![],
             })
             .unwrap(),
         ));
@@ -163,6 +193,19 @@ mod tests {
         broken["loadings"][1] = json!([[1.0], [2.0], [3.0]]);
         let e = InputProcess::from_json_value(&broken).unwrap_err();
         assert_eq!(e.to_string(), "input process, field `loadings[1]`: 3 entries, expected 2");
+        assert!(v.get("scale_classes").is_none(), "the unit class is not written");
+        let mut scaled = v.clone();
+        scaled["scale_classes"] = json!([{"weight": 0.5, "scale": 0.4}, {"weight": 0.5, "scale": 1.6}]);
+        let read = InputProcess::from_json_value(&scaled).unwrap();
+        let classes = read.latent().unwrap().scale_classes().to_vec();
+        assert_eq!(classes, [ScaleClass { weight: 0.5, scale: 0.4 }, ScaleClass { weight: 0.5, scale: 1.6 }]);
+        assert_eq!(InputProcess::from_json_value(&read.to_json_value()).unwrap(), read);
+        scaled["scale_classes"][1]["weight"] = json!(0.4);
+        let e = InputProcess::from_json_value(&scaled).unwrap_err();
+        assert!(e.to_string().contains("`scale_classes`: the weights sum to 0.9"), "{e}");
+        scaled["scale_classes"][1]["scale"] = json!("big");
+        let e = InputProcess::from_json_value(&scaled).unwrap_err();
+        assert!(e.to_string().contains("`scale_classes[1].scale`: expected a number"), "{e}");
         assert_eq!(InputProcess::from_json_value(&json!({"kind": "independent"})).unwrap(), InputProcess::Independent);
         let e = InputProcess::from_json_value(&json!({"kind": "ar"})).unwrap_err();
         assert!(e.to_string().contains("unknown kind \"ar\""), "{e}");

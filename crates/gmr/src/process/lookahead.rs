@@ -11,6 +11,7 @@
 //! once for every prior; each prior component then has a closed-form posterior and
 //! weight (a two-stage, bias-separated Kalman filter; exact; `super::posterior`).
 
+use super::ScaleClass;
 use super::fit::ResidualTrial;
 use super::posterior::{PastLikelihood, Posterior, posterior};
 use super::remainder::Remainder;
@@ -111,12 +112,20 @@ fn dot2(a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// The sum, over each issue row, each functional of [`window_functionals`] and each
 /// input `d`, of `ln p(sum_k w_k u_kd | eps_0, .., eps_(ki-1))` under a latent process,
-/// for each of several factor priors.
+/// for each of several factor priors, with the trial scale's `classes`.
+///
+/// Class `s` observes `eps / sqrt(s)` under the unit process: the filter's innovations
+/// `nu` (linear in the observations) shrink by `sqrt(s)`, its gains and variances stay,
+/// so the past's likelihood is `g / sqrt(s)`, the same `H`, and a class factor
+/// `s^(-n / 2) exp(-Q / (2 s))` (`Q = sum nu^2 / S` over the `n` observations); a
+/// functional's mean given the past and `f` is `sqrt(s)` times, its variance `s` times
+/// the unit one's.
 pub(crate) fn lookahead_log_score(
     trial: &ResidualTrial,
     rows: &TrialRows,
     remainder: &Remainder,
     priors: &[Vec<PriorComponent>],
+    classes: &[ScaleClass],
     m: usize,
     step: f64,
 ) -> Vec<f64> {
@@ -132,11 +141,14 @@ pub(crate) fn lookahead_log_score(
     let mut ar: Vec<ArState> =
         remainder.blocks.iter().map(|b| ArState { m0: [0.0; 2], n: vec![0.0; 2 * r], v: b.stationary() }).collect();
     let mut past = PastLikelihood { h: vec![0.0; r * r], g: vec![0.0; r] };
+    // Q and n of the class factor (only needed with classes).
+    let (mut quad, mut count) = (0.0, 0.0);
     let mut big_m = vec![0.0; r];
     for k in 0..=last {
         if issues.contains(&k) {
             past.mirror(r);
-            score_issue(trial, rows_lam, rows_sd, remainder, &ar, &past, priors, m, r, step, k, &moves, &mut totals);
+            let issue = Issue { ar: &ar, past: &past, quad, count, ki: k };
+            score_issue(trial, rows_lam, rows_sd, remainder, &issue, priors, classes, m, r, step, &moves, &mut totals);
         }
         if k == last {
             break;
@@ -182,6 +194,8 @@ pub(crate) fn lookahead_log_score(
                 big_m.copy_from_slice(lam);
                 (eps, sd * sd)
             };
+            quad += nu0 * nu0 / s;
+            count += 1.0;
             // H's lower triangle only: its entry (y, x) adds the same terms as (x, y).
             for x in 0..r {
                 past.g[x] += big_m[x] * nu0 / s;
@@ -194,6 +208,16 @@ pub(crate) fn lookahead_log_score(
     totals
 }
 
+/// What the past says at an issue row `ki`: the remainders' filter states, the factors'
+/// likelihood, and the class factor's `Q` and `n`.
+struct Issue<'a> {
+    ar: &'a [ArState],
+    past: &'a PastLikelihood,
+    quad: f64,
+    count: f64,
+    ki: usize,
+}
+
 /// The scores of the stretch after issue row `ki`, added to `totals`.
 #[allow(clippy::too_many_arguments)]
 fn score_issue(
@@ -201,34 +225,58 @@ fn score_issue(
     rows_lam: &[f64],
     rows_sd: &[f64],
     remainder: &Remainder,
-    ar: &[ArState],
-    past: &PastLikelihood,
+    issue: &Issue<'_>,
     priors: &[Vec<PriorComponent>],
+    classes: &[ScaleClass],
     m: usize,
     r: usize,
     step: f64,
-    ki: usize,
     moves: &[Vec<Move>],
     totals: &mut [f64],
 ) {
+    let unit = classes == [ScaleClass::ONE];
+    // Per class: its log factor, root scale and the past's likelihood of the factors.
+    let scaled: Vec<(f64, f64, PastLikelihood)> = classes
+        .iter()
+        .map(|c| {
+            if unit {
+                return (0.0, 1.0, issue.past.clone());
+            }
+            let root = c.scale.sqrt();
+            let log_factor = c.weight.ln() - 0.5 * issue.count * c.scale.ln() - 0.5 * issue.quad / c.scale;
+            let g = issue.past.g.iter().map(|g| g / root).collect();
+            (log_factor, root, PastLikelihood { h: issue.past.h.clone(), g })
+        })
+        .collect();
+    // posteriors[prior][class * comps + comp].
     let posteriors: Vec<Vec<Posterior<'_>>> = priors
         .iter()
         .map(|prior| {
-            if r == 0 || prior.is_empty() {
-                vec![Posterior::none()]
-            } else {
-                prior.iter().map(|c| posterior(c, past, r)).collect()
-            }
+            scaled
+                .iter()
+                .flat_map(|(log_factor, _, past)| {
+                    let mut post: Vec<Posterior<'_>> = if r == 0 || prior.is_empty() {
+                        vec![Posterior::none()]
+                    } else {
+                        prior.iter().map(|c| posterior(c, past, r)).collect()
+                    };
+                    for p in &mut post {
+                        p.log_w += log_factor;
+                    }
+                    post
+                })
+                .collect()
         })
         .collect();
+    let per_class = posteriors.iter().map(|post| post.len() / classes.len()).collect::<Vec<_>>();
     let norms: Vec<f64> =
         posteriors.iter().map(|post| log_sum_exp(&post.iter().map(|p| p.log_w).collect::<Vec<_>>())).collect();
     // Every functional's and input's sums first, so that each posterior projects all
     // of their coefficients at once; then the scores, in the same order.
     let mut cases = Vec::new();
-    for w in window_functionals(trial, step, ki) {
+    for w in window_functionals(trial, step, issue.ki) {
         for d in 0..m {
-            cases.push(stretch_sums(trial, rows_lam, rows_sd, remainder, ar, moves, &w, m, r, ki, d));
+            cases.push(stretch_sums(trial, rows_lam, rows_sd, remainder, issue.ar, moves, &w, m, r, issue.ki, d));
         }
     }
     let nc = cases.len();
@@ -243,10 +291,20 @@ fn score_issue(
         posteriors.iter().map(|post| post.iter().map(|p| p.project(&betas, r, nc, &mut scratch)).collect()).collect();
     let mut terms = Vec::new();
     for (c, case) in cases.iter().enumerate() {
-        for (((total, post), norm), proj) in totals.iter_mut().zip(&posteriors).zip(&norms).zip(&projected) {
+        for ((((total, post), norm), proj), &each) in
+            totals.iter_mut().zip(&posteriors).zip(&norms).zip(&projected).zip(&per_class)
+        {
             terms.clear();
-            for (p, (mean, spread)) in post.iter().zip(proj) {
-                terms.push(p.log_w - norm + normal_log_density(case.x - mean[c], case.var + spread[c]));
+            if unit {
+                for (p, (mean, spread)) in post.iter().zip(proj) {
+                    terms.push(p.log_w - norm + normal_log_density(case.x - mean[c], case.var + spread[c]));
+                }
+            } else {
+                for (i, (p, (mean, spread))) in post.iter().zip(proj).enumerate() {
+                    let (root, scale) = (scaled[i / each].1, classes[i / each].scale);
+                    let density = normal_log_density(case.x - root * mean[c], scale * (case.var + spread[c]));
+                    terms.push(p.log_w - norm + density);
+                }
             }
             *total += log_sum_exp(&terms);
         }
@@ -341,12 +399,16 @@ mod tests {
     /// closed-form correlation).
     #[test]
     fn the_lookahead_score_equals_dense_conditioning() {
+        let two = [ScaleClass { weight: 0.3, scale: 0.4 }, ScaleClass { weight: 0.7, scale: 1.7 }];
         for block in [RemainderBlock { rate: 2.0, slow: 0.0 }, RemainderBlock { rate: 6.0, slow: 0.8 }] {
-            lookahead_matches_dense(block);
+            lookahead_matches_dense(block, &[ScaleClass::ONE]);
+            lookahead_matches_dense(block, &two);
         }
     }
 
-    fn lookahead_matches_dense(block: RemainderBlock) {
+    /// With `classes`, the dense Gaussian of class `s` has `sqrt(s)` times the mean and
+    /// `s` times the covariance of the unit one's past and functionals.
+    fn lookahead_matches_dense(block: RemainderBlock, classes: &[ScaleClass]) {
         let (knots, fit) = crate::process::fit::one_factor_fit();
         let times: Vec<f64> = (0..12).map(|k| 0.1 * k as f64 + if k % 3 == 0 { 0.03 } else { 0.0 }).collect();
         let n = times.len();
@@ -367,7 +429,7 @@ mod tests {
             vec![PriorComponent::new(0.4, vec![0.2], vec![1.5]), PriorComponent::new(0.6, vec![-0.5], vec![0.0])];
         let step = 0.1;
         let rows = trial_rows(&trial, &knots, &fit, 1);
-        let got = lookahead_log_score(&trial, &rows, &rem, std::slice::from_ref(&prior), 1, step)[0];
+        let got = lookahead_log_score(&trial, &rows, &rem, std::slice::from_ref(&prior), classes, 1, step)[0];
 
         let (mut lam, mut psi) = (vec![0.0], vec![0.0]);
         let (mut l_k, mut sd_k) = (vec![0.0; n], vec![0.0; n]);
@@ -387,7 +449,8 @@ mod tests {
                     ((ki..n).map(|k| w[k] * mean[k]).sum(), (ki..n).map(|k| w[k] * u[k]).sum());
                 let g: f64 = (ki..n).map(|k| b[k] * l_k[k]).sum();
                 let mut logs = Vec::new();
-                for comp in &prior {
+                for (class, comp) in classes.iter().flat_map(|c| prior.iter().map(move |p| (c, p))) {
+                    let (scale, root) = (class.scale, class.scale.sqrt());
                     let (mu, p) = (comp.mean[0], comp.cov[0]);
                     let mut cov = vec![0.0; ki * ki];
                     for i in 0..ki {
@@ -404,15 +467,18 @@ mod tests {
                         + (ki..n).map(|k| b[k] * b[k] * (1.0 - c) * sd_k[k] * sd_k[k]).sum::<f64>();
                     let mut l = vec![0.0; ki * ki];
                     assert!(cholesky(&cov, ki, &mut l));
-                    let mut resid: Vec<f64> = (0..ki).map(|j| eps[j] - l_k[j] * mu).collect();
+                    let mut resid: Vec<f64> = (0..ki).map(|j| eps[j] - root * l_k[j] * mu).collect();
                     solve_lower_in_place(&l, ki, &mut resid);
                     let mut cr = cross.clone();
                     solve_lower_in_place(&l, ki, &mut cr);
-                    let log_past =
-                        -0.5 * resid.iter().map(|v| v * v).sum::<f64>() - 0.5 * log_det_from_cholesky(&l, ki);
-                    let cond_mean = base + g * mu + cr.iter().zip(&resid).map(|(a, b)| a * b).sum::<f64>();
-                    let cond_var = var_y - cr.iter().map(|v| v * v).sum::<f64>();
-                    logs.push((comp.weight.ln() + log_past, normal_log_density(obs - cond_mean, cond_var)));
+                    // The class's past covariance is `s cov`, its cross-covariance `s cross`.
+                    let log_past = -0.5 * resid.iter().map(|v| v * v).sum::<f64>() / scale
+                        - 0.5 * log_det_from_cholesky(&l, ki)
+                        - 0.5 * ki as f64 * scale.ln();
+                    let cond_mean = base + root * g * mu + cr.iter().zip(&resid).map(|(a, b)| a * b).sum::<f64>();
+                    let cond_var = scale * (var_y - cr.iter().map(|v| v * v).sum::<f64>());
+                    let log_w = class.weight.ln() + comp.weight.ln() + log_past;
+                    logs.push((log_w, normal_log_density(obs - cond_mean, cond_var)));
                 }
                 let norm = log_sum_exp(&logs.iter().map(|l| l.0).collect::<Vec<_>>());
                 want += log_sum_exp(&logs.iter().map(|l| l.0 - norm + l.1).collect::<Vec<_>>());

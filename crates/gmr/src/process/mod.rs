@@ -108,6 +108,37 @@ pub struct LatentProcessParts {
     pub ar_slow_rate: Vec<f64>,
     /// The factors' distribution (dimension `factors`; `None` when there are none).
     pub prior: Option<Mixture>,
+    /// The trial scale's classes ([`ScaleClass`]): a trial's whole residual is `sqrt(s)`
+    /// times the process above, `s` drawn once per trial. Empty: one class of scale 1.
+    pub scale_classes: Vec<ScaleClass>,
+}
+
+/// One class of a trial's residual scale: with probability `weight` a trial's residual
+/// `eps` is `sqrt(scale)` times the unit process, the factors' part and the remainder
+/// alike (some operators deviate more than others, over the whole trial). Given the
+/// class, everything stays linear-Gaussian: a class is one more latent component whose
+/// images' means are `sqrt(scale)` and covariances `scale` times the unit ones.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScaleClass {
+    /// The class's probability.
+    pub weight: f64,
+    /// The variance scale `s > 0`.
+    pub scale: f64,
+}
+
+impl ScaleClass {
+    /// The unit class: probability 1, scale 1.
+    pub const ONE: ScaleClass = ScaleClass { weight: 1.0, scale: 1.0 };
+
+    /// Two equally likely classes of scale `1 - spread` and `1 + spread` (`spread` in
+    /// `[0, 1)`): the same mean scale as one class, a kurtosis `1 + spread^2` times a
+    /// Gaussian's.
+    pub fn pair(spread: f64) -> Vec<ScaleClass> {
+        if spread == 0.0 {
+            return vec![ScaleClass::ONE];
+        }
+        vec![ScaleClass { weight: 0.5, scale: 1.0 - spread }, ScaleClass { weight: 0.5, scale: 1.0 + spread }]
+    }
 }
 
 /// The hat-function weights of `t` on increasing `knots`: `(i, w)` with `t` weighted
@@ -149,12 +180,15 @@ pub struct LatentProcess {
     inputs: usize,
     /// The inputs with a correlated remainder, in order: input, block, first state.
     blocks: Vec<(usize, RemainderBlock, usize)>,
+    /// The scale classes, [`ScaleClass::ONE`] alone when the parts list none.
+    classes: Vec<ScaleClass>,
 }
 
 impl LatentProcess {
     /// Checks the parts: finite values, increasing knots, matching sizes, variances
-    /// `>= 0`, rates `> 0`, shares in `[0, 1]`, a prior of dimension `factors`. Errors
-    /// name the field.
+    /// `>= 0`, rates `> 0`, shares in `[0, 1]`, a prior of dimension `factors`, scale
+    /// classes of positive scales whose weights are positive and sum to 1. Errors name
+    /// the field.
     pub fn new(parts: LatentProcessParts) -> Result<Self, GmrError> {
         let bad = |field: &str, reason: String| Err(GmrError::InvalidProcess { field: field.into(), reason });
         let g = parts.knots.len();
@@ -210,6 +244,17 @@ impl LatentProcess {
             (Some(p), r) => return bad("prior", format!("dimension {} for {r} factors", p.dim())),
             (None, r) => return bad("prior", format!("missing for {r} factors")),
         }
+        if let Some(i) = parts.scale_classes.iter().position(|c| !(c.scale.is_finite() && c.scale > 0.0)) {
+            return bad("scale_classes", format!("class {i}'s scale is not a finite number > 0"));
+        }
+        if let Some(i) = parts.scale_classes.iter().position(|c| !(c.weight.is_finite() && c.weight > 0.0)) {
+            return bad("scale_classes", format!("class {i}'s weight is not a finite number > 0"));
+        }
+        let total: f64 = parts.scale_classes.iter().map(|c| c.weight).sum();
+        if !parts.scale_classes.is_empty() && (total - 1.0).abs() > 1e-9 {
+            return bad("scale_classes", format!("the weights sum to {total}, not 1"));
+        }
+        let classes = if parts.scale_classes.is_empty() { vec![ScaleClass::ONE] } else { parts.scale_classes.clone() };
         let mut next = parts.factors;
         let blocks = (0..m)
             .filter(|&d| parts.ar_share[d] > 0.0)
@@ -219,12 +264,17 @@ impl LatentProcess {
                 (d, block, next - block.dim())
             })
             .collect();
-        Ok(LatentProcess { inputs: m, blocks, parts })
+        Ok(LatentProcess { inputs: m, blocks, parts, classes })
     }
 
     /// The parts.
     pub fn parts(&self) -> &LatentProcessParts {
         &self.parts
+    }
+
+    /// The trial scale's classes (at least one).
+    pub fn scale_classes(&self) -> &[ScaleClass] {
+        &self.classes
     }
 
     /// The number of inputs `m`.
@@ -317,6 +367,27 @@ impl LatentProcess {
             }
         }
     }
+
+    /// The latent state's components at the start of a trial with their scale classes:
+    /// [`LatentProcess::initial`]'s components once per class, class-major, weighted by
+    /// the class's probability, and each component's variance scale. With one class of
+    /// scale 1 (the default) it is `initial()`'s mixture and scales of 1.
+    pub fn initial_classes(&self) -> Result<(Mixture, Vec<f64>), GmrError> {
+        let unit = self.initial()?;
+        if self.classes.len() == 1 && self.classes[0] == ScaleClass::ONE {
+            let scales = vec![1.0; unit.len()];
+            return Ok((unit, scales));
+        }
+        let (mut weights, mut comps, mut scales) = (Vec::new(), Vec::new(), Vec::new());
+        for class in &self.classes {
+            for (w, g) in unit.weights().iter().zip(unit.components()) {
+                weights.push(class.weight * w);
+                comps.push(g.clone());
+                scales.push(class.scale);
+            }
+        }
+        Ok((Mixture::normalised(weights, comps)?, scales))
+    }
 }
 
 #[cfg(test)]
@@ -334,6 +405,7 @@ mod tests {
             ar_share: vec![0.0, 0.5],
             ar_slow_rate: vec![0.0, 0.0],
             prior: Some(Mixture::single(Gaussian::new(vec![0.5], vec![2.0]).unwrap())),
+            scale_classes: vec![],
         })
         .unwrap()
     }

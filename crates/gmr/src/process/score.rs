@@ -6,6 +6,7 @@
 //! start. (The log density of the whole input sequence, step by step, prefers an AR(1)
 //! remainder whose integrals are far too wide; see `docs/decisions.md`.)
 
+use super::ScaleClass;
 use super::fit::{FactorFit, Knots, ResidualTrial};
 use super::remainder::Remainder;
 use gmm_core::linalg::{LN_2PI, log_sum_exp};
@@ -165,12 +166,14 @@ pub(crate) fn stationary_times_c(block: &super::remainder::RemainderBlock) -> [f
 /// with the remainder's covariance in one pass over the rows. Each prior component then
 /// gives a Gaussian; the score is the log of their mixture. Only `R`'s variance depends
 /// on the remainder: `g`, the white part and each prior component's projection are
-/// computed once for all remainders.
+/// computed once for all remainders. With the trial scale's `classes`, class `s` has
+/// `sqrt(s)` times the mean and `s` times the variance of each component.
 pub(crate) fn integral_log_score(
     trial: &ResidualTrial,
     rows: &TrialRows,
     remainders: &[Remainder],
     priors: &[Vec<PriorComponent>],
+    classes: &[ScaleClass],
     m: usize,
     step: f64,
 ) -> Vec<Vec<f64>> {
@@ -206,17 +209,33 @@ pub(crate) fn integral_log_score(
         .collect();
     let mut totals = vec![vec![0.0; priors.len()]; kinds];
     let mut terms = Vec::new();
+    let unit = classes == [ScaleClass::ONE];
+    let scaled: Vec<(f64, f64, f64)> = classes.iter().map(|c| (c.weight.ln(), c.scale.sqrt(), c.scale)).collect();
     for (c, &x) in xs.iter().enumerate() {
         for (kind_totals, &rem_var) in totals.iter_mut().zip(&rem_vars[c * kinds..(c + 1) * kinds]) {
             for (total, proj) in kind_totals.iter_mut().zip(&projected) {
-                if r == 0 || proj.is_empty() {
-                    *total += normal_log_density(x, rem_var);
+                if unit {
+                    if r == 0 || proj.is_empty() {
+                        *total += normal_log_density(x, rem_var);
+                        continue;
+                    }
+                    terms.clear();
+                    terms.extend(
+                        proj.iter().map(|(lw, mean, spread)| lw + normal_log_density(x - mean[c], spread[c] + rem_var)),
+                    );
+                    *total += log_sum_exp(&terms);
                     continue;
                 }
                 terms.clear();
-                terms.extend(
-                    proj.iter().map(|(lw, mean, spread)| lw + normal_log_density(x - mean[c], spread[c] + rem_var)),
-                );
+                for &(lc, root, scale) in &scaled {
+                    if r == 0 || proj.is_empty() {
+                        terms.push(lc + normal_log_density(x, scale * rem_var));
+                        continue;
+                    }
+                    terms.extend(proj.iter().map(|(lw, mean, spread)| {
+                        lc + lw + normal_log_density(x - root * mean[c], scale * (spread[c] + rem_var))
+                    }));
+                }
                 *total += log_sum_exp(&terms);
             }
         }
@@ -344,14 +363,17 @@ mod tests {
             (0.7, RemainderBlock { rate: 6.0, slow: 0.8 }),
             (0.4, RemainderBlock { rate: 6.0, slow: 0.8 }),
         ];
-        let got = integral_scores(&remainders);
-        for (&(share, block), got) in remainders.iter().zip(&got) {
-            let want = dense_integral_score(share, block);
-            assert!((got - want).abs() < 1e-10 * want.abs().max(1.0), "{got} vs {want}");
-        }
-        // Each remainder's score is its own, whatever is scored beside it.
-        for (i, rem) in remainders.iter().enumerate() {
-            assert_eq!(integral_scores(std::slice::from_ref(rem))[0], got[i]);
+        let two = [ScaleClass { weight: 0.3, scale: 0.4 }, ScaleClass { weight: 0.7, scale: 1.7 }];
+        for classes in [&[ScaleClass::ONE][..], &two] {
+            let got = integral_scores(&remainders, classes);
+            for (&(share, block), got) in remainders.iter().zip(&got) {
+                let want = dense_integral_score(share, block, classes);
+                assert!((got - want).abs() < 1e-10 * want.abs().max(1.0), "{got} vs {want}");
+            }
+            // Each remainder's score is its own, whatever is scored beside it.
+            for (i, rem) in remainders.iter().enumerate() {
+                assert_eq!(integral_scores(std::slice::from_ref(rem), classes)[0], got[i]);
+            }
         }
     }
 
@@ -386,17 +408,18 @@ mod tests {
     }
 
     /// The integral scores of one-input remainders `(share, block)`, in one call.
-    fn integral_scores(remainders: &[(f64, RemainderBlock)]) -> Vec<f64> {
+    fn integral_scores(remainders: &[(f64, RemainderBlock)], classes: &[ScaleClass]) -> Vec<f64> {
         let (trial, knots, fit, prior, step) = integral_case();
         let rems: Vec<Remainder> =
             remainders.iter().map(|&(share, block)| Remainder { share: vec![share], blocks: vec![block] }).collect();
         let rows = trial_rows(&trial, &knots, &fit, 1);
-        let got = integral_log_score(&trial, &rows, &rems, std::slice::from_ref(&prior), 1, step);
+        let got = integral_log_score(&trial, &rows, &rems, std::slice::from_ref(&prior), classes, 1, step);
         got.iter().map(|per_prior| per_prior[0]).collect()
     }
 
-    /// The integral score of the dense Gaussian of each functional.
-    fn dense_integral_score(share: f64, block: RemainderBlock) -> f64 {
+    /// The integral score of the dense Gaussian of each functional (class `s`: `sqrt(s)`
+    /// times its mean, `s` times its variance).
+    fn dense_integral_score(share: f64, block: RemainderBlock, classes: &[ScaleClass]) -> f64 {
         let (trial, knots, fit, _, step) = integral_case();
         let (times, u, mean, chol) = (&trial.times, &trial.u, &trial.mean, &trial.chol);
         let n = times.len();
@@ -420,7 +443,11 @@ mod tests {
                     var += beta[i] * c * beta[j];
                 }
             }
-            want += normal_log_density(obs - base - g * 0.2, var);
+            let terms: Vec<f64> = classes
+                .iter()
+                .map(|c| c.weight.ln() + normal_log_density(obs - base - c.scale.sqrt() * g * 0.2, c.scale * var))
+                .collect();
+            want += log_sum_exp(&terms);
         }
         assert_eq!(functionals(&trial, step).len(), 12);
         want

@@ -2,13 +2,14 @@
 //! trials (k-fold over trials), the winner refitted on every trial.
 
 use super::factor_em::fit_factors;
+use super::fit::FactorFit;
 use super::fit::{Knots, PrincipalStart, Residuals};
 use super::lookahead::{independent_lookahead_score, lookahead_count, lookahead_log_score};
 use super::prior::{FactorPrior, prior_components};
 use super::remainder::{Remainder, RemainderFit, RemainderKind};
 use super::score::{PriorComponent, independent_integral_score, integral_log_score, trial_rows};
 use super::trials::Trials;
-use super::{InputProcess, LatentProcess, LatentProcessParts};
+use super::{InputProcess, LatentProcess, LatentProcessParts, ScaleClass};
 use crate::condition::Conditioner;
 use crate::error::GmrError;
 use gmm_core::{Gaussian, Mixture};
@@ -38,6 +39,11 @@ pub struct ProcessParams {
     /// paper's cap, keeps a prediction from a known start at 16 components. On the
     /// training fixture the merged prior also scores higher than the full one.
     pub prior_components: Option<usize>,
+    /// Spreads `d` of the trial scale's two classes (scales `1 - d` and `1 + d`,
+    /// equally likely: [`ScaleClass::pair`]) tried on the best candidate without
+    /// classes, each in `(0, 1)`; one wins only by a higher held-out score. Empty: no
+    /// classes.
+    pub scale_spreads: Vec<f64>,
 }
 
 impl Default for ProcessParams {
@@ -58,6 +64,7 @@ impl Default for ProcessParams {
             max_knots: 40,
             em_iterations: 20,
             prior_components: Some(16),
+            scale_spreads: vec![0.4, 0.7, 0.9],
         }
     }
 }
@@ -92,6 +99,9 @@ impl ProcessParams {
         if self.prior_components == Some(0) {
             return bad("a prior needs at least 1 component".into());
         }
+        if let Some(d) = self.scale_spreads.iter().find(|d| !(**d > 0.0 && **d < 1.0)) {
+            return bad(format!("scale spread {d} is not a number in (0, 1)"));
+        }
         Ok(ValidProcessParams(self.clone()))
     }
 }
@@ -107,6 +117,8 @@ pub struct Candidate {
     pub prior: Option<FactorPrior>,
     /// The remainder's kind (white for the independent model).
     pub remainder: RemainderKind,
+    /// The spread of the trial scale's classes ([`ScaleClass::pair`]; 0: one class).
+    pub scale_spread: f64,
     /// The held-out log score of the inputs' running integrals (what the fit chooses
     /// by): the log density of each input's integrals of order 1, 2 and 3 at a
     /// quarter, half, three quarters and the end of each held-out trial, each on its
@@ -151,6 +163,9 @@ pub struct FittedProcess {
 
 /// One task's held-out totals per candidate: from the start, and mid-trial.
 type FoldScores = (Vec<f64>, Vec<f64>);
+
+/// A task's totals and its fold's factor fit (kept for the scale classes' scores).
+type FoldResult = Result<(FoldScores, FactorFit), GmrError>;
 
 /// A latent candidate's structure.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -227,7 +242,7 @@ impl ValidProcessParams {
         // no trial).
         let start_of = |f: usize| PrincipalStart::new(&res, &split(f).0, &knots);
         let tasks: Vec<(usize, usize)> = (0..folds).flat_map(|f| ranks.iter().map(move |&r| (f, r))).collect();
-        let per_task = |starts: &[PrincipalStart], (f, r): (usize, usize)| -> Result<FoldScores, GmrError> {
+        let per_task = |starts: &[PrincipalStart], (f, r): (usize, usize)| -> FoldResult {
             let (train, test) = split(f);
             let mut totals = vec![0.0; specs.len()];
             let mut ahead = vec![0.0; specs.len()];
@@ -254,20 +269,20 @@ impl ValidProcessParams {
             let rems: Vec<Remainder> = kinds.iter().map(|&kind| remainders.remainder(kind)).collect();
             for &j in &test {
                 let rows = trial_rows(&res.trials[j], &knots, &fit, m);
-                let integral = integral_log_score(&res.trials[j], &rows, &rems, &priors, m, step);
+                let integral = integral_log_score(&res.trials[j], &rows, &rems, &priors, &[ScaleClass::ONE], m, step);
                 for (scores, picked) in integral.iter().zip(&picked) {
                     for (&s, v) in picked.iter().zip(scores) {
                         totals[s] += v;
                     }
                 }
                 for (rem, picked) in rems.iter().zip(&picked) {
-                    let look = lookahead_log_score(&res.trials[j], &rows, rem, &priors, m, step);
+                    let look = lookahead_log_score(&res.trials[j], &rows, rem, &priors, &[ScaleClass::ONE], m, step);
                     for (&s, v) in picked.iter().zip(&look) {
                         ahead[s] += v;
                     }
                 }
             }
-            Ok((totals, ahead))
+            Ok(((totals, ahead), fit))
         };
         #[cfg(feature = "rayon")]
         let (starts, task_totals) = {
@@ -279,15 +294,17 @@ impl ValidProcessParams {
         #[cfg(not(feature = "rayon"))]
         let (starts, task_totals) = {
             let starts: Vec<PrincipalStart> = (0..=folds).map(start_of).collect();
-            let totals: Vec<Result<FoldScores, GmrError>> = tasks.iter().map(|&t| per_task(&starts, t)).collect();
+            let totals: Vec<FoldResult> = tasks.iter().map(|&t| per_task(&starts, t)).collect();
             (starts, totals)
         };
         // Each candidate's totals come from its own factor count's tasks alone, summed
         // over the folds in order: the same bits whatever the thread count.
         let mut totals = vec![0.0; specs.len()];
         let mut ahead = vec![0.0; specs.len()];
+        let mut fits = Vec::with_capacity(tasks.len());
         for t in task_totals {
-            let (t, a) = t?;
+            let ((t, a), fit) = t?;
+            fits.push(fit);
             for (sum, v) in totals.iter_mut().zip(t) {
                 *sum += v;
             }
@@ -306,6 +323,7 @@ impl ValidProcessParams {
             factors: None,
             prior: None,
             remainder: RemainderKind::White,
+            scale_spread: 0.0,
             cv_integral_score: independent / integrals,
             cv_lookahead_score: independent_ahead / lookaheads,
             cv_score: score(independent, independent_ahead),
@@ -315,16 +333,45 @@ impl ValidProcessParams {
             factors: Some(s.factors),
             prior: (s.factors > 0).then_some(s.prior),
             remainder: s.remainder,
+            scale_spread: 0.0,
             cv_integral_score: t / integrals,
             cv_lookahead_score: a / lookaheads,
             cv_score: score(*t, *a),
         }));
         // The first best wins: candidates are listed simplest first.
-        let chosen = (0..candidates.len())
-            .fold(0, |best, i| if candidates[i].cv_score > candidates[best].cv_score { i } else { best });
-        let process = match chosen {
-            0 => InputProcess::Independent,
-            i => InputProcess::Latent(Box::new(refit(&res, &knots, step, specs[i - 1], p, &starts[folds])?)),
+        let best =
+            |c: &[Candidate]| (0..c.len()).fold(0, |best, i| if c[i].cv_score > c[best].cv_score { i } else { best });
+        let mut chosen = best(&candidates);
+        let chosen_spec = (chosen > 0).then(|| specs[chosen - 1]);
+        let mut classes = vec![ScaleClass::ONE];
+        if let Some(spec) = chosen_spec
+            && !p.scale_spreads.is_empty()
+        {
+            // The trial scale's classes on the best candidate, from the same folds' fits.
+            let fold_fits: Vec<&FactorFit> = (0..folds)
+                .map(|f| &fits[tasks.iter().position(|&t| t == (f, spec.factors)).expect("a task per fold")])
+                .collect();
+            let scored = scale_scores(&res, &knots, step, spec, p, &fold_fits, &split)?;
+            let first = candidates.len();
+            for (&spread, (t, a)) in p.scale_spreads.iter().zip(scored) {
+                candidates.push(Candidate {
+                    name: format!("{}, scales pair({spread})", spec.name()),
+                    scale_spread: spread,
+                    cv_integral_score: t / integrals,
+                    cv_lookahead_score: a / lookaheads,
+                    cv_score: score(t, a),
+                    ..candidates[chosen].clone()
+                });
+            }
+            let with = first + best(&candidates[first..]);
+            if candidates[with].cv_score > candidates[chosen].cv_score {
+                classes = ScaleClass::pair(candidates[with].scale_spread);
+                chosen = with;
+            }
+        }
+        let process = match chosen_spec {
+            None => InputProcess::Independent,
+            Some(spec) => InputProcess::Latent(Box::new(refit(&res, &knots, step, spec, p, &starts[folds], classes)?)),
         };
         let report = ProcessReport { candidates, chosen, folds, trials: n, rows, knots: knots.len() };
         Ok(FittedProcess { process, report })
@@ -351,7 +398,57 @@ fn check_variation(res: &Residuals, trials: &Trials) -> Result<(), GmrError> {
     Ok(())
 }
 
-/// The chosen candidate fitted on every trial (`start`: every trial's principal start).
+/// The held-out totals (from the start, mid-trial) of `spec` with each of the trial
+/// scale's spreads, from each fold's factor fit (`fold_fits`), summed over the folds in
+/// order.
+fn scale_scores(
+    res: &Residuals,
+    knots: &Knots,
+    step: f64,
+    spec: Spec,
+    p: &ProcessParams,
+    fold_fits: &[&FactorFit],
+    split: &(dyn Fn(usize) -> (Vec<usize>, Vec<usize>) + Sync),
+) -> Result<Vec<(f64, f64)>, GmrError> {
+    let m = res.m;
+    let per_fold = |f: usize| -> Result<Vec<(f64, f64)>, GmrError> {
+        let (train, test) = split(f);
+        let fit = fold_fits[f];
+        let rem = RemainderFit::new(res, &train, knots, fit, step).remainder(spec.remainder);
+        let prior = if spec.factors == 0 { Vec::new() } else { prior_components(fit, spec.prior, p.prior_components)? };
+        let priors = std::slice::from_ref(&prior);
+        let mut out = vec![(0.0, 0.0); p.scale_spreads.len()];
+        for &j in &test {
+            let rows = trial_rows(&res.trials[j], knots, fit, m);
+            for (o, &spread) in out.iter_mut().zip(&p.scale_spreads) {
+                let classes = ScaleClass::pair(spread);
+                let rems = std::slice::from_ref(&rem);
+                o.0 += integral_log_score(&res.trials[j], &rows, rems, priors, &classes, m, step)[0][0];
+                o.1 += lookahead_log_score(&res.trials[j], &rows, &rem, priors, &classes, m, step)[0];
+            }
+        }
+        Ok(out)
+    };
+    let folds = fold_fits.len();
+    #[cfg(feature = "rayon")]
+    let per: Vec<Result<Vec<(f64, f64)>, GmrError>> = {
+        use rayon::prelude::*;
+        (0..folds).into_par_iter().map(per_fold).collect()
+    };
+    #[cfg(not(feature = "rayon"))]
+    let per: Vec<Result<Vec<(f64, f64)>, GmrError>> = (0..folds).map(per_fold).collect();
+    let mut totals = vec![(0.0, 0.0); p.scale_spreads.len()];
+    for fold in per {
+        for (t, (a, b)) in totals.iter_mut().zip(fold?) {
+            t.0 += a;
+            t.1 += b;
+        }
+    }
+    Ok(totals)
+}
+
+/// The chosen candidate fitted on every trial (`start`: every trial's principal start),
+/// with the trial scale's `classes`.
 fn refit(
     res: &Residuals,
     knots: &Knots,
@@ -359,6 +456,7 @@ fn refit(
     spec: Spec,
     p: &ProcessParams,
     start: &PrincipalStart,
+    classes: Vec<ScaleClass>,
 ) -> Result<LatentProcess, GmrError> {
     let all: Vec<usize> = (0..res.trials.len()).collect();
     let fit = fit_factors(res, &all, knots, spec.factors, p.em_iterations, start)?;
@@ -384,6 +482,7 @@ fn refit(
         ar_share,
         ar_slow_rate,
         prior,
+        scale_classes: if classes == [ScaleClass::ONE] { Vec::new() } else { classes },
     })
 }
 

@@ -6,6 +6,20 @@ use super::{Prepared, SparseRows};
 use crate::params::ValidMonteCarloParams;
 use gmm_core::Mixture;
 use hilcps_dynamics::LinearSystem;
+use rand::RngExt;
+
+/// The scale of the class a uniform draw `v` in `[0, 1)` falls in (cumulative weights;
+/// the last class takes what rounding leaves over).
+fn pick_class(classes: &[gmr::ScaleClass], v: f64) -> f64 {
+    let mut acc = 0.0;
+    for c in classes {
+        acc += c.weight;
+        if v < acc {
+            return c.scale;
+        }
+    }
+    classes[classes.len() - 1].scale
+}
 
 /// Everything a chunk of samples needs.
 pub(super) struct Run<'a> {
@@ -22,7 +36,7 @@ pub(super) struct Run<'a> {
 pub(super) fn run(r: &Run<'_>, outs: &mut [&mut [f64]], count: usize) {
     let (n, m) = (r.sys.state_dim(), r.sys.input_dim());
     let p = match r.law {
-        Prepared::Latent(l, _) => l.p,
+        Prepared::Latent(l, ..) => l.p,
         _ => 0,
     };
     let mut x = vec![0.0; n];
@@ -57,10 +71,15 @@ pub(super) fn run(r: &Run<'_>, outs: &mut [&mut [f64]], count: usize) {
                     advance(k, &mut x, &mut y, &u);
                 }
             }
-            Prepared::Latent(laws, start) => {
+            Prepared::Latent(laws, start, classes) => {
+                // The trial's scale class (one uniform draw, only with more than one).
+                let root_scale = match &classes[..] {
+                    [one] => one.scale.sqrt(),
+                    _ => pick_class(classes, rng.random::<f64>()).sqrt(),
+                };
                 start.sample_into(&mut rng, &mut z[..p], &mut h);
                 for k in 0..steps {
-                    laws.draw(k, &mut rng, &mut h, &mut z[..m], &mut xi, &mut u);
+                    laws.draw(k, &mut rng, &mut h, &mut z[..m], &mut xi, &mut u, root_scale);
                     if let Some(c) = &r.mc.clip {
                         c.clamp(&mut u);
                     }

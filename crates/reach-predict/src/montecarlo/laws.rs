@@ -132,9 +132,21 @@ impl LatentLaws {
 
     /// Draws step `k`'s input into `u` from the latent state `h` (scratch `z`, `m`
     /// entries, and `xi`, `2 p`), then moves `h` on: `m` normals for the white part,
-    /// then `p` for the latent shocks.
+    /// then `p` for the latent shocks. `root_scale` is the square root of the trial's
+    /// scale class: the deviation from the mean is multiplied by it (at 1, the sum is
+    /// the unscaled one's, term for term).
+    #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub fn draw<R: Rng>(&self, k: usize, rng: &mut R, h: &mut [f64], z: &mut [f64], xi: &mut [f64], u: &mut [f64]) {
+    pub fn draw<R: Rng>(
+        &self,
+        k: usize,
+        rng: &mut R,
+        h: &mut [f64],
+        z: &mut [f64],
+        xi: &mut [f64],
+        u: &mut [f64],
+        root_scale: f64,
+    ) {
         let (m, p) = (self.m, self.p);
         for zj in z.iter_mut() {
             *zj = StandardNormal.sample(rng);
@@ -144,15 +156,16 @@ impl LatentLaws {
             &self.gain[k * m * p..(k + 1) * m * p],
             &self.white[k * m * m..(k + 1) * m * m],
         );
+        let unit = root_scale == 1.0;
         for r in 0..m {
-            let mut acc = mean[r];
+            let mut acc = if unit { mean[r] } else { 0.0 };
             for j in 0..p {
                 acc += gain[r * p + j] * h[j];
             }
             for q in 0..m {
                 acc += white[r * m + q] * z[q];
             }
-            u[r] = acc;
+            u[r] = if unit { acc } else { mean[r] + root_scale * acc };
         }
         let (xi, moved) = xi.split_at_mut(p);
         for x in xi.iter_mut() {

@@ -118,8 +118,9 @@ impl SparseRows {
 enum Prepared<'a> {
     /// The paper's process: each step's mixture `P(u | t_k)`.
     Independent(Vec<StepLaw>),
-    /// A latent process: its maps and the latent state's initial distribution.
-    Latent(Box<LatentLaws>, Mixture),
+    /// A latent process: its maps, the latent state's initial distribution and the
+    /// trial scale's classes.
+    Latent(Box<LatentLaws>, Mixture, Vec<gmr::ScaleClass>),
     /// Uniform inputs.
     Uniform(&'a InputBounds),
 }
@@ -155,7 +156,9 @@ fn simulate_with(
         }
         InputLaw::Model(h) => match h.process() {
             InputProcess::Independent => Prepared::Independent(model_laws(h, &mc.grid, m)?),
-            InputProcess::Latent(p) => Prepared::Latent(Box::new(LatentLaws::new(h, p, &mc.grid)?), p.initial()?),
+            InputProcess::Latent(p) => {
+                Prepared::Latent(Box::new(LatentLaws::new(h, p, &mc.grid)?), p.initial()?, p.scale_classes().to_vec())
+            }
         },
         InputLaw::Uniform(b) if b.dim() != m => {
             return Err(PredictError::Shape(format!("the input bounds have {} entries, B has {m} columns", b.dim())));

@@ -13,7 +13,9 @@
 //! ```
 //!
 //! then `mu = F mu`, `P = F P F^T + Q` to the next step. Weights are kept in log space
-//! and normalised by log-sum-exp after each observation.
+//! and normalised by log-sum-exp after each observation. A component of trial scale
+//! class `s` observes `eps / sqrt(s)` under the unit process, and its weight takes the
+//! change of variables' `-(m / 2) ln s` too: the classes' posterior is exact as well.
 
 use crate::error::PredictError;
 use crate::human::{HumanModel, Moments};
@@ -28,8 +30,10 @@ pub(crate) struct LatentFilter {
     moments: Moments,
     m: usize,
     p: usize,
-    /// The process's initial mixture of `h_0`.
+    /// The process's initial mixture of `h_0` (per scale class, class-major) and each
+    /// component's scale class.
     initial: Flat,
+    scales: Vec<f64>,
     /// The posterior of `h_step` (weights normalised) and its log weights.
     post: Flat,
     log_w: Vec<f64>,
@@ -55,7 +59,7 @@ impl LatentFilter {
         let (m, p) = (process.inputs(), process.latent_dim());
         let (mut f, mut q) = (vec![0.0; p * p], vec![0.0; p * p]);
         process.transition_into(dt, &mut f, &mut q);
-        let init = process.initial()?;
+        let (init, scales) = process.initial_classes()?;
         let initial =
             Flat { weights: init.weights().to_vec(), means: init.flat_means(), covs: init.flat_covariances() };
         let log_w = initial.weights.iter().map(|w| w.ln()).collect();
@@ -66,6 +70,7 @@ impl LatentFilter {
             p,
             post: initial.clone(),
             initial,
+            scales,
             log_w,
             step: 0,
             f,
@@ -94,6 +99,11 @@ impl LatentFilter {
     /// The posterior of the latent state at [`LatentFilter::step`].
     pub fn posterior(&self) -> FlatRef<'_> {
         self.post.as_ref()
+    }
+
+    /// Each posterior component's scale class.
+    pub fn scales(&self) -> &[f64] {
+        &self.scales
     }
 
     /// Conditions on the input `u` applied at step [`LatentFilter::step`] (time `t`).
@@ -135,6 +145,9 @@ impl LatentFilter {
             let log_det: f64 = (0..m).map(|i| self.l[i * m + i].ln()).sum();
             let quad: f64 = self.y.iter().map(|z| z * z).sum();
             self.log_w[j] += -0.5 * quad - log_det - 0.5 * m as f64 * LN_2PI;
+            if self.scales[j] != 1.0 {
+                self.log_w[j] -= 0.5 * m as f64 * self.scales[j].ln();
+            }
             let (mean, cov) =
                 (&mut self.post.means[j * p..(j + 1) * p], &mut self.post.covs[j * p * p..(j + 1) * p * p]);
             for (a, mu) in mean.iter_mut().enumerate() {
@@ -156,13 +169,22 @@ impl LatentFilter {
         Ok(())
     }
 
-    /// `y = eps - C mu`, `C P` and `S = C P C^T + diag(white^2)` of component `j`.
+    /// `y = eps / sqrt(s) - C mu`, `C P` and `S = C P C^T + diag(white^2)` of component
+    /// `j` (of scale class `s`).
     fn innovation(&mut self, j: usize) {
         let (m, p) = (self.m, self.p);
         let (mean, cov) = (&self.post.means[j * p..(j + 1) * p], &self.post.covs[j * p * p..(j + 1) * p * p]);
         mat_vec(&self.c, m, p, mean, &mut self.y);
-        for (y, e) in self.y.iter_mut().zip(&self.eps) {
-            *y = e - *y;
+        let scale = self.scales[j];
+        if scale == 1.0 {
+            for (y, e) in self.y.iter_mut().zip(&self.eps) {
+                *y = e - *y;
+            }
+        } else {
+            let root = scale.sqrt();
+            for (y, e) in self.y.iter_mut().zip(&self.eps) {
+                *y = e / root - *y;
+            }
         }
         for i in 0..m {
             for x in 0..p {

@@ -236,6 +236,12 @@ impl OnlinePredictor {
         })
     }
 
+    /// Each component of [`OnlinePredictor::latent_posterior`]'s trial scale class
+    /// (`gmr::ScaleClass::scale`; all 1 for a process without classes).
+    pub fn latent_scales(&self) -> Option<&[f64]> {
+        self.filter.as_ref().map(|f| f.scales())
+    }
+
     /// One step: conditions the latent state on the input, then predicts the horizon
     /// from `obs.state`. A time at the scenario's start begins a new trial; otherwise
     /// times must increase along the grid (a skipped step is predicted through without
@@ -381,7 +387,7 @@ impl OnlinePredictor {
     fn predict_from(&mut self, t: f64, k: usize) -> Result<(), PredictError> {
         let grid = *self.params.predict.grid();
         let threshold = self.params.threshold;
-        let latent = self.filter.as_ref().map(|f| f.posterior());
+        let latent = self.filter.as_ref().map(|f| (f.posterior(), f.scales()));
         let start = Start { time: t, state: self.state.as_ref(), latent };
         let a = &mut self.assessment;
         a.t = t;

@@ -16,6 +16,13 @@
 //! The map is advanced once a step (small matrices); each state component and each
 //! latent component is mapped once; the `L K` pairs are sums. Nothing is merged, so
 //! every step is exact: the components never multiply.
+//!
+//! A trial scale class `s` (`gmr::ScaleClass`) multiplies the residual, and so `G_k`
+//! and `W_k`, by `sqrt(s)`: `Phi_xh` by `sqrt(s)` and `N_xx` by `s`, while `Phi_xx`,
+//! `c_x` and the latent state's own motion stay. Each latent component carries its
+//! class's scale, and its pairs are `x_k ~ N(Phi_xx m_l + sqrt(s) Phi_xh mu_c + c_x,
+//! Phi_xx S_l Phi_xx^T + s (Phi_xh P_c Phi_xh^T + N_xx))`: the map is still advanced
+//! once, for the unit scale.
 
 use super::products::{congruence_sparse, mul, mul_sparse_left, mul_sparse_right, mul_t_sparse_right};
 use super::{Flat, FlatRef};
@@ -39,9 +46,12 @@ pub(super) struct Latent {
     /// [`Latent::restart`] begins.
     initial_states: Flat,
     initial_prior: Flat,
+    /// Each initial latent component's scale class (1 without classes).
+    initial_scales: Vec<f64>,
     /// The current run's start.
     states: Flat,
     prior: Flat,
+    scales: Vec<f64>,
     /// The map so far: `Phi_xx` (`n x n`), `Phi_xh` (`n x p`), `Phi_hh` (`p x p`), `c_x`,
     /// and the noise `N_xx`, `N_xh`, `N_hh`.
     phi_xx: Vec<f64>,
@@ -84,7 +94,7 @@ impl Latent {
         let (n, m, p) = (sys.state_dim(), sys.input_dim(), process.latent_dim());
         let (mut f, mut q) = (vec![0.0; p * p], vec![0.0; p * p]);
         process.transition_into(dt, &mut f, &mut q);
-        let prior = process.initial()?;
+        let (prior, scales) = process.initial_classes()?;
         let big = n.max(p);
         let (l, k) = (initial.len(), prior.len());
         Ok(Latent {
@@ -95,8 +105,10 @@ impl Latent {
             p,
             initial_states: flat(initial),
             initial_prior: flat(&prior),
+            initial_scales: scales.clone(),
             states: flat(initial),
             prior: flat(&prior),
+            scales,
             phi_xx: vec![0.0; n * n],
             phi_xh: vec![0.0; n * p],
             phi_hh: vec![0.0; p * p],
@@ -129,24 +141,32 @@ impl Latent {
     pub fn restart(&mut self, cur: &mut Flat) {
         self.states.copy_from(&self.initial_states);
         self.prior.copy_from(&self.initial_prior);
+        self.scales.clone_from(&self.initial_scales);
         self.reset_map();
         self.images(cur);
     }
 
     /// A start of its own: the state components `state` (`n`-dimensional) beside the
-    /// latent components `latent` (`p`-dimensional; `None`: the process's initial
-    /// ones), independent; the identity map, and the start's state mixture in `cur`.
-    /// Allocates only when a start has more components than any before it.
-    pub fn start_from(&mut self, cur: &mut Flat, state: FlatRef<'_>, latent: Option<FlatRef<'_>>) {
+    /// latent components `latent` (`p`-dimensional, with each one's scale class;
+    /// `None`: the process's initial ones), independent; the identity map, and the
+    /// start's state mixture in `cur`. Allocates only when a start has more components
+    /// than any before it.
+    pub fn start_from(&mut self, cur: &mut Flat, state: FlatRef<'_>, latent: Option<(FlatRef<'_>, &[f64])>) {
         let (n, p) = (self.n, self.p);
         debug_assert_eq!(state.means.len(), state.weights.len() * n);
         state.copy_into(&mut self.states);
         match latent {
-            Some(latent) => {
+            Some((latent, scales)) => {
                 debug_assert_eq!(latent.means.len(), latent.weights.len() * p);
+                debug_assert_eq!(scales.len(), latent.weights.len());
                 latent.copy_into(&mut self.prior);
+                self.scales.clear();
+                self.scales.extend_from_slice(scales);
             }
-            None => self.prior.copy_from(&self.initial_prior),
+            None => {
+                self.prior.copy_from(&self.initial_prior);
+                self.scales.clone_from(&self.initial_scales);
+            }
         }
         let (l, k) = (self.states.weights.len(), self.prior.weights.len());
         self.state_mean.resize(l * n, 0.0);
@@ -280,11 +300,23 @@ impl Latent {
         for s in 0..l {
             for c in 0..k {
                 cur.weights.push(self.states.weights[s] * self.prior.weights[c]);
+                let scale = self.scales[c];
+                if scale == 1.0 {
+                    for r in 0..n {
+                        cur.means.push(self.state_mean[s * n + r] + self.prior_mean[c * n + r] + self.c_x[r]);
+                    }
+                    for e in 0..n * n {
+                        cur.covs.push(self.state_cov[s * n * n + e] + self.prior_cov[c * n * n + e] + self.n_xx[e]);
+                    }
+                    continue;
+                }
+                let root = scale.sqrt();
                 for r in 0..n {
-                    cur.means.push(self.state_mean[s * n + r] + self.prior_mean[c * n + r] + self.c_x[r]);
+                    cur.means.push(self.state_mean[s * n + r] + root * self.prior_mean[c * n + r] + self.c_x[r]);
                 }
                 for e in 0..n * n {
-                    cur.covs.push(self.state_cov[s * n * n + e] + self.prior_cov[c * n * n + e] + self.n_xx[e]);
+                    cur.covs
+                        .push(self.state_cov[s * n * n + e] + scale * (self.prior_cov[c * n * n + e] + self.n_xx[e]));
                 }
             }
         }

@@ -115,12 +115,13 @@ impl Flat {
 
 /// Where a run of its own starts ([`Predictor::run_from`]): a time, the state mixture
 /// and, with a latent input process, the latent state's distribution beside it
-/// (independent of the state; `None`: the process's initial one).
+/// (independent of the state) with each component's scale class (`None`: the
+/// process's initial ones).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Start<'a> {
     pub time: f64,
     pub state: FlatRef<'a>,
-    pub latent: Option<FlatRef<'a>>,
+    pub latent: Option<(FlatRef<'a>, &'a [f64])>,
 }
 
 #[derive(Debug, Clone)]
