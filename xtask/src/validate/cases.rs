@@ -81,6 +81,15 @@ pub fn load_latent(root: &Path) -> Result<HumanModel, String> {
     model.human(2).map_err(|e| format!("{}: {e:#}", path.display()))
 }
 
+/// `human`'s latent process with the trial scale's `classes`.
+fn with_scale_classes(human: &HumanModel, classes: Vec<gmr::ScaleClass>) -> Result<HumanModel, String> {
+    let process = human.process().latent().ok_or("the calibrated model has no latent process")?;
+    let mut parts = process.parts().clone();
+    parts.scale_classes = classes;
+    let scaled = gmr::LatentProcess::new(parts).map_err(|e| e.to_string())?;
+    human.clone().with_process(gmr::InputProcess::Latent(Box::new(scaled))).map_err(|e| e.to_string())
+}
+
 /// A car-like lateral/longitudinal model: state `[s, v, y, psi]` (along-track position,
 /// speed, lateral offset, heading error) at 10 m/s, inputs `[steer, accel]`.
 fn car(dt: f64) -> Scenario {
@@ -142,6 +151,14 @@ pub fn all(root: &Path, quick: bool) -> Result<Vec<Case>, String> {
         "start known exactly, the fitted input process",
         &exact,
         &latent,
+        &times,
+    )?);
+    cases.push(Case::from_scenario(
+        "point-mass start, trial scales",
+        "start known exactly, the fitted input process with two trial scale classes (0.3 and 1.7, equally likely; \
+         set here, not fitted: the fixture's cross-validation keeps one class)",
+        &exact,
+        &with_scale_classes(&latent, gmr::ScaleClass::pair(0.7))?,
         &times,
     )?);
     if quick {

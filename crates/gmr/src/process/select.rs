@@ -164,8 +164,17 @@ pub struct FittedProcess {
 /// One task's held-out totals per candidate: from the start, and mid-trial.
 type FoldScores = (Vec<f64>, Vec<f64>);
 
-/// A task's totals and its fold's factor fit (kept for the scale classes' scores).
-type FoldResult = Result<(FoldScores, FactorFit), GmrError>;
+/// A task's totals and what its fold fitted (kept for the scale classes' scores).
+type FoldResult = Result<(FoldScores, FoldFit), GmrError>;
+
+/// One fold's fit at one factor count: the factors, each remainder kind's remainder
+/// (in the order of the candidate kinds) and each prior's components (in the order
+/// of the candidate priors; one empty prior without factors).
+struct FoldFit {
+    factors: FactorFit,
+    remainders: Vec<Remainder>,
+    priors: Vec<Vec<PriorComponent>>,
+}
 
 /// A latent candidate's structure.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -282,7 +291,7 @@ impl ValidProcessParams {
                     }
                 }
             }
-            Ok(((totals, ahead), fit))
+            Ok(((totals, ahead), FoldFit { factors: fit, remainders: rems, priors }))
         };
         #[cfg(feature = "rayon")]
         let (starts, task_totals) = {
@@ -348,10 +357,19 @@ impl ValidProcessParams {
             && !p.scale_spreads.is_empty()
         {
             // The trial scale's classes on the best candidate, from the same folds' fits.
-            let fold_fits: Vec<&FactorFit> = (0..folds)
-                .map(|f| &fits[tasks.iter().position(|&t| t == (f, spec.factors)).expect("a task per fold")])
+            let kind = kinds.iter().position(|&k| k == spec.remainder).expect("the spec's kind is a candidate");
+            let prior = if spec.factors == 0 {
+                0
+            } else {
+                p.priors.iter().position(|&q| q == spec.prior).expect("the spec's prior is a candidate")
+            };
+            let fold_fits: Vec<FoldPick<'_>> = (0..folds)
+                .map(|f| {
+                    let fit = &fits[tasks.iter().position(|&t| t == (f, spec.factors)).expect("a task per fold")];
+                    FoldPick { factors: &fit.factors, remainder: &fit.remainders[kind], prior: &fit.priors[prior] }
+                })
                 .collect();
-            let scored = scale_scores(&res, &knots, step, spec, p, &fold_fits, &split)?;
+            let scored = scale_scores(&res, &knots, step, p, &fold_fits, &split);
             let first = candidates.len();
             for (&spread, (t, a)) in p.scale_spreads.iter().zip(scored) {
                 candidates.push(Candidate {
@@ -398,53 +416,57 @@ fn check_variation(res: &Residuals, trials: &Trials) -> Result<(), GmrError> {
     Ok(())
 }
 
-/// The held-out totals (from the start, mid-trial) of `spec` with each of the trial
-/// scale's spreads, from each fold's factor fit (`fold_fits`), summed over the folds in
-/// order.
+/// The best candidate's fit in one fold.
+struct FoldPick<'a> {
+    factors: &'a FactorFit,
+    remainder: &'a Remainder,
+    prior: &'a [PriorComponent],
+}
+
+/// The held-out totals (from the start, mid-trial) of the best candidate with each of
+/// the trial scale's spreads, from each fold's fit (`fold_fits`), summed over the folds
+/// in order.
 fn scale_scores(
     res: &Residuals,
     knots: &Knots,
     step: f64,
-    spec: Spec,
     p: &ProcessParams,
-    fold_fits: &[&FactorFit],
+    fold_fits: &[FoldPick<'_>],
     split: &(dyn Fn(usize) -> (Vec<usize>, Vec<usize>) + Sync),
-) -> Result<Vec<(f64, f64)>, GmrError> {
+) -> Vec<(f64, f64)> {
     let m = res.m;
-    let per_fold = |f: usize| -> Result<Vec<(f64, f64)>, GmrError> {
-        let (train, test) = split(f);
-        let fit = fold_fits[f];
-        let rem = RemainderFit::new(res, &train, knots, fit, step).remainder(spec.remainder);
-        let prior = if spec.factors == 0 { Vec::new() } else { prior_components(fit, spec.prior, p.prior_components)? };
-        let priors = std::slice::from_ref(&prior);
+    let per_fold = |f: usize| -> Vec<(f64, f64)> {
+        let test = split(f).1;
+        let pick = &fold_fits[f];
+        let (priors, rems) = (std::slice::from_ref(&pick.prior), std::slice::from_ref(pick.remainder));
+        let priors: Vec<Vec<PriorComponent>> = priors.iter().map(|q| q.to_vec()).collect();
         let mut out = vec![(0.0, 0.0); p.scale_spreads.len()];
         for &j in &test {
-            let rows = trial_rows(&res.trials[j], knots, fit, m);
+            let rows = trial_rows(&res.trials[j], knots, pick.factors, m);
             for (o, &spread) in out.iter_mut().zip(&p.scale_spreads) {
                 let classes = ScaleClass::pair(spread);
-                let rems = std::slice::from_ref(&rem);
-                o.0 += integral_log_score(&res.trials[j], &rows, rems, priors, &classes, m, step)[0][0];
-                o.1 += lookahead_log_score(&res.trials[j], &rows, &rem, priors, &classes, m, step)[0];
+                o.0 += integral_log_score(&res.trials[j], &rows, rems, &priors, &classes, m, step)[0][0];
+                o.1 += lookahead_log_score(&res.trials[j], &rows, pick.remainder, &priors, &classes, m, step)[0];
             }
         }
-        Ok(out)
+        out
     };
     let folds = fold_fits.len();
     #[cfg(feature = "rayon")]
-    let per: Vec<Result<Vec<(f64, f64)>, GmrError>> = {
+    let per: Vec<Vec<(f64, f64)>> = {
         use rayon::prelude::*;
         (0..folds).into_par_iter().map(per_fold).collect()
     };
     #[cfg(not(feature = "rayon"))]
-    let per: Vec<Result<Vec<(f64, f64)>, GmrError>> = (0..folds).map(per_fold).collect();
+    let per: Vec<Vec<(f64, f64)>> = (0..folds).map(per_fold).collect();
     let mut totals = vec![(0.0, 0.0); p.scale_spreads.len()];
     for fold in per {
-        for (t, (a, b)) in totals.iter_mut().zip(fold?) {
+        for (t, (a, b)) in totals.iter_mut().zip(fold) {
             t.0 += a;
             t.1 += b;
         }
     }
-    Ok(totals)
+    totals
 }
 
 /// The chosen candidate fitted on every trial (`start`: every trial's principal start),
