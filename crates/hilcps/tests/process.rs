@@ -219,6 +219,8 @@ fn the_process_options_narrow_the_candidates() {
             "clusters:2",
             "--process-remainders",
             "increments",
+            "--process-scales",
+            "0.5",
         ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -229,12 +231,21 @@ fn the_process_options_narrow_the_candidates() {
         .iter()
         .map(|c| c["name"].as_str().unwrap())
         .collect();
-    assert_eq!(names, ["independent", "factors 1, prior clusters(2), remainder increments"]);
+    // The scale classes are tried on the best candidate when it is a latent one.
+    let latent = "factors 1, prior clusters(2), remainder increments";
+    let scaled = format!("{latent}, scales pair(0.5)");
+    assert!(names == ["independent", latent] || names == ["independent", latent, scaled.as_str()], "{names:?}");
+    assert_eq!(
+        names.len() == 3,
+        v["input_process"]["selection"]["candidates"][1]["cv_score"].as_f64().unwrap()
+            > v["input_process"]["selection"]["candidates"][0]["cv_score"].as_f64().unwrap()
+    );
     for (extra, needle) in [
         (["--process-factors", "500"], "no candidate factor count is below"),
         (["--process-priors", "kde:2"], "prior bandwidth 2 is not a number in [0, 1]"),
         (["--process-priors", "uniform"], "--process-priors: \"uniform\" is not gaussian, kde:H or clusters:K"),
         (["--process-remainders", "pink"], "--process-remainders: \"pink\" is not white, ar1 or increments"),
+        (["--process-scales", "1.5"], "--process-scales: \"1.5\" is not a number in (0, 1) (or none)"),
     ] {
         let out = dir.join("bad.json");
         let o = fit(&data, &out, &[&["--trial-column", "demo"][..], &extra[..]].concat());

@@ -35,7 +35,8 @@ support (more components than distinct rows) end the range.
 The input process: with a `trial` column, the column named t (else the first of
 --columns) is time and the others are inputs; candidate processes (the paper's
 independent draws, trial-level factors with white, AR(1) or increments remainders;
---process-factors, --process-priors and --process-remainders narrow them) are scored
+--process-factors, --process-priors and --process-remainders narrow them, and the
+best is tried with two trial scale classes, --process-scales) are scored
 over 5 folds of trials by the held-out log score of the inputs' integrals, of
 predictions from each trial's start and of predictions issued mid-trial; every
 score is reported in \"selection\", and the best is refitted on all trials. Without
@@ -96,6 +97,10 @@ pub struct Args {
     /// Candidate remainders: white, ar1, increments (default all three).
     #[arg(long, value_delimiter = ',')]
     process_remainders: Option<Vec<String>>,
+    /// Spreads D in (0, 1) of the trial scale's two classes (scales 1 - D and 1 + D,
+    /// equally likely) tried on the best candidate, or none (default 0.4,0.7,0.9).
+    #[arg(long, value_delimiter = ',')]
+    process_scales: Option<Vec<String>>,
     /// Output file (JSON).
     #[arg(long)]
     output: PathBuf,
@@ -151,6 +156,21 @@ fn process_params(a: &Args) -> Result<ProcessParams> {
                 t => bail!("--process-remainders: {t:?} is not white, ar1 or increments"),
             })
             .collect::<Result<_>>()?;
+    }
+    if let Some(spreads) = &a.process_scales {
+        p.scale_spreads = match &spreads[..] {
+            [one] if one.trim() == "none" => Vec::new(),
+            _ => spreads
+                .iter()
+                .map(|s| {
+                    let t = s.trim();
+                    t.parse()
+                        .ok()
+                        .filter(|d: &f64| *d > 0.0 && *d < 1.0)
+                        .ok_or_else(|| anyhow::anyhow!("--process-scales: {t:?} is not a number in (0, 1) (or none)"))
+                })
+                .collect::<Result<_>>()?,
+        };
     }
     Ok(p)
 }
