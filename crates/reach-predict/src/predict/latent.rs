@@ -297,11 +297,12 @@ impl Latent {
         cur.weights.clear();
         cur.means.clear();
         cur.covs.clear();
+        // Without classes (every scale 1) the sums of the unit process, unbranched.
+        let unit = self.scales.iter().all(|&s| s == 1.0);
         for s in 0..l {
             for c in 0..k {
                 cur.weights.push(self.states.weights[s] * self.prior.weights[c]);
-                let scale = self.scales[c];
-                if scale == 1.0 {
+                if unit {
                     for r in 0..n {
                         cur.means.push(self.state_mean[s * n + r] + self.prior_mean[c * n + r] + self.c_x[r]);
                     }
@@ -310,7 +311,7 @@ impl Latent {
                     }
                     continue;
                 }
-                let root = scale.sqrt();
+                let (scale, root) = (self.scales[c], self.scales[c].sqrt());
                 for r in 0..n {
                     cur.means.push(self.state_mean[s * n + r] + root * self.prior_mean[c * n + r] + self.c_x[r]);
                 }
