@@ -234,16 +234,15 @@ fn score_issue(
     moves: &[Vec<Move>],
     totals: &mut [f64],
 ) {
-    let unit = classes == [ScaleClass::ONE];
     // Per class: its log factor, root scale and the past's likelihood of the factors.
+    // The factor's `exp(-Q / 2)`, common to every class, is left out: the weights are
+    // normalised, and a lone unit class's factor is exactly 1.
     let scaled: Vec<(f64, f64, PastLikelihood)> = classes
         .iter()
         .map(|c| {
-            if unit {
-                return (0.0, 1.0, issue.past.clone());
-            }
             let root = c.scale.sqrt();
-            let log_factor = c.weight.ln() - 0.5 * issue.count * c.scale.ln() - 0.5 * issue.quad / c.scale;
+            let log_factor =
+                c.weight.ln() - 0.5 * issue.count * c.scale.ln() - 0.5 * issue.quad * (1.0 / c.scale - 1.0);
             let g = issue.past.g.iter().map(|g| g / root).collect();
             (log_factor, root, PastLikelihood { h: issue.past.h.clone(), g })
         })
@@ -295,16 +294,12 @@ fn score_issue(
             totals.iter_mut().zip(&posteriors).zip(&norms).zip(&projected).zip(&per_class)
         {
             terms.clear();
-            if unit {
-                for (p, (mean, spread)) in post.iter().zip(proj) {
-                    terms.push(p.log_w - norm + normal_log_density(case.x - mean[c], case.var + spread[c]));
-                }
-            } else {
-                for (i, (p, (mean, spread))) in post.iter().zip(proj).enumerate() {
-                    let (root, scale) = (scaled[i / each].1, classes[i / each].scale);
-                    let density = normal_log_density(case.x - root * mean[c], scale * (case.var + spread[c]));
-                    terms.push(p.log_w - norm + density);
-                }
+            // At scale 1 the products by the root and the scale are exact: the unit
+            // class's terms are the unscaled ones, bit for bit.
+            for (i, (p, (mean, spread))) in post.iter().zip(proj).enumerate() {
+                let (root, scale) = (scaled[i / each].1, classes[i / each].scale);
+                let density = normal_log_density(case.x - root * mean[c], scale * (case.var + spread[c]));
+                terms.push(p.log_w - norm + density);
             }
             *total += log_sum_exp(&terms);
         }

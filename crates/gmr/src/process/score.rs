@@ -209,23 +209,12 @@ pub(crate) fn integral_log_score(
         .collect();
     let mut totals = vec![vec![0.0; priors.len()]; kinds];
     let mut terms = Vec::new();
-    let unit = classes == [ScaleClass::ONE];
+    // At scale 1 the products by the root and the scale are exact and the class's log
+    // weight is 0: a lone unit class's terms are the unscaled ones, bit for bit.
     let scaled: Vec<(f64, f64, f64)> = classes.iter().map(|c| (c.weight.ln(), c.scale.sqrt(), c.scale)).collect();
     for (c, &x) in xs.iter().enumerate() {
         for (kind_totals, &rem_var) in totals.iter_mut().zip(&rem_vars[c * kinds..(c + 1) * kinds]) {
             for (total, proj) in kind_totals.iter_mut().zip(&projected) {
-                if unit {
-                    if r == 0 || proj.is_empty() {
-                        *total += normal_log_density(x, rem_var);
-                        continue;
-                    }
-                    terms.clear();
-                    terms.extend(
-                        proj.iter().map(|(lw, mean, spread)| lw + normal_log_density(x - mean[c], spread[c] + rem_var)),
-                    );
-                    *total += log_sum_exp(&terms);
-                    continue;
-                }
                 terms.clear();
                 for &(lc, root, scale) in &scaled {
                     if r == 0 || proj.is_empty() {

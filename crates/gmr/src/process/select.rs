@@ -420,7 +420,7 @@ fn check_variation(res: &Residuals, trials: &Trials) -> Result<(), GmrError> {
 struct FoldPick<'a> {
     factors: &'a FactorFit,
     remainder: &'a Remainder,
-    prior: &'a [PriorComponent],
+    prior: &'a Vec<PriorComponent>,
 }
 
 /// The held-out totals (from the start, mid-trial) of the best candidate with each of
@@ -438,15 +438,14 @@ fn scale_scores(
     let per_fold = |f: usize| -> Vec<(f64, f64)> {
         let test = split(f).1;
         let pick = &fold_fits[f];
-        let (priors, rems) = (std::slice::from_ref(&pick.prior), std::slice::from_ref(pick.remainder));
-        let priors: Vec<Vec<PriorComponent>> = priors.iter().map(|q| q.to_vec()).collect();
+        let (priors, rems) = (std::slice::from_ref(pick.prior), std::slice::from_ref(pick.remainder));
         let mut out = vec![(0.0, 0.0); p.scale_spreads.len()];
         for &j in &test {
             let rows = trial_rows(&res.trials[j], knots, pick.factors, m);
             for (o, &spread) in out.iter_mut().zip(&p.scale_spreads) {
                 let classes = ScaleClass::pair(spread);
-                o.0 += integral_log_score(&res.trials[j], &rows, rems, &priors, &classes, m, step)[0][0];
-                o.1 += lookahead_log_score(&res.trials[j], &rows, pick.remainder, &priors, &classes, m, step)[0];
+                o.0 += integral_log_score(&res.trials[j], &rows, rems, priors, &classes, m, step)[0][0];
+                o.1 += lookahead_log_score(&res.trials[j], &rows, pick.remainder, priors, &classes, m, step)[0];
             }
         }
         out

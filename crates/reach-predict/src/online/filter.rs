@@ -144,10 +144,8 @@ impl LatentFilter {
             }
             let log_det: f64 = (0..m).map(|i| self.l[i * m + i].ln()).sum();
             let quad: f64 = self.y.iter().map(|z| z * z).sum();
-            self.log_w[j] += -0.5 * quad - log_det - 0.5 * m as f64 * LN_2PI;
-            if self.scales[j] != 1.0 {
-                self.log_w[j] -= 0.5 * m as f64 * self.scales[j].ln();
-            }
+            // A class's change of variables, `-(m / 2) ln s`: exactly 0 at scale 1.
+            self.log_w[j] += -0.5 * quad - log_det - 0.5 * m as f64 * LN_2PI - 0.5 * m as f64 * self.scales[j].ln();
             let (mean, cov) =
                 (&mut self.post.means[j * p..(j + 1) * p], &mut self.post.covs[j * p * p..(j + 1) * p * p]);
             for (a, mu) in mean.iter_mut().enumerate() {
@@ -175,16 +173,10 @@ impl LatentFilter {
         let (m, p) = (self.m, self.p);
         let (mean, cov) = (&self.post.means[j * p..(j + 1) * p], &self.post.covs[j * p * p..(j + 1) * p * p]);
         mat_vec(&self.c, m, p, mean, &mut self.y);
-        let scale = self.scales[j];
-        if scale == 1.0 {
-            for (y, e) in self.y.iter_mut().zip(&self.eps) {
-                *y = e - *y;
-            }
-        } else {
-            let root = scale.sqrt();
-            for (y, e) in self.y.iter_mut().zip(&self.eps) {
-                *y = e / root - *y;
-            }
+        // Dividing by the root of scale 1 is exact.
+        let root = self.scales[j].sqrt();
+        for (y, e) in self.y.iter_mut().zip(&self.eps) {
+            *y = e / root - *y;
         }
         for i in 0..m {
             for x in 0..p {
