@@ -2,8 +2,7 @@
 //! trials (k-fold over trials), the winner refitted on every trial.
 
 use super::factor_em::fit_factors;
-use super::fit::FactorFit;
-use super::fit::{Knots, PrincipalStart, Residuals};
+use super::fit::{FactorFit, Knots, PrincipalStart, Residuals};
 use super::lookahead::{independent_lookahead_score, lookahead_count, lookahead_log_score};
 use super::prior::{FactorPrior, prior_components};
 use super::remainder::{Remainder, RemainderFit, RemainderKind};
