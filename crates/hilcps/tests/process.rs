@@ -221,6 +221,8 @@ fn the_process_options_narrow_the_candidates() {
             "increments",
             "--process-scales",
             "0.5",
+            "--condition-rows",
+            "4",
         ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -231,21 +233,38 @@ fn the_process_options_narrow_the_candidates() {
         .iter()
         .map(|c| c["name"].as_str().unwrap())
         .collect();
-    // The scale classes are tried on the best candidate when it is a latent one.
+    // The scale classes and the condition interval are tried on the best candidate
+    // when it is a latent one: each alone and together.
     let latent = "factors 1, prior clusters(2), remainder increments";
-    let scaled = format!("{latent}, scales pair(0.5)");
-    assert!(names == ["independent", latent] || names == ["independent", latent, scaled.as_str()], "{names:?}");
-    assert_eq!(
-        names.len() == 3,
-        v["input_process"]["selection"]["candidates"][1]["cv_score"].as_f64().unwrap()
-            > v["input_process"]["selection"]["candidates"][0]["cv_score"].as_f64().unwrap()
-    );
+    let candidates = v["input_process"]["selection"]["candidates"].as_array().unwrap();
+    let first_two = candidates[1]["cv_score"].as_f64().unwrap() > candidates[0]["cv_score"].as_f64().unwrap();
+    assert_eq!(names.len(), if first_two { 5 } else { 2 }, "{names:?}");
+    assert_eq!(names[..2], ["independent", latent]);
+    if first_two {
+        let every = candidates[2]["condition_interval"].as_f64().unwrap();
+        assert!(every > 0.0, "{names:?}");
+        let interval = format!("conditioned every {every:.3} s");
+        let want = [
+            format!("{latent}, {interval}"),
+            format!("{latent}, scales pair(0.5)"),
+            format!("{latent}, scales pair(0.5), {interval}"),
+        ];
+        assert_eq!(names[2..], want, "{names:?}");
+        let chosen = v["input_process"]["selection"]["chosen"].as_str().unwrap();
+        let best = candidates
+            .iter()
+            .max_by(|a, b| a["cv_score"].as_f64().unwrap().total_cmp(&b["cv_score"].as_f64().unwrap()));
+        assert_eq!(chosen, best.unwrap()["name"].as_str().unwrap());
+        let written = v["input_process"].get("condition_interval").and_then(|x| x.as_f64()).unwrap_or(0.0);
+        assert_eq!(written > 0.0, chosen.contains("conditioned every"), "{chosen}");
+    }
     for (extra, needle) in [
         (["--process-factors", "500"], "no candidate factor count is below"),
         (["--process-priors", "kde:2"], "prior bandwidth 2 is not a number in [0, 1]"),
         (["--process-priors", "uniform"], "--process-priors: \"uniform\" is not gaussian, kde:H or clusters:K"),
         (["--process-remainders", "pink"], "--process-remainders: \"pink\" is not white, ar1 or increments"),
         (["--process-scales", "1.5"], "--process-scales: \"1.5\" is not a number in (0, 1) (or none)"),
+        (["--condition-rows", "0"], "--condition-rows: \"0\" is not a whole number >= 1 (or none)"),
     ] {
         let out = dir.join("bad.json");
         let o = fit(&data, &out, &[&["--trial-column", "demo"][..], &extra[..]].concat());

@@ -31,6 +31,7 @@ fn a_single_factor_integrates_as_written_out_by_hand() {
         ar_slow_rate: vec![0.0],
         prior: Some(Mixture::single(Gaussian::new(vec![0.4], vec![2.0]).unwrap())),
         scale_classes: vec![],
+        condition_interval: 0.0,
     })
     .unwrap();
     let human =
@@ -87,6 +88,7 @@ fn rich() -> (LinearSystem, HumanModel, Mixture) {
         ar_slow_rate: vec![0.0, 0.7],
         prior: Some(prior),
         scale_classes: vec![],
+        condition_interval: 0.0,
     })
     .unwrap();
     let human = HumanModel::new(&joint, 0, 2).unwrap().with_process(InputProcess::Latent(Box::new(process))).unwrap();

@@ -97,6 +97,7 @@ fn scalar_process() -> LatentProcess {
             .unwrap(),
         ),
         scale_classes: vec![],
+        condition_interval: 0.0,
     })
     .unwrap()
 }
@@ -108,22 +109,37 @@ fn scalar_process() -> LatentProcess {
 /// prediction is far from it, so the conditioning is what the test sees.
 #[test]
 fn the_conditioned_prediction_matches_weighted_monte_carlo() {
-    conditioned_prediction_matches(&[]);
+    conditioned_prediction_matches(&[], 0.0);
 }
 
 /// The same with the trial scale's classes: the filter's class posterior (each class
 /// observes `eps / sqrt(s)`) against Monte-Carlo that draws the class too.
 #[test]
 fn the_conditioned_prediction_with_scale_classes_matches_weighted_monte_carlo() {
-    conditioned_prediction_matches(&[ScaleClass { weight: 0.4, scale: 0.5 }, ScaleClass { weight: 0.6, scale: 1.8 }]);
+    conditioned_prediction_matches(
+        &[ScaleClass { weight: 0.4, scale: 0.5 }, ScaleClass { weight: 0.6, scale: 1.8 }],
+        0.0,
+    );
 }
 
-fn conditioned_prediction_matches(classes: &[ScaleClass]) {
+/// With a condition interval of 0.35 s the filter takes the inputs at 0 and 0.4 s of
+/// the six seen, and the latest (0.5 s): Monte-Carlo weights by those three alone.
+#[test]
+fn the_prediction_conditioned_every_interval_matches_weighted_monte_carlo() {
+    conditioned_prediction_matches(&[], 0.35);
+    conditioned_prediction_matches(
+        &[ScaleClass { weight: 0.4, scale: 0.5 }, ScaleClass { weight: 0.6, scale: 1.8 }],
+        0.35,
+    );
+}
+
+fn conditioned_prediction_matches(classes: &[ScaleClass], interval: f64) {
     let (dt, k, h) = (0.1, 6usize, 5usize);
     // x' = A x + B u: position and velocity driven by u.
     let sys = LinearSystem::new(2, 1, vec![1.0, dt, 0.0, 1.0], vec![0.5 * dt * dt, dt]).unwrap();
     let mut parts = scalar_process().parts().clone();
     parts.scale_classes = classes.to_vec();
+    parts.condition_interval = interval;
     let human = scalar_human(LatentProcess::new(parts).unwrap());
     let grid = TimeGrid::new(0.0, dt, h).unwrap();
     let params = OnlineParams {
@@ -135,8 +151,12 @@ fn conditioned_prediction_matches(classes: &[ScaleClass]) {
     .unwrap();
     let mut online = OnlinePredictor::new(&sys, &human, &params).unwrap();
     // An observed history: a late-rising operator (inputs above the mean).
-    let inputs: Vec<f64> = (0..k).map(|j| u_moments(j as f64 * dt).0 + 0.45 + 0.05 * (j as f64)).collect();
+    // With an interval, the rows left out are far below: the test sees it if any were used.
+    let left_out = |j: usize| if interval > 0.0 && (1..=3).contains(&j) { -1.2 } else { 0.0 };
+    let inputs: Vec<f64> =
+        (0..k).map(|j| u_moments(j as f64 * dt).0 + 0.45 + 0.05 * (j as f64) + left_out(j)).collect();
     let x_now = [0.3, 0.8];
+    let seen: Vec<usize> = if interval > 0.0 { vec![0, 4, 5] } else { (0..k).collect() };
     let mut last = None;
     for j in 0..=k {
         let input = (j > 0).then(|| &inputs[j - 1..j]);
@@ -178,7 +198,9 @@ fn conditioned_prediction_matches(classes: &[ScaleClass]) {
             let (m, s) = u_moments(t);
             let eps = (u - m) / s;
             let r = eps - root * (lam(t) * f + (sd2 * c).sqrt() * a);
-            logw += -0.5 * r * r / (scale * white * white) - 0.5 * scale.ln();
+            if seen.contains(&j) {
+                logw += -0.5 * r * r / (scale * white * white) - 0.5 * scale.ln();
+            }
             a = rho * a + q * rng.sample::<f64, _>(StandardNormal);
         }
         let w = logw.exp();

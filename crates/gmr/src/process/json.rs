@@ -44,7 +44,9 @@ impl InputProcess {
     /// "ar_rate", "ar_share", "ar_slow_rate", "prior" (a mixture, or null)}` and, with
     /// more than the unit class, `"scale_classes": [{"weight", "scale"}, ..]`. A file
     /// without `"ar_slow_rate"` (written before the increments remainder) reads as
-    /// AR(1) remainders; one without `"scale_classes"` as one class of scale 1.
+    /// AR(1) remainders; one without `"scale_classes"` as one class of scale 1. A
+    /// positive `"condition_interval"` (seconds) is written; a file without it
+    /// conditions on every row.
     pub fn to_json_value(&self) -> Value {
         match self {
             InputProcess::Independent => json!({"kind": "independent"}),
@@ -74,6 +76,9 @@ impl InputProcess {
                         .map(|c| json!({"weight": c.weight, "scale": c.scale}))
                         .collect::<Vec<_>>()
                         .into();
+                }
+                if parts.condition_interval > 0.0 {
+                    v["condition_interval"] = parts.condition_interval.into();
                 }
                 v
             }
@@ -127,6 +132,10 @@ fn latent(o: &Map<String, Value>) -> Result<LatentProcess, GmrError> {
                 .collect::<Result<_, GmrError>>()?
         }
     };
+    let condition_interval = match o.get("condition_interval") {
+        None | Some(Value::Null) => 0.0,
+        Some(v) => v.as_f64().ok_or_else(|| bad("condition_interval", "expected a number (seconds)"))?,
+    };
     LatentProcess::new(LatentProcessParts {
         knots,
         loadings,
@@ -137,15 +146,17 @@ fn latent(o: &Map<String, Value>) -> Result<LatentProcess, GmrError> {
         ar_slow_rate,
         prior,
         scale_classes,
+        condition_interval,
     })
 }
 
 impl Candidate {
-    /// `{"name", "factors", "prior", "remainder", "scale_spread", "cv_integral_score",
-    /// "cv_lookahead_score", "cv_score"}`.
+    /// `{"name", "factors", "prior", "remainder", "scale_spread", "condition_interval",
+    /// "cv_integral_score", "cv_lookahead_score", "cv_score"}`.
     pub fn to_json_value(&self) -> Value {
         json!({"name": self.name, "factors": self.factors, "prior": self.prior.map(|p| p.name()),
                "remainder": self.remainder.name(), "scale_spread": self.scale_spread,
+               "condition_interval": self.condition_interval,
                "cv_integral_score": self.cv_integral_score,
                "cv_lookahead_score": self.cv_lookahead_score, "cv_score": self.cv_score})
     }
@@ -184,6 +195,7 @@ mod tests {
                 ar_slow_rate: vec![0.0, 0.5],
                 prior: Some(Mixture::single(Gaussian::new(vec![0.1], vec![1.0]).unwrap())),
                 scale_classes: vec![],
+                condition_interval: 0.0,
             })
             .unwrap(),
         ));
@@ -206,6 +218,15 @@ mod tests {
         scaled["scale_classes"][1]["scale"] = json!("big");
         let e = InputProcess::from_json_value(&scaled).unwrap_err();
         assert!(e.to_string().contains("`scale_classes[1].scale`: expected a number"), "{e}");
+        assert!(v.get("condition_interval").is_none(), "conditioning on every row is not written");
+        let mut thinned = v.clone();
+        thinned["condition_interval"] = json!(0.1);
+        let read = InputProcess::from_json_value(&thinned).unwrap();
+        assert_eq!(read.latent().unwrap().parts().condition_interval, 0.1);
+        assert_eq!(InputProcess::from_json_value(&read.to_json_value()).unwrap(), read);
+        thinned["condition_interval"] = json!("often");
+        let e = InputProcess::from_json_value(&thinned).unwrap_err();
+        assert!(e.to_string().contains("`condition_interval`: expected a number"), "{e}");
         assert_eq!(InputProcess::from_json_value(&json!({"kind": "independent"})).unwrap(), InputProcess::Independent);
         let e = InputProcess::from_json_value(&json!({"kind": "ar"})).unwrap_err();
         assert!(e.to_string().contains("unknown kind \"ar\""), "{e}");

@@ -11,11 +11,11 @@
 //! once for every prior; each prior component then has a closed-form posterior and
 //! weight (a two-stage, bias-separated Kalman filter; exact; `super::posterior`).
 
-use super::ScaleClass;
 use super::fit::ResidualTrial;
 use super::posterior::{PastLikelihood, Posterior, posterior};
 use super::remainder::Remainder;
 use super::score::{Move, PriorComponent, TrialRows, normal_log_density, transitions};
+use super::{ScaleClass, conditioned_row};
 use gmm_core::linalg::log_sum_exp;
 
 /// The rows predictions are issued at: a quarter and half of the trial (each with
@@ -84,6 +84,19 @@ struct ArState {
     v: [f64; 4],
 }
 
+impl ArState {
+    /// To the next row: `m0 = F m0`, `N = F N`, `v = F v F^T + Q`.
+    fn advance(&mut self, (f, q): &Move, r: usize) {
+        self.m0 = mat_vec2(f, self.m0);
+        for x in 0..r {
+            let moved = mat_vec2(f, [self.n[x], self.n[r + x]]);
+            self.n[x] = moved[0];
+            self.n[r + x] = moved[1];
+        }
+        self.v = predict2(f, &self.v, q);
+    }
+}
+
 /// `a x` for a row-major 2 x 2 `a`.
 fn mat_vec2(a: &[f64; 4], x: [f64; 2]) -> [f64; 2] {
     [a[0] * x[0] + a[1] * x[1], a[2] * x[0] + a[3] * x[1]]
@@ -120,12 +133,17 @@ fn dot2(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// `s^(-n / 2) exp(-Q / (2 s))` (`Q = sum nu^2 / S` over the `n` observations); a
 /// functional's mean given the past and `f` is `sqrt(s)` times, its variance `s` times
 /// the unit one's.
+///
+/// With a condition `interval > 0` the past is what the online filter conditions on:
+/// the rows [`conditioned_row`] takes, and the row just before the issue.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn lookahead_log_score(
     trial: &ResidualTrial,
     rows: &TrialRows,
     remainder: &Remainder,
     priors: &[Vec<PriorComponent>],
     classes: &[ScaleClass],
+    interval: f64,
     m: usize,
     step: f64,
 ) -> Vec<f64> {
@@ -135,32 +153,80 @@ pub(crate) fn lookahead_log_score(
     let Some(&last) = issues.last() else {
         return totals;
     };
-    let (rows_lam, rows_sd) = (&rows.lam, &rows.sd);
     let moves = transitions(trial, remainder);
-    let share = &remainder.share;
-    let mut ar: Vec<ArState> =
-        remainder.blocks.iter().map(|b| ArState { m0: [0.0; 2], n: vec![0.0; 2 * r], v: b.stationary() }).collect();
-    let mut past = PastLikelihood { h: vec![0.0; r * r], g: vec![0.0; r] };
-    // Q and n of the class factor (only needed with classes).
-    let (mut quad, mut count) = (0.0, 0.0);
+    let rows = Rows { trial, lam: &rows.lam, sd: &rows.sd, remainder, moves: &moves, m, r };
+    let mut past = Past {
+        ar: remainder.blocks.iter().map(|b| ArState { m0: [0.0; 2], n: vec![0.0; 2 * r], v: b.stationary() }).collect(),
+        lik: PastLikelihood { h: vec![0.0; r * r], g: vec![0.0; r] },
+        quad: 0.0,
+        count: 0.0,
+    };
+    // With a condition interval, the past of rows taken ([`conditioned_row`]) and,
+    // when the row before an issue is not one of them, a copy that also observed it.
+    let (mut taken, mut latest): (Option<f64>, Option<Past>) = (None, None);
     let mut big_m = vec![0.0; r];
     for k in 0..=last {
         if issues.contains(&k) {
-            past.mirror(r);
-            let issue = Issue { ar: &ar, past: &past, quad, count, ki: k };
-            score_issue(trial, rows_lam, rows_sd, remainder, &issue, priors, classes, m, r, step, &moves, &mut totals);
+            let seen = latest.as_mut().unwrap_or(&mut past);
+            seen.lik.mirror(r);
+            let issue = Issue { ar: &seen.ar, past: &seen.lik, quad: seen.quad, count: seen.count, ki: k };
+            score_issue(trial, rows.lam, rows.sd, remainder, &issue, priors, classes, m, r, step, &moves, &mut totals);
         }
+        latest = None;
         if k == last {
             break;
         }
-        // Row k's observation of every input.
+        if conditioned_row(interval, trial.times[k], taken) {
+            rows.observe(k, &mut past, &mut big_m);
+            taken = Some(trial.times[k]);
+        } else {
+            if issues.contains(&(k + 1)) {
+                let mut seen = past.clone();
+                rows.observe(k, &mut seen, &mut big_m);
+                latest = Some(seen);
+            }
+            rows.pass(k, &mut past.ar);
+        }
+    }
+    totals
+}
+
+/// What the filter knows after some rows: the remainders' states, the factors'
+/// likelihood, and the class factor's `Q` and `n`.
+#[derive(Debug, Clone)]
+struct Past {
+    ar: Vec<ArState>,
+    lik: PastLikelihood,
+    quad: f64,
+    count: f64,
+}
+
+/// A trial's rows as the filter reads them: the factor loadings and remainder sd per
+/// row and input, the remainder and its moves between rows.
+struct Rows<'a> {
+    trial: &'a ResidualTrial,
+    lam: &'a [f64],
+    sd: &'a [f64],
+    remainder: &'a Remainder,
+    moves: &'a [Vec<Move>],
+    m: usize,
+    r: usize,
+}
+
+impl Rows<'_> {
+    /// Conditions `past` on row `k`'s observation of every input, then moves its
+    /// remainder states to the next row.
+    /// (`big_m`: `r` scratch).
+    fn observe(&self, k: usize, past: &mut Past, big_m: &mut [f64]) {
+        let (m, r) = (self.m, self.r);
+        let share = &self.remainder.share;
         for q in 0..m {
-            let lam = &rows_lam[(k * m + q) * r..(k * m + q + 1) * r];
-            let sd = rows_sd[k * m + q];
-            let eps = trial.eps[k * m + q];
+            let lam = &self.lam[(k * m + q) * r..(k * m + q + 1) * r];
+            let sd = self.sd[k * m + q];
+            let eps = self.trial.eps[k * m + q];
             let (nu0, s) = if share[q] > 0.0 {
-                let a = &mut ar[q];
-                let o = remainder.blocks[q].observation();
+                let a = &mut past.ar[q];
+                let o = self.remainder.blocks[q].observation();
                 let gamma = [sd * share[q].sqrt() * o[0], sd * share[q].sqrt() * o[1]];
                 let vg = mat_vec2(&a.v, gamma);
                 let s = dot2(gamma, vg) + sd * sd * (1.0 - share[q]);
@@ -181,31 +247,34 @@ pub(crate) fn lookahead_log_score(
                     a.v[2] - gain[1] * vg[0],
                     a.v[3] - gain[1] * vg[1],
                 ];
-                let (f, qq) = &moves[q][k];
-                a.m0 = mat_vec2(f, m0);
-                for x in 0..r {
-                    let moved = mat_vec2(f, [a.n[x], a.n[r + x]]);
-                    a.n[x] = moved[0];
-                    a.n[r + x] = moved[1];
-                }
-                a.v = predict2(f, &v, qq);
+                a.m0 = m0;
+                a.v = v;
+                a.advance(&self.moves[q][k], r);
                 (nu0, s)
             } else {
                 big_m.copy_from_slice(lam);
                 (eps, sd * sd)
             };
-            quad += nu0 * nu0 / s;
-            count += 1.0;
+            past.quad += nu0 * nu0 / s;
+            past.count += 1.0;
             // H's lower triangle only: its entry (y, x) adds the same terms as (x, y).
             for x in 0..r {
-                past.g[x] += big_m[x] * nu0 / s;
+                past.lik.g[x] += big_m[x] * nu0 / s;
                 for y in 0..=x {
-                    past.h[x * r + y] += big_m[x] * big_m[y] / s;
+                    past.lik.h[x * r + y] += big_m[x] * big_m[y] / s;
                 }
             }
         }
     }
-    totals
+
+    /// Moves the remainder states past row `k` without observing it.
+    fn pass(&self, k: usize, ar: &mut [ArState]) {
+        for (q, a) in ar.iter_mut().enumerate() {
+            if self.remainder.share[q] > 0.0 {
+                a.advance(&self.moves[q][k], self.r);
+            }
+        }
+    }
 }
 
 /// What the past says at an issue row `ki`: the remainders' filter states, the factors'
@@ -396,14 +465,18 @@ mod tests {
     fn the_lookahead_score_equals_dense_conditioning() {
         let two = [ScaleClass { weight: 0.3, scale: 0.4 }, ScaleClass { weight: 0.7, scale: 1.7 }];
         for block in [RemainderBlock { rate: 2.0, slow: 0.0 }, RemainderBlock { rate: 6.0, slow: 0.8 }] {
-            lookahead_matches_dense(block, &[ScaleClass::ONE]);
-            lookahead_matches_dense(block, &two);
+            for interval in [0.0, 0.25] {
+                lookahead_matches_dense(block, &[ScaleClass::ONE], interval);
+                lookahead_matches_dense(block, &two, interval);
+            }
         }
     }
 
     /// With `classes`, the dense Gaussian of class `s` has `sqrt(s)` times the mean and
-    /// `s` times the covariance of the unit one's past and functionals.
-    fn lookahead_matches_dense(block: RemainderBlock, classes: &[ScaleClass]) {
+    /// `s` times the covariance of the unit one's past and functionals. With a condition
+    /// `interval` the past is the rows it takes and the one before the issue (0.25 on
+    /// these times: rows 0 and 2 before the first issue, 0, 3 and 5 before the second).
+    fn lookahead_matches_dense(block: RemainderBlock, classes: &[ScaleClass], interval: f64) {
         let (knots, fit) = crate::process::fit::one_factor_fit();
         let times: Vec<f64> = (0..12).map(|k| 0.1 * k as f64 + if k % 3 == 0 { 0.03 } else { 0.0 }).collect();
         let n = times.len();
@@ -424,7 +497,7 @@ mod tests {
             vec![PriorComponent::new(0.4, vec![0.2], vec![1.5]), PriorComponent::new(0.6, vec![-0.5], vec![0.0])];
         let step = 0.1;
         let rows = trial_rows(&trial, &knots, &fit, 1);
-        let got = lookahead_log_score(&trial, &rows, &rem, std::slice::from_ref(&prior), classes, 1, step)[0];
+        let got = lookahead_log_score(&trial, &rows, &rem, std::slice::from_ref(&prior), classes, interval, 1, step)[0];
 
         let (mut lam, mut psi) = (vec![0.0], vec![0.0]);
         let (mut l_k, mut sd_k) = (vec![0.0; n], vec![0.0; n]);
@@ -437,6 +510,16 @@ mod tests {
         let mut want = 0.0;
         let mut count = 0;
         for ki in issue_rows(n) {
+            let mut seen: Vec<usize> = Vec::new();
+            for j in 0..ki {
+                if crate::process::conditioned_row(interval, times[j], seen.last().map(|&i| times[i])) || j + 1 == ki {
+                    seen.push(j);
+                }
+            }
+            if interval > 0.0 {
+                assert!(seen.len() < ki, "the interval leaves rows out");
+            }
+            let nk = seen.len();
             for w in window_functionals(&trial, step, ki) {
                 count += 1;
                 let b: Vec<f64> = (0..n).map(|k| w[k] * chol[k]).collect();
@@ -447,29 +530,29 @@ mod tests {
                 for (class, comp) in classes.iter().flat_map(|c| prior.iter().map(move |p| (c, p))) {
                     let (scale, root) = (class.scale, class.scale.sqrt());
                     let (mu, p) = (comp.mean[0], comp.cov[0]);
-                    let mut cov = vec![0.0; ki * ki];
-                    for i in 0..ki {
-                        for j in 0..ki {
-                            cov[i * ki + j] = l_k[i] * p * l_k[j]
+                    let mut cov = vec![0.0; nk * nk];
+                    for (a, &i) in seen.iter().enumerate() {
+                        for (e, &j) in seen.iter().enumerate() {
+                            cov[a * nk + e] = l_k[i] * p * l_k[j]
                                 + ar(i, j)
                                 + if i == j { (1.0 - c) * sd_k[i] * sd_k[i] } else { 0.0 };
                         }
                     }
                     let cross: Vec<f64> =
-                        (0..ki).map(|j| g * p * l_k[j] + (ki..n).map(|k| b[k] * ar(k, j)).sum::<f64>()).collect();
+                        seen.iter().map(|&j| g * p * l_k[j] + (ki..n).map(|k| b[k] * ar(k, j)).sum::<f64>()).collect();
                     let var_y: f64 = g * p * g
                         + (ki..n).map(|i| (ki..n).map(|j| b[i] * b[j] * ar(i, j)).sum::<f64>()).sum::<f64>()
                         + (ki..n).map(|k| b[k] * b[k] * (1.0 - c) * sd_k[k] * sd_k[k]).sum::<f64>();
-                    let mut l = vec![0.0; ki * ki];
-                    assert!(cholesky(&cov, ki, &mut l));
-                    let mut resid: Vec<f64> = (0..ki).map(|j| eps[j] - root * l_k[j] * mu).collect();
-                    solve_lower_in_place(&l, ki, &mut resid);
+                    let mut l = vec![0.0; nk * nk];
+                    assert!(cholesky(&cov, nk, &mut l));
+                    let mut resid: Vec<f64> = seen.iter().map(|&j| eps[j] - root * l_k[j] * mu).collect();
+                    solve_lower_in_place(&l, nk, &mut resid);
                     let mut cr = cross.clone();
-                    solve_lower_in_place(&l, ki, &mut cr);
+                    solve_lower_in_place(&l, nk, &mut cr);
                     // The class's past covariance is `s cov`, its cross-covariance `s cross`.
                     let log_past = -0.5 * resid.iter().map(|v| v * v).sum::<f64>() / scale
-                        - 0.5 * log_det_from_cholesky(&l, ki)
-                        - 0.5 * ki as f64 * scale.ln();
+                        - 0.5 * log_det_from_cholesky(&l, nk)
+                        - 0.5 * nk as f64 * scale.ln();
                     let cond_mean = base + root * g * mu + cr.iter().zip(&resid).map(|(a, b)| a * b).sum::<f64>();
                     let cond_var = scale * (var_y - cr.iter().map(|v| v * v).sum::<f64>());
                     let log_w = class.weight.ln() + comp.weight.ln() + log_past;

@@ -111,6 +111,10 @@ pub struct LatentProcessParts {
     /// The trial scale's classes ([`ScaleClass`]): a trial's whole residual is `sqrt(s)`
     /// times the process above, `s` drawn once per trial. Empty: one class of scale 1.
     pub scale_classes: Vec<ScaleClass>,
+    /// Which of the inputs seen so far the latent state is conditioned on online
+    /// ([`LatentProcess::conditions_on`]): the first row in each interval of this length
+    /// on the process's time axis, and the latest row. 0: every row.
+    pub condition_interval: f64,
 }
 
 /// One class of a trial's residual scale: with probability `weight` a trial's residual
@@ -154,6 +158,15 @@ pub(crate) fn hat(knots: &[f64], t: f64) -> (usize, f64) {
     }
     let i = knots.partition_point(|&x| x <= t) - 1;
     (i, (t - knots[i]) / (knots[i + 1] - knots[i]))
+}
+
+/// [`LatentProcess::conditions_on`] with condition interval `d`: the one rule of the
+/// fit's scores and of the online filter.
+pub(crate) fn conditioned_row(d: f64, t: f64, last: Option<f64>) -> bool {
+    match last {
+        Some(last) if d > 0.0 => (t / d).floor() > (last / d).floor(),
+        _ => true,
+    }
 }
 
 /// The remainder's standard deviation of input `d` between knots `i` and `j` at hat
@@ -254,6 +267,9 @@ impl LatentProcess {
         if !parts.scale_classes.is_empty() && (total - 1.0).abs() > 1e-9 {
             return bad("scale_classes", format!("the weights sum to {total}, not 1"));
         }
+        if !(parts.condition_interval.is_finite() && parts.condition_interval >= 0.0) {
+            return bad("condition_interval", format!("{} is not a finite time >= 0", parts.condition_interval));
+        }
         let classes = if parts.scale_classes.is_empty() { vec![ScaleClass::ONE] } else { parts.scale_classes.clone() };
         let mut next = parts.factors;
         let blocks = (0..m)
@@ -275,6 +291,22 @@ impl LatentProcess {
     /// The trial scale's classes (at least one).
     pub fn scale_classes(&self) -> &[ScaleClass] {
         &self.classes
+    }
+
+    /// Whether the latent state is conditioned on the input of a row at time `t`, the
+    /// last row it was conditioned on being at `last` (`None`: none yet in this trial).
+    /// With a condition interval `d > 0` it takes the first row of each interval
+    /// `[j d, (j + 1) d)`: a row at `t` is taken when `floor(t / d)` is past `last`'s.
+    /// The rows in between are not observed, except the latest, which a prediction is
+    /// always conditioned on too (the filter keeps it aside until the next row arrives).
+    ///
+    /// Why leave rows out: the remainder is a low-order process, rougher or smoother at
+    /// the sampling step than real inputs, and each row's innovation carries its
+    /// misfit. Over hundreds of rows that evidence swamps the posterior of what is
+    /// slow (the factors, the trial scale's class), which then predicts the next
+    /// seconds worse. Conditioning on fewer rows is still exact conditioning, on less.
+    pub fn conditions_on(&self, t: f64, last: Option<f64>) -> bool {
+        conditioned_row(self.parts.condition_interval, t, last)
     }
 
     /// The number of inputs `m`.
@@ -406,6 +438,7 @@ mod tests {
             ar_slow_rate: vec![0.0, 0.0],
             prior: Some(Mixture::single(Gaussian::new(vec![0.5], vec![2.0]).unwrap())),
             scale_classes: vec![],
+            condition_interval: 0.0,
         })
         .unwrap()
     }
@@ -440,6 +473,31 @@ mod tests {
         let init = p.initial().unwrap();
         assert_eq!(init.dim(), 2);
         assert_eq!(init.components()[0].covariance(), &[2.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn a_condition_interval_takes_the_first_row_of_each_interval() {
+        let every = two_input_process();
+        assert!([0.0, 0.01, 0.02].iter().all(|&t| every.conditions_on(t, Some(t - 0.01))));
+        let mut parts = every.parts().clone();
+        parts.condition_interval = 0.25;
+        let p = LatentProcess::new(parts).unwrap();
+        let mut last = None;
+        let mut taken = Vec::new();
+        for k in 0..12 {
+            let t = 0.1 * k as f64;
+            if p.conditions_on(t, last) {
+                taken.push(k);
+                last = Some(t);
+            }
+        }
+        assert_eq!(taken, [0, 3, 5, 8, 10]);
+        // Rows missing at an interval's start: the first one seen in it is taken.
+        assert!(p.conditions_on(0.6, Some(0.2)) && !p.conditions_on(0.7, Some(0.6)));
+        let mut parts = p.parts().clone();
+        parts.condition_interval = -1.0;
+        let e = LatentProcess::new(parts).unwrap_err();
+        assert!(matches!(&e, GmrError::InvalidProcess { field, .. } if field == "condition_interval"), "{e}");
     }
 
     #[test]

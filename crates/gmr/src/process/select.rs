@@ -43,6 +43,11 @@ pub struct ProcessParams {
     /// classes, each in `(0, 1)`; one wins only by a higher held-out score. Empty: no
     /// classes.
     pub scale_spreads: Vec<f64>,
+    /// Condition intervals tried on the best candidate, with and without the scale
+    /// classes, each given as the number of rows a trial keeps: the interval is the
+    /// median trial's duration over it ([`LatentProcess::conditions_on`]). Each must be
+    /// at least 1; one wins only by a higher held-out score. Empty: every row.
+    pub condition_rows: Vec<usize>,
 }
 
 impl Default for ProcessParams {
@@ -64,6 +69,7 @@ impl Default for ProcessParams {
             em_iterations: 20,
             prior_components: Some(16),
             scale_spreads: vec![0.4, 0.7, 0.9],
+            condition_rows: vec![64, 16],
         }
     }
 }
@@ -101,6 +107,9 @@ impl ProcessParams {
         if let Some(d) = self.scale_spreads.iter().find(|d| !(**d > 0.0 && **d < 1.0)) {
             return bad(format!("scale spread {d} is not a number in (0, 1)"));
         }
+        if self.condition_rows.contains(&0) {
+            return bad("a trial keeps at least 1 row (condition_rows has a 0)".into());
+        }
         Ok(ValidProcessParams(self.clone()))
     }
 }
@@ -118,6 +127,9 @@ pub struct Candidate {
     pub remainder: RemainderKind,
     /// The spread of the trial scale's classes ([`ScaleClass::pair`]; 0: one class).
     pub scale_spread: f64,
+    /// The condition interval in seconds ([`LatentProcess::conditions_on`]; 0: every
+    /// row).
+    pub condition_interval: f64,
     /// The held-out log score of the inputs' running integrals (what the fit chooses
     /// by): the log density of each input's integrals of order 1, 2 and 3 at a
     /// quarter, half, three quarters and the end of each held-out trial, each on its
@@ -284,7 +296,8 @@ impl ValidProcessParams {
                     }
                 }
                 for (rem, picked) in rems.iter().zip(&picked) {
-                    let look = lookahead_log_score(&res.trials[j], &rows, rem, &priors, &[ScaleClass::ONE], m, step);
+                    let look =
+                        lookahead_log_score(&res.trials[j], &rows, rem, &priors, &[ScaleClass::ONE], 0.0, m, step);
                     for (&s, v) in picked.iter().zip(&look) {
                         ahead[s] += v;
                     }
@@ -332,6 +345,7 @@ impl ValidProcessParams {
             prior: None,
             remainder: RemainderKind::White,
             scale_spread: 0.0,
+            condition_interval: 0.0,
             cv_integral_score: independent / integrals,
             cv_lookahead_score: independent_ahead / lookaheads,
             cv_score: score(independent, independent_ahead),
@@ -342,6 +356,7 @@ impl ValidProcessParams {
             prior: (s.factors > 0).then_some(s.prior),
             remainder: s.remainder,
             scale_spread: 0.0,
+            condition_interval: 0.0,
             cv_integral_score: t / integrals,
             cv_lookahead_score: a / lookaheads,
             cv_score: score(*t, *a),
@@ -351,11 +366,12 @@ impl ValidProcessParams {
             |c: &[Candidate]| (0..c.len()).fold(0, |best, i| if c[i].cv_score > c[best].cv_score { i } else { best });
         let mut chosen = best(&candidates);
         let chosen_spec = (chosen > 0).then(|| specs[chosen - 1]);
-        let mut classes = vec![ScaleClass::ONE];
-        if let Some(spec) = chosen_spec
-            && !p.scale_spreads.is_empty()
-        {
-            // The trial scale's classes on the best candidate, from the same folds' fits.
+        let (mut classes, mut interval) = (vec![ScaleClass::ONE], 0.0);
+        if let Some(spec) = chosen_spec {
+            // The trial scale's classes and the condition intervals on the best
+            // candidate, from the same folds' fits.
+            let durations = res.trials.iter().map(|t| t.times[t.times.len() - 1] - t.times[0]).collect();
+            let variants = variants(p, median(durations));
             let kind = kinds.iter().position(|&k| k == spec.remainder).expect("the spec's kind is a candidate");
             let prior = if spec.factors == 0 {
                 0
@@ -368,27 +384,40 @@ impl ValidProcessParams {
                     FoldPick { factors: &fit.factors, remainder: &fit.remainders[kind], prior: &fit.priors[prior] }
                 })
                 .collect();
-            let scored = scale_scores(&res, &knots, step, p, &fold_fits, &split);
+            let scored = variant_scores(&res, &knots, step, &variants, &fold_fits, &split);
             let first = candidates.len();
-            for (&spread, (t, a)) in p.scale_spreads.iter().zip(scored) {
+            for (&(spread, every), (t, a)) in variants.iter().zip(scored) {
+                let mut name = spec.name();
+                if spread > 0.0 {
+                    name += &format!(", scales pair({spread})");
+                }
+                if every > 0.0 {
+                    name += &format!(", conditioned every {every:.3} s");
+                }
                 candidates.push(Candidate {
-                    name: format!("{}, scales pair({spread})", spec.name()),
+                    name,
                     scale_spread: spread,
+                    condition_interval: every,
                     cv_integral_score: t / integrals,
                     cv_lookahead_score: a / lookaheads,
                     cv_score: score(t, a),
                     ..candidates[chosen].clone()
                 });
             }
-            let with = first + best(&candidates[first..]);
-            if candidates[with].cv_score > candidates[chosen].cv_score {
-                classes = ScaleClass::pair(candidates[with].scale_spread);
-                chosen = with;
+            if first < candidates.len() {
+                let with = first + best(&candidates[first..]);
+                if candidates[with].cv_score > candidates[chosen].cv_score {
+                    classes = ScaleClass::pair(candidates[with].scale_spread);
+                    interval = candidates[with].condition_interval;
+                    chosen = with;
+                }
             }
         }
         let process = match chosen_spec {
             None => InputProcess::Independent,
-            Some(spec) => InputProcess::Latent(Box::new(refit(&res, &knots, step, spec, p, &starts[folds], classes)?)),
+            Some(spec) => {
+                InputProcess::Latent(Box::new(refit(&res, &knots, step, spec, p, &starts[folds], classes, interval)?))
+            }
         };
         let report = ProcessReport { candidates, chosen, folds, trials: n, rows, knots: knots.len() };
         Ok(FittedProcess { process, report })
@@ -422,14 +451,33 @@ struct FoldPick<'a> {
     prior: &'a Vec<PriorComponent>,
 }
 
-/// The held-out totals (from the start, mid-trial) of the best candidate with each of
-/// the trial scale's spreads, from each fold's fit (`fold_fits`), summed over the folds
-/// in order.
-fn scale_scores(
+/// The variants of the best candidate tried after it: each spread of the scale
+/// classes (0: one class) with each condition interval (0: every row; the others the
+/// median trial `duration` over each of `condition_rows`), the plain candidate left
+/// out.
+fn variants(p: &ProcessParams, duration: f64) -> Vec<(f64, f64)> {
+    let spreads: Vec<f64> = std::iter::once(0.0).chain(p.scale_spreads.iter().copied()).collect();
+    let intervals: Vec<f64> =
+        std::iter::once(0.0).chain(p.condition_rows.iter().map(|&n| duration / n as f64)).collect();
+    let all = spreads.iter().flat_map(|&s| intervals.iter().map(move |&i| (s, i)));
+    all.filter(|&(s, i)| s > 0.0 || i > 0.0).collect()
+}
+
+/// The median of `v` (not empty).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The held-out totals (from the start, mid-trial) of the best candidate with each
+/// variant `(scale spread, condition interval)`, from each fold's fit (`fold_fits`),
+/// summed over the folds in order. The score from the start does not depend on the
+/// interval: it is computed once per spread.
+fn variant_scores(
     res: &Residuals,
     knots: &Knots,
     step: f64,
-    p: &ProcessParams,
+    variants: &[(f64, f64)],
     fold_fits: &[FoldPick<'_>],
     split: &(dyn Fn(usize) -> (Vec<usize>, Vec<usize>) + Sync),
 ) -> Vec<(f64, f64)> {
@@ -438,13 +486,20 @@ fn scale_scores(
         let test = split(f).1;
         let pick = &fold_fits[f];
         let (priors, rems) = (std::slice::from_ref(pick.prior), std::slice::from_ref(pick.remainder));
-        let mut out = vec![(0.0, 0.0); p.scale_spreads.len()];
+        let mut out = vec![(0.0, 0.0); variants.len()];
         for &j in &test {
             let rows = trial_rows(&res.trials[j], knots, pick.factors, m);
-            for (o, &spread) in out.iter_mut().zip(&p.scale_spreads) {
+            let mut integral: Option<(f64, f64)> = None;
+            for (o, &(spread, interval)) in out.iter_mut().zip(variants) {
                 let classes = ScaleClass::pair(spread);
-                o.0 += integral_log_score(&res.trials[j], &rows, rems, priors, &classes, m, step)[0][0];
-                o.1 += lookahead_log_score(&res.trials[j], &rows, pick.remainder, priors, &classes, m, step)[0];
+                let from_start = match integral {
+                    Some((s, v)) if s == spread => v,
+                    _ => integral_log_score(&res.trials[j], &rows, rems, priors, &classes, m, step)[0][0],
+                };
+                integral = Some((spread, from_start));
+                o.0 += from_start;
+                o.1 +=
+                    lookahead_log_score(&res.trials[j], &rows, pick.remainder, priors, &classes, interval, m, step)[0];
             }
         }
         out
@@ -457,7 +512,7 @@ fn scale_scores(
     };
     #[cfg(not(feature = "rayon"))]
     let per: Vec<Vec<(f64, f64)>> = (0..folds).map(per_fold).collect();
-    let mut totals = vec![(0.0, 0.0); p.scale_spreads.len()];
+    let mut totals = vec![(0.0, 0.0); variants.len()];
     for fold in per {
         for (t, (a, b)) in totals.iter_mut().zip(fold) {
             t.0 += a;
@@ -468,7 +523,8 @@ fn scale_scores(
 }
 
 /// The chosen candidate fitted on every trial (`start`: every trial's principal start),
-/// with the trial scale's `classes`.
+/// with the trial scale's `classes` and the `condition_interval`.
+#[allow(clippy::too_many_arguments)]
 fn refit(
     res: &Residuals,
     knots: &Knots,
@@ -477,6 +533,7 @@ fn refit(
     p: &ProcessParams,
     start: &PrincipalStart,
     classes: Vec<ScaleClass>,
+    condition_interval: f64,
 ) -> Result<LatentProcess, GmrError> {
     let all: Vec<usize> = (0..res.trials.len()).collect();
     let fit = fit_factors(res, &all, knots, spec.factors, p.em_iterations, start)?;
@@ -503,6 +560,7 @@ fn refit(
         ar_slow_rate,
         prior,
         scale_classes: if classes == [ScaleClass::ONE] { Vec::new() } else { classes },
+        condition_interval,
     })
 }
 

@@ -36,7 +36,8 @@ The input process: with a `trial` column, the column named t (else the first of
 --columns) is time and the others are inputs; candidate processes (the paper's
 independent draws, trial-level factors with white, AR(1) or increments remainders;
 --process-factors, --process-priors and --process-remainders narrow them, and the
-best is tried with two trial scale classes, --process-scales) are scored
+best is tried with two trial scale classes, --process-scales, and with the online
+filter conditioned on fewer rows, --condition-rows) are scored
 over 5 folds of trials by the held-out log score of the inputs' integrals, of
 predictions from each trial's start and of predictions issued mid-trial; every
 score is reported in \"selection\", and the best is refitted on all trials. Without
@@ -101,6 +102,11 @@ pub struct Args {
     /// equally likely) tried on the best candidate, or none (default 0.4,0.7,0.9).
     #[arg(long, value_delimiter = ',')]
     process_scales: Option<Vec<String>>,
+    /// Rows per trial N >= 1 the online filter keeps (the condition interval is the
+    /// median trial's duration over N), tried on the best candidate with and without
+    /// the scale classes, or none (default 64,16).
+    #[arg(long, value_delimiter = ',')]
+    condition_rows: Option<Vec<String>>,
     /// Output file (JSON).
     #[arg(long)]
     output: PathBuf,
@@ -170,6 +176,21 @@ fn process_params(a: &Args) -> Result<ProcessParams> {
                         .ok_or_else(|| anyhow::anyhow!("--process-scales: {t:?} is not a number in (0, 1) (or none)"))
                 })
                 .collect::<Result<_>>()?,
+        };
+    }
+    if let Some(rows) = &a.condition_rows {
+        p.condition_rows = match &rows[..] {
+            [one] if one.trim() == "none" => Vec::new(),
+            _ => {
+                rows.iter()
+                    .map(|s| {
+                        let t = s.trim();
+                        t.parse().ok().filter(|n: &usize| *n >= 1).ok_or_else(|| {
+                            anyhow::anyhow!("--condition-rows: {t:?} is not a whole number >= 1 (or none)")
+                        })
+                    })
+                    .collect::<Result<_>>()?
+            }
         };
     }
     Ok(p)

@@ -24,7 +24,8 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     Demo(demo::Args),
-    Fit(fit::Args),
+    // Boxed: its many options make it the largest by far.
+    Fit(Box<fit::Args>),
     Reduce(reduce::Args),
     Condition(condition::Args),
     Prob(prob::Args),
@@ -39,7 +40,7 @@ enum Command {
 pub fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Demo(a) => demo::run(a),
-        Command::Fit(a) => fit::run(a),
+        Command::Fit(a) => fit::run(*a),
         Command::Reduce(a) => reduce::run(a),
         Command::Condition(a) => condition::run(a),
         Command::Prob(a) => prob::run(a),

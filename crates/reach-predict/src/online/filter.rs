@@ -16,6 +16,12 @@
 //! and normalised by log-sum-exp after each observation. A component of trial scale
 //! class `s` observes `eps / sqrt(s)` under the unit process, and its weight takes the
 //! change of variables' `-(m / 2) ln s` too: the classes' posterior is exact as well.
+//!
+//! With a condition interval ([`LatentProcess::conditions_on`]) the filter conditions
+//! on the rows the process takes and keeps the latest row's update aside: `post` is
+//! the posterior given those rows and the latest, `aside` the one without the latest
+//! (both moved on together), so the next row starts from `aside`. Either is exact
+//! conditioning on a subset of the inputs.
 
 use crate::error::PredictError;
 use crate::human::{HumanModel, Moments};
@@ -39,6 +45,12 @@ pub(crate) struct LatentFilter {
     log_w: Vec<f64>,
     /// The step `k` whose latent state `post` describes.
     pub step: usize,
+    /// The time of the last row taken, and whether `post` has also seen a later row
+    /// not taken (then `aside`, `aside_log_w` hold the posterior without it).
+    taken: Option<f64>,
+    pending: bool,
+    aside: Flat,
+    aside_log_w: Vec<f64>,
     /// `F` and `Q` over one step.
     f: Vec<f64>,
     q: Vec<f64>,
@@ -62,17 +74,21 @@ impl LatentFilter {
         let (init, scales) = process.initial_classes()?;
         let initial =
             Flat { weights: init.weights().to_vec(), means: init.flat_means(), covs: init.flat_covariances() };
-        let log_w = initial.weights.iter().map(|w| w.ln()).collect();
+        let log_w: Vec<f64> = initial.weights.iter().map(|w| w.ln()).collect();
         Ok(LatentFilter {
             process: process.clone(),
             moments: Moments::new(human)?,
             m,
             p,
             post: initial.clone(),
+            aside: initial.clone(),
+            aside_log_w: log_w.clone(),
             initial,
             scales,
             log_w,
             step: 0,
+            taken: None,
+            pending: false,
             f,
             q,
             c: vec![0.0; m * p],
@@ -94,6 +110,8 @@ impl LatentFilter {
             *lw = w.ln();
         }
         self.step = 0;
+        self.taken = None;
+        self.pending = false;
     }
 
     /// The posterior of the latent state at [`LatentFilter::step`].
@@ -106,10 +124,42 @@ impl LatentFilter {
         &self.scales
     }
 
-    /// Conditions on the input `u` applied at step [`LatentFilter::step`] (time `t`).
-    /// On an error the filter is unchanged.
+    /// Conditions on the input `u` applied at step [`LatentFilter::step`] (time `t`):
+    /// for good if the process takes the row, else until the next row arrives. On an
+    /// error the filter is unchanged.
     pub fn observe(&mut self, human: &HumanModel, t: f64, u: &[f64]) -> Result<(), PredictError> {
-        let (m, p) = (self.m, self.p);
+        let take = self.process.conditions_on(t, self.taken);
+        // The previous row was not taken: start from the posterior without it.
+        if self.pending {
+            self.swap_aside();
+        }
+        if let Err(e) = self.prepare(human, t, u) {
+            if self.pending {
+                self.swap_aside();
+            }
+            return Err(e);
+        }
+        if take {
+            self.taken = Some(t);
+            self.pending = false;
+        } else {
+            self.aside.copy_from(&self.post);
+            self.aside_log_w.clone_from(&self.log_w);
+            self.pending = true;
+        }
+        self.apply();
+        Ok(())
+    }
+
+    fn swap_aside(&mut self) {
+        std::mem::swap(&mut self.post, &mut self.aside);
+        std::mem::swap(&mut self.log_w, &mut self.aside_log_w);
+    }
+
+    /// The observation's `eps`, `C` and white sd, and a check that every component's
+    /// innovation covariance is positive definite (nothing else changes).
+    fn prepare(&mut self, human: &HumanModel, t: f64, u: &[f64]) -> Result<(), PredictError> {
+        let m = self.m;
         self.moments.at(human, t)?;
         for ((e, &x), &mean) in self.eps.iter_mut().zip(u).zip(&self.moments.mean) {
             *e = x - mean;
@@ -125,6 +175,12 @@ impl LatentFilter {
                 )));
             }
         }
+        Ok(())
+    }
+
+    /// The update of every component by the prepared observation.
+    fn apply(&mut self) {
+        let (m, p) = (self.m, self.p);
         for j in 0..self.log_w.len() {
             self.innovation(j);
             let _ = cholesky(&self.s, m, &mut self.l);
@@ -164,7 +220,6 @@ impl LatentFilter {
             *lw -= total;
             *w = lw.exp();
         }
-        Ok(())
     }
 
     /// `y = eps / sqrt(s) - C mu`, `C P` and `S = C P C^T + diag(white^2)` of component
@@ -193,17 +248,21 @@ impl LatentFilter {
         }
     }
 
-    /// One step ahead without an observation: `h' = F h + q`.
+    /// One step ahead without an observation: `h' = F h + q` (the posterior aside too).
     pub fn advance(&mut self) {
         let p = self.p;
-        for j in 0..self.log_w.len() {
-            let mean = &mut self.post.means[j * p..(j + 1) * p];
-            self.tmp[..p].copy_from_slice(mean);
-            mat_vec(&self.f, p, p, &self.tmp[..p], mean);
-            let cov = &mut self.post.covs[j * p * p..(j + 1) * p * p];
-            congruence(&self.f, p, p, cov, &mut self.tmp, &mut self.cov);
-            for (c, (x, q)) in cov.iter_mut().zip(self.cov.iter().zip(&self.q)) {
-                *c = x + q;
+        let flats =
+            if self.pending { [Some(&mut self.post), Some(&mut self.aside)] } else { [Some(&mut self.post), None] };
+        for flat in flats.into_iter().flatten() {
+            for j in 0..flat.weights.len() {
+                let mean = &mut flat.means[j * p..(j + 1) * p];
+                self.tmp[..p].copy_from_slice(mean);
+                mat_vec(&self.f, p, p, &self.tmp[..p], mean);
+                let cov = &mut flat.covs[j * p * p..(j + 1) * p * p];
+                congruence(&self.f, p, p, cov, &mut self.tmp, &mut self.cov);
+                for (c, (x, q)) in cov.iter_mut().zip(self.cov.iter().zip(&self.q)) {
+                    *c = x + q;
+                }
             }
         }
         self.step += 1;
