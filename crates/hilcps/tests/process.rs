@@ -73,11 +73,25 @@ fn a_single_integrator_gets_a_fitted_process_and_predicts_with_it() {
     for key in ["cv_integral_score", "cv_lookahead_score", "cv_score"] {
         assert!(candidates.iter().all(|c| c[key].as_f64().is_some_and(f64::is_finite)), "{key}");
     }
-    // The chosen candidate has the best held-out score, the mean of the two.
-    let best = candidates.iter().map(|c| c["cv_score"].as_f64().unwrap()).fold(f64::NEG_INFINITY, f64::max);
+    // The chosen candidate has the best held-out score, the mean of the two, among the
+    // candidates; or, among the variants of the best one (scale classes, a condition
+    // interval) whose gain over it is more than its standard error, the best.
+    let num = |c: &serde_json::Value, k: &str| c[k].as_f64().unwrap();
+    let is_variant = |c: &&serde_json::Value| num(c, "scale_spread") > 0.0 || num(c, "condition_interval") > 0.0;
+    let plain =
+        candidates.iter().filter(|c| !is_variant(c)).map(|c| num(c, "cv_score")).fold(f64::NEG_INFINITY, f64::max);
+    let variants: Vec<&serde_json::Value> = candidates.iter().filter(is_variant).collect();
+    assert!(!variants.is_empty(), "the best candidate is latent: its variants are tried");
+    for c in &variants {
+        let gain = num(c, "cv_gain");
+        assert!((gain - (num(c, "cv_score") - plain)).abs() < 1e-9, "{}: gain {gain}", c["name"]);
+        assert!(num(c, "cv_gain_se") > 0.0);
+    }
+    let kept = variants.iter().filter(|c| num(c, "cv_gain") > num(c, "cv_gain_se")).map(|c| num(c, "cv_score"));
+    let best = kept.fold(None, |b: Option<f64>, x| Some(b.map_or(x, |b| b.max(x)))).unwrap_or(plain);
     let chosen = candidates.iter().find(|c| c["name"] == sel["chosen"]).unwrap();
-    assert_eq!(chosen["cv_score"].as_f64().unwrap(), best);
-    let (a, b) = (chosen["cv_integral_score"].as_f64().unwrap(), chosen["cv_lookahead_score"].as_f64().unwrap());
+    assert_eq!(num(chosen, "cv_score"), best);
+    let (a, b) = (num(chosen, "cv_integral_score"), num(chosen, "cv_lookahead_score"));
     assert!((best - 0.5 * (a + b)).abs() < 1e-12);
     // A 2-D single integrator x' = x + dt u, from the first demonstration's start.
     let scn = dir.join("scenario.json");
@@ -243,7 +257,7 @@ fn the_process_options_narrow_the_candidates() {
     if first_two {
         let every = candidates[2]["condition_interval"].as_f64().unwrap();
         assert!(every > 0.0, "{names:?}");
-        let interval = format!("conditioned every {every:.3} s");
+        let interval = format!("conditioned every {every:.4} s");
         let want = [
             format!("{latent}, {interval}"),
             format!("{latent}, scales pair(0.5)"),
@@ -251,10 +265,6 @@ fn the_process_options_narrow_the_candidates() {
         ];
         assert_eq!(names[2..], want, "{names:?}");
         let chosen = v["input_process"]["selection"]["chosen"].as_str().unwrap();
-        let best = candidates
-            .iter()
-            .max_by(|a, b| a["cv_score"].as_f64().unwrap().total_cmp(&b["cv_score"].as_f64().unwrap()));
-        assert_eq!(chosen, best.unwrap()["name"].as_str().unwrap());
         let written = v["input_process"].get("condition_interval").and_then(|x| x.as_f64()).unwrap_or(0.0);
         assert_eq!(written > 0.0, chosen.contains("conditioned every"), "{chosen}");
     }

@@ -152,13 +152,14 @@ fn latent(o: &Map<String, Value>) -> Result<LatentProcess, GmrError> {
 
 impl Candidate {
     /// `{"name", "factors", "prior", "remainder", "scale_spread", "condition_interval",
-    /// "cv_integral_score", "cv_lookahead_score", "cv_score"}`.
+    /// "cv_integral_score", "cv_lookahead_score", "cv_score", "cv_gain", "cv_gain_se"}`.
     pub fn to_json_value(&self) -> Value {
         json!({"name": self.name, "factors": self.factors, "prior": self.prior.map(|p| p.name()),
                "remainder": self.remainder.name(), "scale_spread": self.scale_spread,
                "condition_interval": self.condition_interval,
                "cv_integral_score": self.cv_integral_score,
-               "cv_lookahead_score": self.cv_lookahead_score, "cv_score": self.cv_score})
+               "cv_lookahead_score": self.cv_lookahead_score, "cv_score": self.cv_score,
+               "cv_gain": self.cv_gain, "cv_gain_se": self.cv_gain_se})
     }
 }
 

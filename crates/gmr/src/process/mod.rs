@@ -164,9 +164,23 @@ pub(crate) fn hat(knots: &[f64], t: f64) -> (usize, f64) {
 /// fit's scores and of the online filter.
 pub(crate) fn conditioned_row(d: f64, t: f64, last: Option<f64>) -> bool {
     match last {
-        Some(last) if d > 0.0 => (t / d).floor() > (last / d).floor(),
+        Some(last) if d > 0.0 => match (interval_index(t, d), interval_index(last, d)) {
+            (Some(now), Some(before)) => now > before,
+            // An interval too small for the times' range: every row.
+            _ => true,
+        },
         _ => true,
     }
+}
+
+/// The interval `j` with `t` in `[j d, (j + 1) d)`, a quotient within `1e-9` of a whole
+/// number counting as on its boundary: a log's times and the online grid's `start + k
+/// dt` round differently, and a row on a boundary must fall on the same side of it in
+/// both. `None` when the quotient is not finite.
+fn interval_index(t: f64, d: f64) -> Option<f64> {
+    let q = t / d;
+    let whole = q.round();
+    q.is_finite().then(|| if (q - whole).abs() <= 1e-9 * whole.abs().max(1.0) { whole } else { q.floor() })
 }
 
 /// The remainder's standard deviation of input `d` between knots `i` and `j` at hat
@@ -296,7 +310,9 @@ impl LatentProcess {
     /// Whether the latent state is conditioned on the input of a row at time `t`, the
     /// last row it was conditioned on being at `last` (`None`: none yet in this trial).
     /// With a condition interval `d > 0` it takes the first row of each interval
-    /// `[j d, (j + 1) d)`: a row at `t` is taken when `floor(t / d)` is past `last`'s.
+    /// `[j d, (j + 1) d)`: a row at `t` is taken when `floor(t / d)` is past `last`'s (a
+    /// quotient within `1e-9` of a whole number counts as that number, so that a row on
+    /// a boundary falls on the same side whether its time came from a log or a grid).
     /// The rows in between are not observed, except the latest, which a prediction is
     /// always conditioned on too (the filter keeps it aside until the next row arrives).
     ///
@@ -494,6 +510,18 @@ mod tests {
         assert_eq!(taken, [0, 3, 5, 8, 10]);
         // Rows missing at an interval's start: the first one seen in it is taken.
         assert!(p.conditions_on(0.6, Some(0.2)) && !p.conditions_on(0.7, Some(0.6)));
+        // A row on a boundary opens its interval however its time was rounded: 0.84 /
+        // 0.07 is 11.999999999999998 and 0.12 + 39 * 0.04 is 1.6800000000000002.
+        let mut parts = p.parts().clone();
+        parts.condition_interval = 0.07;
+        let p = LatentProcess::new(parts).unwrap();
+        assert!(p.conditions_on(0.84, Some(0.8)) && !p.conditions_on(0.88, Some(0.84)));
+        assert!(p.conditions_on(1.68, Some(1.64)) && p.conditions_on(0.12 + 39.0 * 0.04, Some(1.64)));
+        // An interval too small for the times: every row.
+        let mut parts = p.parts().clone();
+        parts.condition_interval = 1e-320;
+        let p = LatentProcess::new(parts).unwrap();
+        assert!(p.conditions_on(2.0, Some(1.0)) && p.conditions_on(2.0, Some(1.99)));
         let mut parts = p.parts().clone();
         parts.condition_interval = -1.0;
         let e = LatentProcess::new(parts).unwrap_err();

@@ -144,6 +144,14 @@ pub struct Candidate {
     /// What the fit chooses by: the mean of the two scores, predictions from the start
     /// and mid-trial weighing the same.
     pub cv_score: f64,
+    /// For a variant of the best candidate (scale classes, a condition interval): its
+    /// gain in `cv_score` over that candidate, summed over the held-out trials' shares.
+    /// 0 for the others.
+    pub cv_gain: f64,
+    /// The gain's standard error: `sqrt(trials)` times the per-trial gains' standard
+    /// deviation. A variant is kept only when its gain is larger (the one-standard-error
+    /// rule). 0 for the others.
+    pub cv_gain_se: f64,
 }
 
 /// What the fit chose and why.
@@ -346,6 +354,8 @@ impl ValidProcessParams {
             remainder: RemainderKind::White,
             scale_spread: 0.0,
             condition_interval: 0.0,
+            cv_gain: 0.0,
+            cv_gain_se: 0.0,
             cv_integral_score: independent / integrals,
             cv_lookahead_score: independent_ahead / lookaheads,
             cv_score: score(independent, independent_ahead),
@@ -357,6 +367,8 @@ impl ValidProcessParams {
             remainder: s.remainder,
             scale_spread: 0.0,
             condition_interval: 0.0,
+            cv_gain: 0.0,
+            cv_gain_se: 0.0,
             cv_integral_score: t / integrals,
             cv_lookahead_score: a / lookaheads,
             cv_score: score(*t, *a),
@@ -367,11 +379,12 @@ impl ValidProcessParams {
         let mut chosen = best(&candidates);
         let chosen_spec = (chosen > 0).then(|| specs[chosen - 1]);
         let (mut classes, mut interval) = (vec![ScaleClass::ONE], 0.0);
-        if let Some(spec) = chosen_spec {
+        if let Some(spec) = chosen_spec
+            && let variants = variants(p, median(durations(&res)), step)
+            && !variants.is_empty()
+        {
             // The trial scale's classes and the condition intervals on the best
             // candidate, from the same folds' fits.
-            let durations = res.trials.iter().map(|t| t.times[t.times.len() - 1] - t.times[0]).collect();
-            let variants = variants(p, median(durations));
             let kind = kinds.iter().position(|&k| k == spec.remainder).expect("the spec's kind is a candidate");
             let prior = if spec.factors == 0 {
                 0
@@ -386,13 +399,19 @@ impl ValidProcessParams {
                 .collect();
             let scored = variant_scores(&res, &knots, step, &variants, &fold_fits, &split);
             let first = candidates.len();
-            for (&(spread, every), (t, a)) in variants.iter().zip(scored) {
+            // Each trial's share of the score, and of each variant's gain over the plain
+            // candidate (scored beside the variants, the first of `scored`).
+            let share = |(t, a): (f64, f64)| 0.5 * (t / integrals + a / lookaheads);
+            for (&(spread, every), v) in variants.iter().zip(&scored[1..]) {
+                let (t, a) = v.total;
+                let gains: Vec<f64> =
+                    v.trials.iter().zip(&scored[0].trials).map(|(&x, &b)| share(x) - share(b)).collect();
                 let mut name = spec.name();
                 if spread > 0.0 {
                     name += &format!(", scales pair({spread})");
                 }
                 if every > 0.0 {
-                    name += &format!(", conditioned every {every:.3} s");
+                    name += &format!(", conditioned every {every:.4} s");
                 }
                 candidates.push(Candidate {
                     name,
@@ -401,16 +420,21 @@ impl ValidProcessParams {
                     cv_integral_score: t / integrals,
                     cv_lookahead_score: a / lookaheads,
                     cv_score: score(t, a),
+                    cv_gain: gains.iter().sum(),
+                    cv_gain_se: sum_standard_error(&gains),
                     ..candidates[chosen].clone()
                 });
             }
-            if first < candidates.len() {
-                let with = first + best(&candidates[first..]);
-                if candidates[with].cv_score > candidates[chosen].cv_score {
-                    classes = ScaleClass::pair(candidates[with].scale_spread);
-                    interval = candidates[with].condition_interval;
-                    chosen = with;
-                }
+            // A variant adds structure to the best candidate: it is kept only when its
+            // gain is more than one standard error (the one-standard-error rule), so that
+            // a near tie is not decided by the folds' noise.
+            let kept = (first..candidates.len()).filter(|&i| candidates[i].cv_gain > candidates[i].cv_gain_se);
+            // The first best wins, as above.
+            if let Some(with) = kept.reduce(|b, i| if candidates[i].cv_score > candidates[b].cv_score { i } else { b })
+            {
+                classes = ScaleClass::pair(candidates[with].scale_spread);
+                interval = candidates[with].condition_interval;
+                chosen = with;
             }
         }
         let process = match chosen_spec {
@@ -453,14 +477,32 @@ struct FoldPick<'a> {
 
 /// The variants of the best candidate tried after it: each spread of the scale
 /// classes (0: one class) with each condition interval (0: every row; the others the
-/// median trial `duration` over each of `condition_rows`), the plain candidate left
+/// median trial `duration` over each of `condition_rows`, those longer than the data's
+/// `step` and once each: a shorter one takes every row too), the plain candidate left
 /// out.
-fn variants(p: &ProcessParams, duration: f64) -> Vec<(f64, f64)> {
-    let spreads: Vec<f64> = std::iter::once(0.0).chain(p.scale_spreads.iter().copied()).collect();
-    let intervals: Vec<f64> =
-        std::iter::once(0.0).chain(p.condition_rows.iter().map(|&n| duration / n as f64)).collect();
+fn variants(p: &ProcessParams, duration: f64, step: f64) -> Vec<(f64, f64)> {
+    let spreads = once_each(std::iter::once(0.0).chain(p.scale_spreads.iter().copied()));
+    let intervals = once_each(
+        std::iter::once(0.0).chain(p.condition_rows.iter().map(|&n| duration / n as f64).filter(|&d| d > step)),
+    );
     let all = spreads.iter().flat_map(|&s| intervals.iter().map(move |&i| (s, i)));
     all.filter(|&(s, i)| s > 0.0 || i > 0.0).collect()
+}
+
+/// The values in order, each only at its first appearance.
+fn once_each(values: impl Iterator<Item = f64>) -> Vec<f64> {
+    let mut out: Vec<f64> = Vec::new();
+    for v in values {
+        if !out.contains(&v) {
+            out.push(v);
+        }
+    }
+    out
+}
+
+/// Each trial's duration, first row to last.
+fn durations(res: &Residuals) -> Vec<f64> {
+    res.trials.iter().map(|t| t.times[t.times.len() - 1] - t.times[0]).collect()
 }
 
 /// The median of `v` (not empty).
@@ -469,8 +511,27 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// The held-out totals (from the start, mid-trial) of the best candidate with each
-/// variant `(scale spread, condition interval)`, from each fold's fit (`fold_fits`),
+/// The held-out scores of a variant: the totals (from the start, mid-trial) and each
+/// held-out trial's, in the order of the folds.
+struct VariantScore {
+    total: (f64, f64),
+    trials: Vec<(f64, f64)>,
+}
+
+/// The standard error of a sum of `n` independent terms of which `x` are draws: `sqrt(n)`
+/// times their sample standard deviation (0 for fewer than 2).
+fn sum_standard_error(x: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    if x.len() < 2 {
+        return 0.0;
+    }
+    let mean = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0);
+    (n * var).sqrt()
+}
+
+/// The held-out scores of the best candidate itself (first) and with each variant
+/// `(scale spread, condition interval)`, from each fold's fit (`fold_fits`), the totals
 /// summed over the folds in order. The score from the start does not depend on the
 /// interval: it is computed once per spread.
 fn variant_scores(
@@ -480,46 +541,56 @@ fn variant_scores(
     variants: &[(f64, f64)],
     fold_fits: &[FoldPick<'_>],
     split: &(dyn Fn(usize) -> (Vec<usize>, Vec<usize>) + Sync),
-) -> Vec<(f64, f64)> {
+) -> Vec<VariantScore> {
     let m = res.m;
-    let per_fold = |f: usize| -> Vec<(f64, f64)> {
+    let all: Vec<(f64, f64)> = std::iter::once((0.0, 0.0)).chain(variants.iter().copied()).collect();
+    // Per fold: per variant, each held-out trial's (from the start, mid-trial).
+    let per_fold = |f: usize| -> Vec<Vec<(f64, f64)>> {
         let test = split(f).1;
         let pick = &fold_fits[f];
         let (priors, rems) = (std::slice::from_ref(pick.prior), std::slice::from_ref(pick.remainder));
-        let mut out = vec![(0.0, 0.0); variants.len()];
+        let mut out = vec![Vec::with_capacity(test.len()); all.len()];
         for &j in &test {
             let rows = trial_rows(&res.trials[j], knots, pick.factors, m);
             let mut integral: Option<(f64, f64)> = None;
-            for (o, &(spread, interval)) in out.iter_mut().zip(variants) {
+            for (o, &(spread, interval)) in out.iter_mut().zip(&all) {
                 let classes = ScaleClass::pair(spread);
                 let from_start = match integral {
                     Some((s, v)) if s == spread => v,
                     _ => integral_log_score(&res.trials[j], &rows, rems, priors, &classes, m, step)[0][0],
                 };
                 integral = Some((spread, from_start));
-                o.0 += from_start;
-                o.1 +=
-                    lookahead_log_score(&res.trials[j], &rows, pick.remainder, priors, &classes, interval, m, step)[0];
+                let ahead =
+                    lookahead_log_score(&res.trials[j], &rows, pick.remainder, priors, &classes, interval, m, step);
+                o.push((from_start, ahead[0]));
             }
         }
         out
     };
     let folds = fold_fits.len();
     #[cfg(feature = "rayon")]
-    let per: Vec<Vec<(f64, f64)>> = {
+    let per: Vec<Vec<Vec<(f64, f64)>>> = {
         use rayon::prelude::*;
         (0..folds).into_par_iter().map(per_fold).collect()
     };
     #[cfg(not(feature = "rayon"))]
-    let per: Vec<Vec<(f64, f64)>> = (0..folds).map(per_fold).collect();
-    let mut totals = vec![(0.0, 0.0); variants.len()];
-    for fold in per {
-        for (t, (a, b)) in totals.iter_mut().zip(fold) {
-            t.0 += a;
-            t.1 += b;
-        }
-    }
-    totals
+    let per: Vec<Vec<Vec<(f64, f64)>>> = (0..folds).map(per_fold).collect();
+    (0..all.len())
+        .map(|v| {
+            let (mut total, mut trials) = ((0.0, 0.0), Vec::new());
+            for fold in &per {
+                let (mut a, mut b) = (0.0, 0.0);
+                for &(x, y) in &fold[v] {
+                    a += x;
+                    b += y;
+                }
+                total.0 += a;
+                total.1 += b;
+                trials.extend_from_slice(&fold[v]);
+            }
+            VariantScore { total, trials }
+        })
+        .collect()
 }
 
 /// The chosen candidate fitted on every trial (`start`: every trial's principal start),
@@ -577,4 +648,25 @@ fn largest_first<T: Sync, R: Send>(tasks: &[T], size: impl Fn(&T) -> usize, run:
     let mut done: Vec<(usize, R)> = order.iter().par_bridge().map(|&i| (i, run(&tasks[i]))).collect();
     done.sort_by_key(|d| d.0);
     done.into_iter().map(|d| d.1).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each spread with each interval, the plain candidate left out; an interval no
+    /// longer than the step (it would take every row) and repeats dropped.
+    #[test]
+    fn the_variants_are_each_spread_with_each_distinct_interval() {
+        let p = ProcessParams {
+            scale_spreads: vec![0.4, 0.4],
+            condition_rows: vec![10, 10, 4, 1000],
+            ..Default::default()
+        };
+        // Duration 2 s, step 0.01 s: 0.2 s, 0.5 s; 2 / 1000 is below the step.
+        let got = variants(&p, 2.0, 0.01);
+        assert_eq!(got, [(0.0, 0.2), (0.0, 0.5), (0.4, 0.0), (0.4, 0.2), (0.4, 0.5)]);
+        let none = ProcessParams { scale_spreads: vec![], condition_rows: vec![], ..Default::default() };
+        assert!(variants(&none, 2.0, 0.01).is_empty());
+    }
 }
