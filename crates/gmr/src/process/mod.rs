@@ -50,6 +50,7 @@ mod score;
 mod select;
 mod simd;
 mod trials;
+mod variants;
 
 pub use prior::FactorPrior;
 pub use remainder::RemainderKind;
