@@ -40,14 +40,16 @@ pub struct ProcessParams {
     /// training fixture the merged prior also scores higher than the full one.
     pub prior_components: Option<usize>,
     /// Spreads `d` of the trial scale's two classes (scales `1 - d` and `1 + d`,
-    /// equally likely: [`ScaleClass::pair`]) tried on the best candidate without
-    /// classes, each in `(0, 1)`; one wins only by a higher held-out score. Empty: no
+    /// equally likely: [`ScaleClass::pair`]) tried on the best candidate, with and
+    /// without the condition intervals, each in `(0, 1)`; one wins only by a held-out
+    /// gain of more than one standard error ([`Candidate::cv_gain_se`]). Empty: no
     /// classes.
     pub scale_spreads: Vec<f64>,
     /// Condition intervals tried on the best candidate, with and without the scale
     /// classes, each given as the number of rows a trial keeps: the interval is the
     /// median trial's duration over it ([`LatentProcess::conditions_on`]). Each must be
-    /// at least 1; one wins only by a higher held-out score. Empty: every row.
+    /// at least 1; one wins only by a held-out gain of more than one standard error.
+    /// Empty: every row.
     pub condition_rows: Vec<usize>,
 }
 

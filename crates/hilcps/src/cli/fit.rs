@@ -37,10 +37,11 @@ The input process: with a `trial` column, the column named t (else the first of
 independent draws, trial-level factors with white, AR(1) or increments remainders;
 --process-factors, --process-priors and --process-remainders narrow them, and the
 best is tried with two trial scale classes, --process-scales, and with the online
-filter conditioned on fewer rows, --condition-rows) are scored
-over 5 folds of trials by the held-out log score of the inputs' integrals, of
-predictions from each trial's start and of predictions issued mid-trial; every
-score is reported in \"selection\", and the best is refitted on all trials. Without
+filter conditioned on fewer rows, --condition-rows, each kept only by a gain of more
+than one standard error) are scored over 5 folds of trials by the held-out log score
+of the inputs' integrals, of predictions from each trial's start and of predictions
+issued mid-trial; every score is reported in \"selection\", and the best is refitted
+on all trials. Without
 a `trial` column the model is the paper's independent one, with a warning.")]
 pub struct Args {
     /// CSV file with a header row.
