@@ -231,6 +231,40 @@ pub fn symmetric_eigen_into(a: &[f64], d: usize, work: &mut [f64], vectors: &mut
 /// `out = A S A^T` for `A` (m x d) and symmetric `S` (d x d); `tmp` holds m x d.
 /// The result is symmetrised exactly.
 pub fn congruence(a: &[f64], m: usize, d: usize, s: &[f64], tmp: &mut [f64], out: &mut [f64]) {
+    // The state sizes of the paper's multirotor and of small latent augmentations: the
+    // same sums in the same order, with the loop bounds known to the compiler.
+    match (m, d) {
+        (6, 6) => congruence_fixed::<6, 6>(a, s, tmp, out),
+        (8, 8) => congruence_fixed::<8, 8>(a, s, tmp, out),
+        _ => congruence_any(a, m, d, s, tmp, out),
+    }
+}
+
+/// [`congruence`] for fixed sizes.
+fn congruence_fixed<const M: usize, const D: usize>(a: &[f64], s: &[f64], tmp: &mut [f64], out: &mut [f64]) {
+    let (a, s, tmp, out) = (&a[..M * D], &s[..D * D], &mut tmp[..M * D], &mut out[..M * M]);
+    for i in 0..M {
+        for j in 0..D {
+            let mut acc = 0.0;
+            for k in 0..D {
+                acc += a[i * D + k] * s[k * D + j];
+            }
+            tmp[i * D + j] = acc;
+        }
+    }
+    for i in 0..M {
+        for j in 0..=i {
+            let mut acc = 0.0;
+            for k in 0..D {
+                acc += tmp[i * D + k] * a[j * D + k];
+            }
+            out[i * M + j] = acc;
+            out[j * M + i] = acc;
+        }
+    }
+}
+
+fn congruence_any(a: &[f64], m: usize, d: usize, s: &[f64], tmp: &mut [f64], out: &mut [f64]) {
     for i in 0..m {
         for j in 0..d {
             let mut acc = 0.0;
@@ -343,6 +377,26 @@ pub fn solve_block_tridiagonal(diag: &mut [f64], lower: &mut [f64], r: usize, g:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The fixed-size congruences add the same terms in the same order as the general
+    /// one: the same bits, checked against it on awkward values.
+    #[test]
+    fn fixed_size_congruences_are_the_general_one_bit_for_bit() {
+        for d in [6usize, 8] {
+            let a: Vec<f64> = (0..d * d).map(|k| ((k * 37 % 19) as f64 - 9.0) / 7.0 + 1e-3 * k as f64).collect();
+            let mut s = vec![0.0; d * d];
+            for r in 0..d {
+                for c in 0..d {
+                    s[r * d + c] = 1.0 / (1.0 + r as f64 + c as f64) + if r == c { 0.3 } else { 0.0 };
+                }
+            }
+            let (mut tmp, mut fixed, mut any) = (vec![0.0; d * d], vec![0.0; d * d], vec![0.0; d * d]);
+            congruence(&a, d, d, &s, &mut tmp, &mut fixed);
+            congruence_any(&a, d, d, &s, &mut tmp, &mut any);
+            assert!(fixed.iter().zip(&any).all(|(x, y)| x.to_bits() == y.to_bits()), "d = {d}");
+            assert!(fixed.iter().any(|&v| v != 0.0));
+        }
+    }
 
     #[test]
     fn cholesky_reconstructs() {

@@ -75,15 +75,14 @@ impl Independent {
         next.weights.clear();
         next.means.clear();
         next.covs.clear();
+        // Whole rows at a time (`extend` of a zip checks the capacity once).
         for i in 0..big_m {
+            let (bu, bsb) = (&self.bu[i * n..(i + 1) * n], &self.b_cov_b[i * n * n..(i + 1) * n * n]);
             for j in 0..l {
                 next.weights.push(self.cond.weights[i] * cur.weights[j]);
-                for r in 0..n {
-                    next.means.push(self.a_mean[j * n + r] + self.bu[i * n + r]);
-                }
-                for k in 0..n * n {
-                    next.covs.push(self.a_cov_a[j * n * n + k] + self.b_cov_b[i * n * n + k]);
-                }
+                let (am, asa) = (&self.a_mean[j * n..(j + 1) * n], &self.a_cov_a[j * n * n..(j + 1) * n * n]);
+                next.means.extend(am.iter().zip(bu).map(|(a, b)| a + b));
+                next.covs.extend(asa.iter().zip(bsb).map(|(a, b)| a + b));
             }
         }
         Ok(())
