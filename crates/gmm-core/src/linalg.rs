@@ -234,37 +234,17 @@ pub fn congruence(a: &[f64], m: usize, d: usize, s: &[f64], tmp: &mut [f64], out
     // The state sizes of the paper's multirotor and of small latent augmentations: the
     // same sums in the same order, with the loop bounds known to the compiler.
     match (m, d) {
-        (6, 6) => congruence_fixed::<6, 6>(a, s, tmp, out),
-        (8, 8) => congruence_fixed::<8, 8>(a, s, tmp, out),
-        _ => congruence_any(a, m, d, s, tmp, out),
+        (6, 6) => congruence_sized(a, 6, 6, s, tmp, out),
+        (8, 8) => congruence_sized(a, 8, 8, s, tmp, out),
+        _ => congruence_sized(a, m, d, s, tmp, out),
     }
 }
 
-/// [`congruence`] for fixed sizes.
-fn congruence_fixed<const M: usize, const D: usize>(a: &[f64], s: &[f64], tmp: &mut [f64], out: &mut [f64]) {
-    let (a, s, tmp, out) = (&a[..M * D], &s[..D * D], &mut tmp[..M * D], &mut out[..M * M]);
-    for i in 0..M {
-        for j in 0..D {
-            let mut acc = 0.0;
-            for k in 0..D {
-                acc += a[i * D + k] * s[k * D + j];
-            }
-            tmp[i * D + j] = acc;
-        }
-    }
-    for i in 0..M {
-        for j in 0..=i {
-            let mut acc = 0.0;
-            for k in 0..D {
-                acc += tmp[i * D + k] * a[j * D + k];
-            }
-            out[i * M + j] = acc;
-            out[j * M + i] = acc;
-        }
-    }
-}
-
-fn congruence_any(a: &[f64], m: usize, d: usize, s: &[f64], tmp: &mut [f64], out: &mut [f64]) {
+/// [`congruence`]'s loops, inlined into each size's call (so that constant sizes
+/// unroll), on slices cut to size first (so that the indexing needs no checks).
+#[inline(always)]
+fn congruence_sized(a: &[f64], m: usize, d: usize, s: &[f64], tmp: &mut [f64], out: &mut [f64]) {
+    let (a, s, tmp, out) = (&a[..m * d], &s[..d * d], &mut tmp[..m * d], &mut out[..m * m]);
     for i in 0..m {
         for j in 0..d {
             let mut acc = 0.0;
@@ -378,23 +358,26 @@ pub fn solve_block_tridiagonal(diag: &mut [f64], lower: &mut [f64], r: usize, g:
 mod tests {
     use super::*;
 
-    /// The fixed-size congruences add the same terms in the same order as the general
-    /// one: the same bits, checked against it on awkward values.
+    /// The congruence at the sizes it specialises (and one it does not) adds the same
+    /// terms in the same order as the plain triple loop: the same bits.
     #[test]
-    fn fixed_size_congruences_are_the_general_one_bit_for_bit() {
-        for d in [6usize, 8] {
+    fn congruences_are_the_plain_loops_bit_for_bit() {
+        for d in [5usize, 6, 8] {
             let a: Vec<f64> = (0..d * d).map(|k| ((k * 37 % 19) as f64 - 9.0) / 7.0 + 1e-3 * k as f64).collect();
-            let mut s = vec![0.0; d * d];
-            for r in 0..d {
-                for c in 0..d {
-                    s[r * d + c] = 1.0 / (1.0 + r as f64 + c as f64) + if r == c { 0.3 } else { 0.0 };
+            let s: Vec<f64> = (0..d * d)
+                .map(|e| 1.0 / (1.0 + (e / d) as f64 + (e % d) as f64) + if e / d == e % d { 0.3 } else { 0.0 })
+                .collect();
+            let (mut tmp, mut got) = (vec![0.0; d * d], vec![0.0; d * d]);
+            congruence(&a, d, d, &s, &mut tmp, &mut got);
+            let as_: Vec<f64> =
+                (0..d * d).map(|e| (0..d).fold(0.0, |acc, k| acc + a[(e / d) * d + k] * s[k * d + e % d])).collect();
+            for i in 0..d {
+                for j in 0..d {
+                    let (r, c) = (i.max(j), i.min(j));
+                    let want = (0..d).fold(0.0, |acc, k| acc + as_[r * d + k] * a[c * d + k]);
+                    assert_eq!(got[i * d + j].to_bits(), want.to_bits(), "d = {d}, ({i}, {j})");
                 }
             }
-            let (mut tmp, mut fixed, mut any) = (vec![0.0; d * d], vec![0.0; d * d], vec![0.0; d * d]);
-            congruence(&a, d, d, &s, &mut tmp, &mut fixed);
-            congruence_any(&a, d, d, &s, &mut tmp, &mut any);
-            assert!(fixed.iter().zip(&any).all(|(x, y)| x.to_bits() == y.to_bits()), "d = {d}");
-            assert!(fixed.iter().any(|&v| v != 0.0));
         }
     }
 
