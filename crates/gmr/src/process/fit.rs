@@ -76,10 +76,19 @@ impl Residuals {
 
     /// The median time between consecutive rows of a trial.
     pub fn median_step(&self) -> f64 {
-        let mut d: Vec<f64> = self.trials.iter().flat_map(|t| t.times.windows(2).map(|w| w[1] - w[0])).collect();
-        d.sort_by(f64::total_cmp);
-        d[d.len() / 2]
+        median(self.trials.iter().flat_map(|t| t.times.windows(2).map(|w| w[1] - w[0])).collect())
     }
+
+    /// The median trial's duration, first row to last.
+    pub fn median_duration(&self) -> f64 {
+        median(self.trials.iter().map(|t| t.times[t.times.len() - 1] - t.times[0]).collect())
+    }
+}
+
+/// The median of `v` (not empty; the upper one of an even count).
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 /// Knot times for the piecewise-linear loadings, evenly spaced over the data.

@@ -8,7 +8,7 @@ use super::prior::{FactorPrior, prior_components};
 use super::remainder::{Remainder, RemainderFit, RemainderKind};
 use super::score::{PriorComponent, independent_integral_score, integral_log_score, trial_rows};
 use super::trials::Trials;
-use super::variants::{FoldPick, Norms, durations, kept_best, median, variant_candidates, variant_scores, variants};
+use super::variants::{FoldPick, Norms, kept_best, variant_candidates, variant_scores, variants};
 use super::{InputProcess, LatentProcess, LatentProcessParts, ScaleClass};
 use crate::condition::Conditioner;
 use crate::error::GmrError;
@@ -383,7 +383,7 @@ impl ValidProcessParams {
         let chosen_spec = (chosen > 0).then(|| specs[chosen - 1]);
         let (mut classes, mut interval) = (vec![ScaleClass::ONE], 0.0);
         if let Some(spec) = chosen_spec
-            && let variants = variants(p, median(durations(&res)), step)
+            && let variants = variants(p, res.median_duration(), step)
             && !variants.is_empty()
         {
             // The trial scale's classes and the condition intervals on the best

@@ -41,17 +41,6 @@ fn once_each(values: impl Iterator<Item = f64>) -> Vec<f64> {
     out
 }
 
-/// Each trial's duration, first row to last.
-pub(super) fn durations(res: &Residuals) -> Vec<f64> {
-    res.trials.iter().map(|t| t.times[t.times.len() - 1] - t.times[0]).collect()
-}
-
-/// The median of `v` (not empty).
-pub(super) fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// The held-out scores of a variant: the totals (from the start, mid-trial) and each
 /// held-out trial's, in the order of the folds.
 pub(super) struct VariantScore {

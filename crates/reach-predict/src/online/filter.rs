@@ -251,9 +251,7 @@ impl LatentFilter {
     /// One step ahead without an observation: `h' = F h + q` (the posterior aside too).
     pub fn advance(&mut self) {
         let p = self.p;
-        let flats =
-            if self.pending { [Some(&mut self.post), Some(&mut self.aside)] } else { [Some(&mut self.post), None] };
-        for flat in flats.into_iter().flatten() {
+        for flat in [Some(&mut self.post), self.pending.then_some(&mut self.aside)].into_iter().flatten() {
             for j in 0..flat.weights.len() {
                 let mean = &mut flat.means[j * p..(j + 1) * p];
                 self.tmp[..p].copy_from_slice(mean);
