@@ -41,7 +41,7 @@ impl Start {
     pub fn label(&self) -> &'static str {
         match self {
             Start::Paper => "eq. 19-20 around the logged start",
-            Start::Known(_) => "start known to ~3 cm",
+            Start::Known(_) => "start estimated to ~3 cm",
         }
     }
 
@@ -169,7 +169,9 @@ pub fn verdict(f: &Mixture, truth: &[f64; 2], draws: usize, seed: u64) -> Result
 }
 
 /// Predicts every trial from its logged start (`start`) with `human` on `scenario`,
-/// and judges the prediction at each of `times` (s after the start).
+/// and judges the prediction at each of `times` (s after the start). With
+/// [`Start::Known`] the prediction starts from an honest estimate of the logged state
+/// ([`Start::draw_estimate`], seeded by `seed` and the trial's index).
 pub fn evaluate(
     human: &HumanModel,
     scenario: &Scenario,
@@ -183,9 +185,16 @@ pub fn evaluate(
     let dims = scenario.position_dims;
     let mut verdicts = vec![Vec::with_capacity(trials.len()); times.len()];
     for (j, trial) in trials.iter().enumerate() {
+        // The start estimate is honest, as in `evaluate_online`: a predictor told its
+        // start to a few centimetres is centred on an estimate that is off by as much.
+        // Centred on the logged state itself, the prediction would carry the start's
+        // spread while the truth never does (0.65 / 0.95 at 50 / 90 % at 1.5 s on 600
+        // fresh pilot trials, against 0.56 / 0.94 with an exact start).
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed ^ ((j as u64) << 32));
+        let estimate = start.draw_estimate(&trial.states[0], &mut rng);
         let mut scn = scenario.clone();
-        scn.initial = start.mixture(&trial.states[0])?;
-        scn.start_state = Some(trial.states[0].clone());
+        scn.initial = start.mixture(&estimate)?;
+        scn.start_state = Some(estimate);
         scn.horizon = scn.horizon.max(times.iter().copied().fold(0.0, f64::max));
         let pred = reach_predict::scenario::predictor(&scn, human)?.predict()?;
         for (ti, &k) in steps.iter().enumerate() {
@@ -248,9 +257,8 @@ pub struct LookAheadPlan<'a> {
 /// each issue time the predictions ahead are judged against the trial's true position
 /// then. With [`Start::Known`] the estimate is honest: its mean is the logged state
 /// plus an error drawn from its own covariance (seeded), as a sensor's would be, so
-/// that the estimate's spread is neither missing nor free. (The batch evaluation's
-/// start is the logged state itself: there the horizon is long enough that it makes no
-/// difference, mid-trial half a second ahead it does.)
+/// that the estimate's spread is neither missing nor free ([`evaluate`] starts the same
+/// way).
 pub fn evaluate_online(
     human: &HumanModel,
     scenario: &Scenario,
@@ -327,5 +335,26 @@ mod tests {
         let area = -2.0 * std::f64::consts::PI * 0.1f64.ln();
         assert!((v.hdr90_area / area - 1.0).abs() < 0.02, "{} vs {area}", v.hdr90_area);
         assert!((v.log_score - (-1.0 - (2.0 * std::f64::consts::PI).ln())).abs() < 1e-12);
+    }
+
+    /// At the start the prediction is the start estimate's own Gaussian. Centred on the
+    /// logged state, every truth would sit at its mode (level 0); an honest estimate puts
+    /// the truth's level uniform on [0, 1] (for a 2-D Gaussian, `1 - exp(-r^2 / 2)` with
+    /// `r^2` chi-squared), and the same seed gives the same verdicts.
+    #[test]
+    fn the_known_start_is_an_honest_estimate() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/model_m3.json");
+        let model = crate::files::read_model(std::path::Path::new(path)).unwrap();
+        let human = model.human(2).unwrap();
+        let held = trials_of(&hilcps_dynamics::parse_log(crate::demo::HELDOUT_CSV).unwrap());
+        let start = Start::Known(vec![0.3, 0.3, 0.005, 0.3, 0.3, 0.005]);
+        let c = evaluate(&human, &Scenario::paper_default(), &held, &start, &[0.0], 4000, 7).unwrap();
+        let levels: Vec<f64> = c.verdicts[0].iter().map(|v| v.level).collect();
+        let mean = levels.iter().sum::<f64>() / levels.len() as f64;
+        // 60 uniform levels: mean 0.5 with standard error 0.037.
+        assert!((mean - 0.5).abs() < 0.15, "mean level {mean} of {levels:?}");
+        assert!(levels.iter().filter(|&&l| l > 0.5).count() >= 15, "{levels:?}");
+        let again = evaluate(&human, &Scenario::paper_default(), &held, &start, &[0.0], 4000, 7).unwrap();
+        assert_eq!(c, again);
     }
 }

@@ -341,7 +341,8 @@ fn markdown(cfg: &DemoConfig, s: &DemoSummary) -> String {
     }
     let _ = writeln!(
         m,
-        "\n## Held-out trials\n\nThe 60 held-out trials predicted from their logged start (known to ~3 cm): the \
+        "\n## Held-out trials\n\nThe 60 held-out trials predicted from their logged start known to ~3 cm (from an \
+         estimate off by a draw of that error, as a sensor's would be): the \
          fraction whose true position lies inside each HDR, over 1.5, 3 and 4 s together (calibrated: the level \
          itself), the mean log density at the true position (higher is better) and the mean 90 % HDR area \
          (smaller is sharper), {} draws a prediction.\n",

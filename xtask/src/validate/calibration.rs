@@ -63,13 +63,16 @@ pub fn run(
             runs.push(Run { model: name.into(), start: start.short().into(), calibration: c });
         }
     }
+    let fresh = fresh_report(&base, if trials < 60 { 100 } else { FRESH_TRIALS }, &independent, &latent)?;
     let look_ahead = look_ahead(&base, &held, &independent, &latent)?;
     let (safety, replays) = super::safety::run(&base, &held[..safety_trials.min(held.len())], &independent, &latent)?;
     let report = json!({
         "look_ahead": look_ahead,
+        "fresh": fresh,
         "safety": safety,
         "description": format!(
-            "{} held-out trials (fixtures/pilot_heldout.csv) predicted from each trial's logged start with the \
+            "{} held-out trials (fixtures/pilot_heldout.csv) predicted from each trial's logged start (with the \
+             start known to ~3 cm, from an estimate off by a draw of that error, seeded per trial) with the \
              paper's independent input process (fixtures/model_m3.json) and with the process `hilcps fit` chose \
              from the training trials (fixtures/model_m3_latent.json): the fraction of true positions inside each \
              HDR (calibrated: the level), the mean log density at the true position and the mean 90 % HDR area, \
@@ -81,22 +84,67 @@ pub fn run(
     Ok((report, runs, replays))
 }
 
-/// `cargo xtask calibrate [MODEL]`: the calibration of one model file (default
-/// `fixtures/model_m3_latent.json`) on all held-out trials from a start known to about
-/// 3 cm, and its look-ahead calibration: for trying a model without the whole suite.
+/// New trials of the fixtures' pilot for the fresh-trial calibration (`validate`).
+const FRESH_TRIALS: usize = 600;
+/// Their seed: neither fixture's.
+const FRESH_SEED: u64 = 2207_03320;
+
+/// Both models' known-start calibration on `n` new pilot trials: pooled coverage with
+/// its standard error over trials, and the mean log score. Sixty held-out trials pin a
+/// pooled coverage only to about 4 points; this says whether a miss there is the
+/// model's or the sample's.
+fn fresh_report(base: &Scenario, n: usize, independent: &HumanModel, latent: &HumanModel) -> Result<Value, String> {
+    let held = fresh_trials(base, n, FRESH_SEED)?;
+    let mut rows = Vec::new();
+    for (name, human) in [("independent", independent), ("latent", latent)] {
+        let c = evaluate(human, base, &held, &Start::tight(), &TIMES, DRAWS, 1).map_err(|e| format!("{e:#}"))?;
+        rows.push(json!({
+            "model": name, "levels": LEVELS,
+            "coverage": LEVELS.iter().map(|&a| c.coverage(None, a)).collect::<Vec<_>>(),
+            "standard_error": LEVELS.iter().map(|&a| pooled_standard_error(&c, a)).collect::<Vec<_>>(),
+            "per_time": (0..c.times.len()).map(|ti| LEVELS.iter().map(|&a| c.coverage(Some(ti), a)).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            "log_score": c.mean(None, |v| v.log_score),
+        }));
+    }
+    Ok(json!({
+        "description": format!(
+            "{n} new trials of the same synthetic pilot (seed {FRESH_SEED}, neither fixture's), predicted from a start \
+             estimated to about 3 cm as above, all report times pooled; the standard error is over trials (each \
+             trial's report times are one correlated unit). The models are the fixtures' own, fitted on \
+             fixtures/pilot_train.csv."
+        ),
+        "trials": n, "seed": FRESH_SEED, "times": TIMES, "rows": rows,
+    }))
+}
+
+/// `cargo xtask calibrate [MODEL] [--fresh N] [--seed S]`: the calibration of one model
+/// file (default `fixtures/model_m3_latent.json`) from a start known to about 3 cm, and
+/// its look-ahead calibration: for trying a model without the whole suite. It runs on
+/// the held-out fixture, or with `--fresh N` on `N` new trials of the same synthetic
+/// pilot (seed `S`, default [`FRESH_SEED`], neither fixture's): a fixture of 60 trials pins
+/// a coverage only to about 4 points, so this says whether a miss is the model's or the
+/// sample's. Each pooled coverage comes with its standard error over trials.
 pub fn calibrate(args: &[String]) -> Result<(), String> {
     let root = crate::workspace_root();
-    let path = args.first().map_or_else(|| root.join("fixtures/model_m3_latent.json"), std::path::PathBuf::from);
+    let options = CalibrateArgs::parse(args)?;
+    let path = options.model.unwrap_or_else(|| root.join("fixtures/model_m3_latent.json"));
     let model = hilcps::files::read_model(&path).map_err(|e| format!("{e:#}"))?;
     let human = model.human(2).map_err(|e| format!("{}: {e:#}", path.display()))?;
-    let heldout = root.join("fixtures/pilot_heldout.csv");
-    let text = std::fs::read_to_string(&heldout).map_err(|e| format!("{}: {e}", heldout.display()))?;
-    let rows = hilcps_dynamics::parse_log(&text).map_err(|e| format!("{}: {e}", heldout.display()))?;
-    let held = trials_of(&rows);
     let base = Scenario::paper_default();
+    let (held, source) = match options.fresh {
+        Some(n) => (fresh_trials(&base, n, options.seed)?, format!("{n} fresh pilot trials (seed {})", options.seed)),
+        None => {
+            let heldout = root.join("fixtures/pilot_heldout.csv");
+            let text = std::fs::read_to_string(&heldout).map_err(|e| format!("{}: {e}", heldout.display()))?;
+            let rows = hilcps_dynamics::parse_log(&text).map_err(|e| format!("{}: {e}", heldout.display()))?;
+            let held = trials_of(&rows);
+            let source = format!("{} held-out trials", held.len());
+            (held, source)
+        }
+    };
     let cells = |f: &dyn Fn(f64) -> f64| LEVELS.iter().map(|&a| format!("{:.3}", f(a))).collect::<Vec<_>>().join(" / ");
     let c = evaluate(&human, &base, &held, &Start::tight(), &TIMES, DRAWS, 1).map_err(|e| format!("{e:#}"))?;
-    println!("{}: {} held-out trials, known start; coverage at {:?}", path.display(), held.len(), LEVELS);
+    println!("{}: {source}, known start; coverage at {:?}", path.display(), LEVELS);
     for (ti, t) in c.times.iter().enumerate() {
         println!(
             "  t = {t} s: {}  log score {:.3}",
@@ -105,6 +153,10 @@ pub fn calibrate(args: &[String]) -> Result<(), String> {
         );
     }
     println!("  pooled:   {}  log score {:.3}", cells(&|a| c.coverage(None, a)), c.mean(None, |v| v.log_score));
+    println!("  its standard error: {}", cells(&|a| pooled_standard_error(&c, a)));
+    if options.fresh.is_some() {
+        return Ok(());
+    }
     let plan = LookAheadPlan { issue_times: &ISSUE_TIMES, aheads: &AHEADS, draws: DRAWS, seed: 2 };
     let o = evaluate_online(&human, &base, &held, &Start::tight(), &plan).map_err(|e| format!("{e:#}"))?;
     for (a, ahead) in o.aheads.iter().enumerate() {
@@ -116,6 +168,71 @@ pub fn calibrate(args: &[String]) -> Result<(), String> {
         o.mean(None, None, |v| v.log_score)
     );
     Ok(())
+}
+
+/// `cargo xtask calibrate`'s arguments.
+struct CalibrateArgs {
+    model: Option<std::path::PathBuf>,
+    fresh: Option<usize>,
+    seed: u64,
+}
+
+impl CalibrateArgs {
+    fn parse(args: &[String]) -> Result<Self, String> {
+        let usage = "usage: cargo xtask calibrate [MODEL] [--fresh N] [--seed S]";
+        let mut out = CalibrateArgs { model: None, fresh: None, seed: FRESH_SEED };
+        let mut it = args.iter();
+        while let Some(a) = it.next() {
+            let mut value = |name: &str| it.next().ok_or_else(|| format!("{name} needs a value; {usage}")).cloned();
+            match a.as_str() {
+                "--fresh" => {
+                    let v = value("--fresh")?;
+                    let n = v.parse::<usize>().map_err(|_| format!("--fresh {v}: not a trial count; {usage}"))?;
+                    if n < 2 {
+                        return Err(format!("--fresh {n}: at least 2 trials; {usage}"));
+                    }
+                    out.fresh = Some(n);
+                }
+                "--seed" => {
+                    let v = value("--seed")?;
+                    out.seed = v.parse().map_err(|_| format!("--seed {v}: not a whole number; {usage}"))?;
+                }
+                _ if a.starts_with("--") => return Err(format!("unknown option {a}; {usage}")),
+                _ if out.model.is_none() => out.model = Some(a.into()),
+                _ => return Err(format!("one model file only; {usage}")),
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// `n` new trials of the fixtures' pilot (the same configuration and kept trials as
+/// [`hilcps_dynamics::Fixture::generate`], another seed), through the log format so that
+/// they are read exactly as the fixture is.
+fn fresh_trials(scenario: &Scenario, n: usize, seed: u64) -> Result<Vec<hilcps::calibration::HeldOutTrial>, String> {
+    use rand::SeedableRng;
+    let pilot =
+        hilcps_dynamics::Pilot::new(hilcps_dynamics::PilotConfig::default(), scenario).map_err(|e| e.to_string())?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (trials, _) = pilot.successful_trials(&mut rng, n, hilcps_dynamics::LOG_STEPS, scenario.obstacle.as_ref());
+    let text = hilcps_dynamics::write_log(&trials, 0, scenario.dt);
+    let rows = hilcps_dynamics::parse_log(&text).map_err(|e| e.to_string())?;
+    Ok(trials_of(&rows))
+}
+
+/// The standard error of the pooled coverage at level `a`, over trials: each trial's
+/// report times are one correlated unit, so the spread is taken of the per-trial means.
+fn pooled_standard_error(c: &Calibration, a: f64) -> f64 {
+    let trials = c.verdicts.first().map_or(0, Vec::len);
+    if trials < 2 {
+        return f64::NAN;
+    }
+    let per_trial: Vec<f64> = (0..trials)
+        .map(|j| c.verdicts.iter().filter(|row| row[j].level <= a).count() as f64 / c.verdicts.len() as f64)
+        .collect();
+    let mean = per_trial.iter().sum::<f64>() / trials as f64;
+    let var = per_trial.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (trials - 1) as f64;
+    (var / trials as f64).sqrt()
 }
 
 /// The observed coverage at `points` nominal levels, pooled over the report times.

@@ -417,6 +417,27 @@ fn markdown(report: &Value, checks: &[Check]) -> String {
         s,
         "\n![Observed against nominal HDR coverage of the held-out trials, all report times together](calibration_reliability.png)"
     );
+    let fr = &cal["fresh"];
+    let _ = writeln!(s, "\n### The same pilot, new trials\n");
+    let _ = writeln!(s, "{}\n", fr["description"].as_str().unwrap_or(""));
+    let _ = writeln!(s, "| process | 50 % | 90 % | 95 % | 99 % | log score |\n|---|---|---|---|---|---|");
+    for row in fr["rows"].as_array().into_iter().flatten() {
+        let cov = row["coverage"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .zip(row["standard_error"].as_array().into_iter().flatten());
+        let cells: Vec<String> = cov
+            .map(|(c, e)| format!("{:.3} +/- {:.3}", c.as_f64().unwrap_or(f64::NAN), e.as_f64().unwrap_or(f64::NAN)))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.3} |",
+            row["model"].as_str().unwrap_or(""),
+            cells.join(" | "),
+            row["log_score"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
     let sf = &cal["safety"];
     let _ = writeln!(s, "\n## Alarms: the online predictor as a safety layer\n");
     let _ = writeln!(s, "{}\n", sf["description"].as_str().unwrap_or(""));
