@@ -74,7 +74,7 @@ pub use ise::{ise, normalised_ise, overlap};
 pub use merge::{merge_pair, merge_set};
 pub use mixture::{Mixture, WEIGHT_SUM_TOL};
 pub use reduce::{
-    BRUTE_FORCE_MAX, COST_REGULARISATION, GMRC_MAX_ITERATIONS, GmPhdOptions, Merge, Method, RANGE_RTOL, ReduceOptions,
-    Reducer, Reduction, gm_phd_reduce, reduce, reduce_by, reduce_flat_by, runnalls_cost,
+    BRUTE_FORCE_MAX, COST_REGULARISATION, GMRC_MAX_ITERATIONS, GmPhdOptions, Merge, Method, RANGE_RTOL, RUNNALLS_TIE,
+    ReduceOptions, Reducer, Reduction, gm_phd_reduce, reduce, reduce_by, reduce_flat_by, runnalls_cost,
 };
 pub use region::boxes::{BoxProbability, BoxRegion};

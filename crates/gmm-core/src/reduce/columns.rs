@@ -4,9 +4,10 @@ use super::lanes::{LANES, MAX_FIXED, MAX_PACKED};
 use super::table::NONE;
 
 /// The active cost-space components by *position*, in blocks of [`LANES`] positions:
-/// within a block, entry `e` (the `r` mean coordinates, then the packed covariance) of
-/// its `LANES` components is contiguous, so one block is one lane group of the kernel
-/// and each entry one vector load, where a pair list would gather it value by value.
+/// within a block, entry `e` (the `r` mean coordinates, then the packed weighted
+/// covariance) of its `LANES` components is contiguous, so one block is one lane group
+/// of the kernel and each entry one vector load, where a pair list would gather it
+/// value by value.
 /// Positions `0..len` hold the active components; the last one moves into the place of
 /// a component merged away, so a row of costs covers exactly the active components.
 #[derive(Debug, Clone, Default)]
@@ -14,16 +15,13 @@ pub(super) struct Columns {
     data: Vec<f64>,
     /// Weights by position; zero in the padding, so padded lanes stay finite.
     pub(super) weights: Vec<f64>,
-    /// Cached `ln det(S + delta I)` by position.
-    pub(super) log_dets: Vec<f64>,
+    /// Own terms `w ln det(S + delta I)` by position.
+    pub(super) own: Vec<f64>,
     /// Positions allocated (a whole number of blocks).
     pub(super) stride: usize,
     pub(super) entries: usize,
     pub(super) len: usize,
     pub(super) label: Vec<usize>,
-    /// The labels as floats (exact below `2^53`; the padding's `NONE` is above every
-    /// label), so the kernel compares them in its lanes.
-    pub(super) label_f64: Vec<f64>,
     pub(super) pos: Vec<usize>,
 }
 
@@ -40,20 +38,19 @@ impl Columns {
         let room = entries.max(MAX_FIXED + MAX_PACKED) * self.stride;
         self.data.reserve(room.saturating_sub(self.data.len()));
         self.data.resize(entries * self.stride, 0.0);
-        for v in [&mut self.weights, &mut self.log_dets] {
+        for v in [&mut self.weights, &mut self.own] {
             v.resize(self.stride, 0.0);
             v[n..].fill(0.0);
         }
         self.label.clear();
         self.label.extend(0..n);
         self.label.resize(self.stride, NONE);
-        self.label_f64.clear();
-        self.label_f64.extend(self.label.iter().map(|&k| k as f64));
         self.pos.clear();
         self.pos.extend(0..n);
     }
 
-    /// Writes label `k`'s weight and entries (mean, then packed covariance) in its place.
+    /// Writes label `k`'s weight and entries (mean, then packed weighted covariance) in
+    /// its place.
     pub(super) fn put(&mut self, k: usize, weight: f64, mean: &[f64], cov: &[f64]) {
         let p = self.pos[k];
         self.weights[p] = weight;
@@ -88,15 +85,13 @@ impl Columns {
                 self.data[to + e * LANES] = self.data[from + e * LANES];
             }
             self.weights[p] = self.weights[last];
-            self.log_dets[p] = self.log_dets[last];
+            self.own[p] = self.own[last];
             let moved = self.label[last];
             self.label[p] = moved;
-            self.label_f64[p] = self.label_f64[last];
             self.pos[moved] = p;
         }
         self.weights[last] = 0.0;
         self.label[last] = NONE;
-        self.label_f64[last] = NONE as f64;
         self.len = last;
     }
 }

@@ -23,15 +23,15 @@ pub(super) enum Row {
 }
 
 /// What a row reads: the cost-space components by label (means `n x ms`, packed
-/// covariances `n x cs`, padded to the `(ms, cs)` strides) and by position (the
-/// columns), their cached `ln det`s by label, and the regularisation.
+/// *weighted* covariances `W = w (S + delta I)`, `n x cs`, padded to the `(ms, cs)`
+/// strides) and by position (the columns), and their own terms `w ln det(S + delta I)`
+/// by label.
 pub(super) struct RowSource<'a> {
     pub(super) r: usize,
-    pub(super) delta: f64,
     pub(super) strides: (usize, usize),
     pub(super) cmeans: &'a [f64],
     pub(super) ccovs: &'a [f64],
-    pub(super) log_dets: &'a [f64],
+    pub(super) own: &'a [f64],
     pub(super) columns: &'a Columns,
 }
 
@@ -43,16 +43,26 @@ pub(super) fn strides(r: usize) -> (usize, usize) {
 }
 
 /// One row over the active positions `p >= from` (`from` a multiple of [`LANES`]),
-/// into `out[p]`: the cost of merging label `c` with the component at `p`
-/// ([`Row::Costs`]), or each position's own `ln det(S + delta I)` ([`Row::OwnLogDets`]:
-/// weights 0 for `c` and 1 for the other give the other's covariance exactly); the
-/// merged `ln det` behind each cost into `out_log_dets[p]`. `scratch` holds `r x r`.
+/// into `out[p]`: the cost `B` of merging label `c` with the component at `p`
+/// ([`Row::Costs`]), with the merged `ln det(S + delta I)` behind it in
+/// `out_log_dets[p]`; or each position's own term `w ln det(S + delta I)`
+/// ([`Row::OwnLogDets`], `c` unused; zero for a zero weight). `scratch` holds `r x r`.
+///
+/// # Arithmetic
+/// With the components' weighted covariances `W = w (S + delta I)`, the merge of `c`
+/// and `k` (weights summing to `w`) is `w (S_ck + delta I) = W_c + W_k + g d d^T`,
+/// `d = m_c - m_k`, `g = w_c w_k (1 / w)`: one addition and one fused multiply-add an
+/// entry (the textbook `a S_c + b S_k + a b d d^T` takes five operations), and the
+/// same bits for `(c, k)` as for `(k, c)` (a sum of the same two terms, and `g d`
+/// only changes sign). Its `L D L^T` factorisation uses fused multiply-adds too; the
+/// pivots divided by `w` are those of `S_ck + delta I`, and `ln det` is one `ln` of
+/// their product. Then `B = (w ln det - (E_c + E_k)) / 2` with the own terms `E`.
 ///
 /// Rows run [`LANES`] positions at a time on the best instruction set of the CPU (see
-/// [`dispatch`]), in plain IEEE operations (no fused multiply-add: the bits are those
-/// of the scalar arithmetic, on every path); the one-pair path of the test-only
-/// reference reducer (`reduce/reference.rs`) is a lane of the same kernel, so a row
-/// and a pair agree to the bit.
+/// [`dispatch`]), whose operations are IEEE's on every path (a fused multiply-add is
+/// rounded once everywhere); the one-pair path of the test-only reference reducer
+/// (`reduce/reference.rs`) is a lane of the same kernel, so a row and a pair agree to
+/// the bit.
 pub(super) fn cost_row(
     src: &RowSource<'_>,
     c: usize,
@@ -63,30 +73,35 @@ pub(super) fn cost_row(
     scratch: &mut [f64],
 ) {
     debug_assert!(from.is_multiple_of(LANES));
-    if (1..=MAX_FIXED).contains(&src.r) {
-        dispatch(RowOp { src, c, from, mode, out, out_log_dets });
-        return;
-    }
+    dispatch(RowOp { src, c, from, mode, out, out_log_dets, scratch });
+}
+
+/// [`cost_row`] in a cost space above [`MAX_FIXED`] dimensions: one pair at a time.
+#[inline(always)]
+fn row_dyn(
+    src: &RowSource<'_>,
+    c: usize,
+    from: usize,
+    mode: Row,
+    out: &mut [f64],
+    out_log_dets: &mut [f64],
+    scratch: &mut [f64],
+) {
     let (r, (ms, cs)) = (src.r, src.strides);
     let cols = src.columns;
-    let wc = cols.weights[cols.pos[c]];
     for p in from..cols.len {
         let k = cols.label[p];
         let wk = cols.weights[p];
-        let (a, b) = match mode {
-            Row::OwnLogDets => (0.0, 1.0),
-            Row::Costs => (wc / (wc + wk), wk / (wc + wk)),
-        };
-        let (mc, mk) = (&src.cmeans[c * ms..(c + 1) * ms], &src.cmeans[k * ms..(k + 1) * ms]);
-        let (sc, sk) = (&src.ccovs[c * cs..(c + 1) * cs], &src.ccovs[k * cs..(k + 1) * cs]);
-        let pair = PackedPair { r, a, b, mi: mc, mj: mk, si: sc, sj: sk };
-        let ld = merged_log_det_dyn(pair, src.delta, scratch);
+        let (mk, sk) = (&src.cmeans[k * ms..k * ms + r], &src.ccovs[k * cs..(k + 1) * cs]);
+        if mode == Row::OwnLogDets {
+            out[p] = own_term(wk, merged_log_det_dyn(WeightedPair::own(r, wk, mk, sk), scratch));
+            continue;
+        }
+        let wc = cols.weights[cols.pos[c]];
+        let (mc, sc) = (&src.cmeans[c * ms..c * ms + r], &src.ccovs[c * cs..(c + 1) * cs]);
+        let ld = merged_log_det_dyn(WeightedPair { r, wi: wc, wj: wk, mi: mc, mj: mk, si: sc, sj: sk }, scratch);
         out_log_dets[p] = ld;
-        out[p] = match mode {
-            Row::OwnLogDets => ld,
-            Row::Costs if c < k => cost_of(wc, wk, ld, src.log_dets[c], src.log_dets[k]),
-            Row::Costs => cost_of(wk, wc, ld, src.log_dets[k], src.log_dets[c]),
-        };
+        out[p] = cost_of(wc + wk, ld, src.own[c], src.own[k]);
     }
 }
 
@@ -101,60 +116,63 @@ fn row_lanes<S: Isa, const R: usize, const P: usize>(
     out: &mut [f64],
     out_log_dets: &mut [f64],
 ) {
-    let (ms, cs) = src.strides;
-    let mc = fixed(&src.cmeans[c * ms..(c + 1) * ms]);
-    let sc = fixed(&src.ccovs[c * cs..(c + 1) * cs]);
     let cols = src.columns;
     debug_assert!(cols.entries == R + P);
     let splat = |v: f64| Lanes::splat(simd, v);
     if mode == Row::OwnLogDets {
         for p in (from..cols.len).step_by(LANES) {
             let block = &cols.block(p / LANES)[..(R + P) * LANES];
-            let load = |e: usize| Lanes::load(simd, &block[e * LANES..]);
-            merged_log_det_lanes::<S, R, P>((splat(0.0), splat(1.0)), mc, sc, load, src.delta).store(&mut out[p..]);
+            let wk = Lanes::load(simd, &cols.weights[p..]);
+            let m: [Lanes<S>; P] = std::array::from_fn(|e| Lanes::load(simd, &block[(R + e) * LANES..]));
+            let ld = log_det_lanes::<S, R, P>(m, splat(1.0) / wk);
+            wk.eq(splat(0.0)).select(splat(0.0), wk * ld).store(&mut out[p..]);
         }
         return;
     }
+    let (ms, cs) = src.strides;
+    let mc = fixed(&src.cmeans[c * ms..(c + 1) * ms]);
+    let sc = fixed(&src.ccovs[c * cs..(c + 1) * cs]);
     let wc = splat(cols.weights[cols.pos[c]]);
-    let wc_ldc = wc * splat(cols.log_dets[cols.pos[c]]);
-    let label_c = splat(c as f64);
-    // The proportions `wc / w` and `wk / w` first, parked in the outputs (each group
-    // reads its own before writing them): two divisions a lane, which would otherwise
-    // stand at the head of each group's chain of dependent operations.
+    let own_c = splat(src.own[c]);
+    // The weight terms first, parked in the outputs (each group reads its own before
+    // writing them): see `weight_terms`.
     for p in (from..cols.len).step_by(LANES) {
-        let w = wc + Lanes::load(simd, &cols.weights[p..]);
-        (wc / w).store(&mut out[p..]);
-        (Lanes::load(simd, &cols.weights[p..]) / w).store(&mut out_log_dets[p..]);
+        let (inv_w, g) = weight_terms(wc, Lanes::load(simd, &cols.weights[p..]));
+        inv_w.store(&mut out[p..]);
+        g.store(&mut out_log_dets[p..]);
     }
     for p in (from..cols.len).step_by(LANES) {
         let block = &cols.block(p / LANES)[..(R + P) * LANES];
         let load = |e: usize| Lanes::load(simd, &block[e * LANES..]);
         let wk = Lanes::load(simd, &cols.weights[p..]);
         let w = wc + wk;
-        let ab = (Lanes::load(simd, &out[p..]), Lanes::load(simd, &out_log_dets[p..]));
-        let ld = merged_log_det_lanes::<S, R, P>(ab, mc, sc, load, src.delta);
+        let terms = (Lanes::load(simd, &out[p..]), Lanes::load(simd, &out_log_dets[p..]));
+        let ld = merged_log_det_lanes::<S, R, P>(terms, mc, sc, load);
         ld.store(&mut out_log_dets[p..]);
-        // `B` in the order of the labels, as [`cost_of`] takes it: the first term is
-        // the smaller label's.
-        let wk_ldk = wk * Lanes::load(simd, &cols.log_dets[p..]);
-        let earlier = Lanes::load(simd, &cols.label_f64[p..]).lt(label_c);
-        let first = earlier.select(wk_ldk, wc_ldc);
-        let second = earlier.select(wc_ldc, wk_ldk);
-        let cost = splat(0.5) * ((w * ld - first) - second);
+        let cost = splat(0.5) * (w * ld - (own_c + Lanes::load(simd, &cols.own[p..])));
         cost.is_number().select(cost, splat(f64::INFINITY)).store(&mut out[p..]);
     }
 }
 
-/// Runnalls' `B(i, j)` from the merged `ln det` and the two own ones, in label order
-/// (`i < j`): the one expression every path evaluates, so all give the same bits. A
-/// `NaN` (from a degenerate pair) becomes `+inf`: such a pair is merged last.
+/// Runnalls' `B` of a merge of total weight `w` from the merged `ln det` and the two
+/// own terms: the expression of the lane kernel (symmetric in the two), for the paths
+/// outside it. A `NaN` (from a degenerate pair) becomes `+inf`: such a pair is merged
+/// last.
 #[inline(always)]
-pub(super) fn cost_of(wi: f64, wj: f64, lij: f64, ldi: f64, ldj: f64) -> f64 {
-    let c = 0.5 * ((wi + wj) * lij - wi * ldi - wj * ldj);
+pub(super) fn cost_of(w: f64, lij: f64, own_i: f64, own_j: f64) -> f64 {
+    let c = 0.5 * (w * lij - (own_i + own_j));
     if c.is_nan() { f64::INFINITY } else { c }
 }
 
-/// One row as a [`LaneOp`].
+/// A component's own term `w ln det(S + delta I)` from its `ln det`: zero for a zero
+/// weight (whose weighted covariance is zero and has no `ln det`).
+#[inline(always)]
+pub(super) fn own_term(w: f64, log_det: f64) -> f64 {
+    if w == 0.0 { 0.0 } else { w * log_det }
+}
+
+/// One row as a [`LaneOp`] (above [`MAX_FIXED`] dimensions too, so that the fused
+/// multiply-adds of [`merged_log_det_dyn`] are instructions, not calls to libm).
 struct RowOp<'a, 'b> {
     src: &'a RowSource<'b>,
     c: usize,
@@ -162,6 +180,7 @@ struct RowOp<'a, 'b> {
     mode: Row,
     out: &'a mut [f64],
     out_log_dets: &'a mut [f64],
+    scratch: &'a mut [f64],
 }
 
 impl LaneOp for RowOp<'_, '_> {
@@ -169,7 +188,7 @@ impl LaneOp for RowOp<'_, '_> {
 
     #[inline(always)]
     fn run<S: Isa>(self, simd: S) {
-        let RowOp { src, c, from, mode, out, out_log_dets } = self;
+        let RowOp { src, c, from, mode, out, out_log_dets, scratch } = self;
         macro_rules! run {
             ($r:literal, $p:literal) => {
                 row_lanes::<S, $r, $p>(simd, src, c, from, mode, out, out_log_dets)
@@ -183,8 +202,29 @@ impl LaneOp for RowOp<'_, '_> {
             5 => run!(5, 15),
             6 => run!(6, 21),
             7 => run!(7, 28),
-            _ => run!(8, 36),
+            8 => run!(8, 36),
+            _ => row_dyn(src, c, from, mode, out, out_log_dets, scratch),
         }
+    }
+}
+
+/// [`merged_packed`] under the dispatch, where its fused multiply-adds are
+/// instructions (outside, calls to libm's `fma`; the same bits either way).
+pub(super) fn merge_weighted(pair: WeightedPair<'_>, out: &mut [f64]) {
+    dispatch(MergeOp { pair, out });
+}
+
+struct MergeOp<'a, 'b> {
+    pair: WeightedPair<'a>,
+    out: &'b mut [f64],
+}
+
+impl LaneOp for MergeOp<'_, '_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<S: Isa>(self, _simd: S) {
+        merged_packed(self.pair, self.out);
     }
 }
 
@@ -193,99 +233,108 @@ impl LaneOp for RowOp<'_, '_> {
 /// pivots are summed (no overflow, underflow or loss of precision in subnormals).
 const PRODUCT_RANGE: (f64, f64) = (1e-290, 1e290);
 
-/// When every pivot of a lane lies in this range, the product of its at most
-/// [`MAX_FIXED`] pivots lies in [`PRODUCT_RANGE`] and one `ln` of the product is exact
-/// enough; otherwise the `ln`s of the pivots are summed.
-const PIVOT_RANGE: (f64, f64) = (1e-36, 1e36);
+/// When every pivot of a lane is at least this, no partial product of its at most
+/// [`MAX_FIXED`] pivots underflows (each is at least `1e-288`), and one `ln` of the
+/// product is exact enough if the product is finite (an overflow is `+inf` from there
+/// on); otherwise the `ln`s of the pivots are summed.
+const PIVOT_MIN: f64 = 1e-36;
 
-/// `ln det(S + delta I)` for each lane's `S = a S_c + b S_k + a b (m_c - m_k)(m_c - m_k)^T`:
-/// component `c` (the same in every lane) against each lane's `k`, whose entry `e`
-/// (mean, then packed covariance) `load(e)` returns, in the lanes' proportions
-/// `(a, b)`. `+inf` for a lane whose factorisation fails.
-///
-/// The expression is symmetric in `c` and `k` bit for bit (`a S_c + b S_k` is a sum of
-/// the same two products either way, and the outer product of a negated difference is
-/// the same), so a row computes exactly the cost a pair `(i, j)` would.
+/// `(1 / w, g)` of merges of weights `wc` and `wk`: `w = wc + wk`, `g = wc wk (1 / w)`
+/// (symmetric in the two). One division serves both; a row computes them for all its
+/// positions first, so that no lane group waits on the divider before its merge.
+#[inline(always)]
+pub(super) fn weight_terms<S: Isa>(wc: Lanes<S>, wk: Lanes<S>) -> (Lanes<S>, Lanes<S>) {
+    let inv_w = Lanes::splat(wc.simd(), 1.0) / (wc + wk);
+    (inv_w, wc * wk * inv_w)
+}
+
+/// `ln det(S_ck + delta I)` for each lane's merge of component `c` (the same in every
+/// lane: mean `mc`, packed weighted covariance `sc`) with the lane's `k` (entry `e`, the
+/// mean then the packed weighted covariance, from `load(e)`), given each lane's
+/// [`weight_terms`]; `+inf` for a lane whose factorisation fails. Symmetric in `c` and `k` bit
+/// for bit (see [`cost_row`], "Arithmetic"), so a row computes exactly the cost a pair
+/// `(i, j)` would.
 #[inline(always)]
 pub(super) fn merged_log_det_lanes<S: Isa, const R: usize, const P: usize>(
-    (a, b): (Lanes<S>, Lanes<S>),
+    (inv_w, g): (Lanes<S>, Lanes<S>),
     mc: &[f64; MAX_FIXED],
     sc: &[f64; MAX_PACKED],
     load: impl Fn(usize) -> Lanes<S>,
-    delta: f64,
 ) -> Lanes<S> {
-    let splat = |v: f64| Lanes::splat(a.simd(), v);
-    let ab = a * b;
-    let mut d = [splat(0.0); R];
+    let splat = |v: f64| Lanes::splat(g.simd(), v);
+    let (mut d, mut gd) = ([splat(0.0); R], [splat(0.0); R]);
     unroll!(x < R => {
         d[x] = splat(mc[x]) - load(x);
+        gd[x] = g * d[x];
     });
-    // The lower triangle of S + delta I, packed into exactly `P = R (R + 1) / 2` entries:
-    // every entry is written before it is read, so the compiler drops the zero-fill
-    // (with a larger array it kept a memset that cost a quarter of the reduction).
+    // The lower triangle, packed into exactly `P = R (R + 1) / 2` entries: every entry
+    // is written before it is read, so the compiler drops the zero-fill.
     debug_assert_eq!(P, R * (R + 1) / 2);
     let mut m = [splat(0.0); P];
     unroll!(x < R => {
         for y in 0..x + 1 {
             let idx = x * (x + 1) / 2 + y;
-            m[idx] = a * splat(sc[idx]) + b * load(R + idx) + ab * d[x] * d[y];
+            m[idx] = gd[x].mul_add(d[y], splat(sc[idx]) + load(R + idx));
         }
-        m[x * (x + 1) / 2 + x] = m[x * (x + 1) / 2 + x] + splat(delta);
     });
-    log_det_lanes::<S, R, P>(m)
+    log_det_lanes::<S, R, P>(m, inv_w)
 }
 
-/// `ln det` of each lane's packed symmetric matrix by a square-root-free `L D L^T`
-/// factorisation: the determinant is the product of the pivots `D`, so a column costs
-/// one division and no square root. `+inf` for a lane with a non-positive pivot.
+/// `ln det` of each lane's packed symmetric matrix times `scale` (per lane, `> 0`), by
+/// a square-root-free `L D L^T` factorisation: the determinant is the product of the
+/// pivots `D`, so a column costs one division and no square root. `+inf` for a lane
+/// with a non-positive pivot.
 #[inline(always)]
-fn log_det_lanes<S: Isa, const R: usize, const P: usize>(mut m: [Lanes<S>; P]) -> Lanes<S> {
-    let simd = m[0].simd();
+fn log_det_lanes<S: Isa, const R: usize, const P: usize>(mut m: [Lanes<S>; P], scale: Lanes<S>) -> Lanes<S> {
+    let simd = scale.simd();
     let splat = |v: f64| Lanes::splat(simd, v);
     // `m` keeps the unscaled column entries `u_ij = L_ij d_j`, `unit` the factor `L_ij`.
     let mut unit = [splat(0.0); P];
     let mut pivots = [splat(1.0); R];
-    // The pivots' range, tracked by min and max so the checks vectorise with the rest;
-    // a lane is looked at alone only when one is off. A failed lane (a pivot `<= 0` or
-    // `NaN`) goes on with its pivot: its result is discarded, and a `NaN` reaches the
-    // product, which is checked.
-    let (mut low, mut high) = (splat(1.0), splat(1.0));
+    // The least scaled pivot, tracked so the check vectorises with the rest; a lane is
+    // looked at alone only when it is off. A failed lane (a pivot `<= 0` or `NaN`) goes
+    // on with its pivot: its result is discarded, and a `NaN` reaches the product,
+    // which is checked.
+    let mut low = splat(1.0);
     unroll!(j < R => {
         let jj = j * (j + 1) / 2;
         let mut pivot = m[jj + j];
         for k in 0..j {
-            pivot = pivot - m[jj + k] * unit[jj + k];
+            pivot = m[jj + k].neg_mul_add(unit[jj + k], pivot);
         }
-        (low, high) = (low.min(pivot), high.max(pivot));
-        pivots[j] = pivot;
         let inv = splat(1.0) / pivot;
         for i in j + 1..R {
             let ii = i * (i + 1) / 2;
             let mut s = m[ii + j];
             for k in 0..j {
-                s = s - m[ii + k] * unit[jj + k];
+                s = m[ii + k].neg_mul_add(unit[jj + k], s);
             }
             m[ii + j] = s;
             unit[ii + j] = s * inv;
         }
+        let pivot = pivot * scale;
+        low = low.min(pivot);
+        pivots[j] = pivot;
     });
-    let mut prod = splat(1.0);
-    for p in pivots {
-        prod = prod * p;
+    let mut prod = pivots[0];
+    for p in &pivots[1..] {
+        prod = prod * *p;
     }
     let out = prod.ln_normal();
-    let plain = splat(PIVOT_RANGE.0).le(low).and(high.le(splat(PIVOT_RANGE.1))).and(prod.is_number());
+    // Not `NaN`, not `+inf`.
+    let finite = |v: Lanes<S>| v.lt(splat(f64::INFINITY));
+    let plain = splat(PIVOT_MIN).le(low).and(finite(prod));
     if plain.all() {
         return out;
     }
     let (out, pivots) = (out.to_array(), pivots.map(Lanes::to_array));
-    let (low, high, prod) = (low.to_array(), high.to_array(), prod.to_array());
+    let (low, prod) = (low.to_array(), prod.to_array());
     Lanes::from_array(
         simd,
         std::array::from_fn(|l| {
             if pivots.iter().any(|p| !(p[l] > 0.0)) {
                 f64::INFINITY
-            } else if low[l] >= PIVOT_RANGE.0 && high[l] <= PIVOT_RANGE.1 && !prod[l].is_nan() {
+            } else if low[l] >= PIVOT_MIN && prod[l] < f64::INFINITY {
                 out[l]
             } else {
                 pivots.iter().map(|p| p[l].ln()).sum()
@@ -294,70 +343,87 @@ fn log_det_lanes<S: Isa, const R: usize, const P: usize>(mut m: [Lanes<S>; P]) -
     )
 }
 
-/// Two cost-space components in a merge's proportions `a = w_i / w`, `b = w_j / w`:
-/// means (length `r`) and packed covariances (length `r (r + 1) / 2`).
+/// Two weighted cost-space components: weights, means (length `r`) and packed weighted
+/// covariances (length `r (r + 1) / 2`).
 #[derive(Clone, Copy)]
-pub(super) struct PackedPair<'a> {
+pub(super) struct WeightedPair<'a> {
     pub(super) r: usize,
-    pub(super) a: f64,
-    pub(super) b: f64,
+    pub(super) wi: f64,
+    pub(super) wj: f64,
     pub(super) mi: &'a [f64],
     pub(super) mj: &'a [f64],
     pub(super) si: &'a [f64],
     pub(super) sj: &'a [f64],
 }
 
-/// The packed merged covariance `a S_i + b S_j + a b (m_i - m_j)(m_i - m_j)^T`, with
-/// the arithmetic of [`merged_log_det_lanes`].
-pub(super) fn merged_packed(pair: PackedPair<'_>, out: &mut [f64]) {
-    let PackedPair { r, a, b, mi, mj, si, sj } = pair;
+impl<'a> WeightedPair<'a> {
+    /// A component alone (paired with nothing of zero weight): its merge is itself.
+    fn own(r: usize, w: f64, m: &'a [f64], s: &'a [f64]) -> Self {
+        WeightedPair { r, wi: 0.0, wj: w, mi: m, mj: m, si: &[], sj: s }
+    }
+}
+
+/// The packed weighted covariance `W_i + W_j + g d d^T` of a merge, with the arithmetic
+/// of [`merged_log_det_lanes`] (so a merged component's cached `ln det` is exactly the
+/// one its cost used).
+#[inline(always)]
+fn merged_packed(pair: WeightedPair<'_>, out: &mut [f64]) {
+    let WeightedPair { r, wi, wj, mi, mj, si, sj } = pair;
+    let g = wi * wj * (1.0 / (wi + wj));
     let mut idx = 0;
     for x in 0..r {
+        let gd = g * (mi[x] - mj[x]);
         for y in 0..=x {
-            out[idx] = a * si[idx] + b * sj[idx] + a * b * (mi[x] - mj[x]) * (mi[y] - mj[y]);
+            out[idx] = gd.mul_add(mi[y] - mj[y], si[idx] + sj[idx]);
             idx += 1;
         }
     }
 }
 
 /// `ln det(S + delta I)` of one merge in a cost space above [`MAX_FIXED`] dimensions,
-/// with a caller-owned `r x r` scratch `m`: the merge of [`merged_log_det_lanes`], then
-/// a Cholesky factorisation with the [`PRODUCT_RANGE`] rule. Every cost of such a
+/// with a caller-owned `r x r` scratch `m`: the merge and the `L D L^T` factorisation of
+/// [`merged_log_det_lanes`], with the [`PRODUCT_RANGE`] rule. Every cost of such a
 /// reduction goes through it, so they all compare alike.
-pub(super) fn merged_log_det_dyn(pair: PackedPair<'_>, delta: f64, m: &mut [f64]) -> f64 {
-    let PackedPair { r, a, b, mi, mj, si, sj } = pair;
+#[inline(always)]
+pub(super) fn merged_log_det_dyn(pair: WeightedPair<'_>, m: &mut [f64]) -> f64 {
+    let WeightedPair { r, wi, wj, mi, mj, si, sj } = pair;
+    let scale = 1.0 / (wi + wj);
+    let g = wi * wj * scale;
     let mut idx = 0;
     for x in 0..r {
+        let gd = g * (mi[x] - mj[x]);
         for y in 0..=x {
-            m[x * r + y] = a * si[idx] + b * sj[idx] + a * b * (mi[x] - mj[x]) * (mi[y] - mj[y]);
+            let sum = if si.is_empty() { sj[idx] } else { si[idx] + sj[idx] };
+            m[x * r + y] = gd.mul_add(mi[y] - mj[y], sum);
             idx += 1;
         }
-        m[x * r + x] += delta;
     }
     let mut prod = 1.0;
     let mut in_range = true;
     let mut log_sum = 0.0;
+    // Row-major lower triangle: `m[i r + j]` holds `u_ij = L_ij d_j` once column `j` is
+    // done, `m[j r + i]` (upper triangle) the factor `L_ij`.
     for j in 0..r {
         let mut pivot = m[j * r + j];
         for k in 0..j {
-            pivot -= m[j * r + k] * m[j * r + k];
+            pivot = (-m[j * r + k]).mul_add(m[k * r + j], pivot);
         }
+        let inv = 1.0 / pivot;
+        for i in j + 1..r {
+            let mut s = m[i * r + j];
+            for k in 0..j {
+                s = (-m[i * r + k]).mul_add(m[k * r + j], s);
+            }
+            m[i * r + j] = s;
+            m[j * r + i] = s * inv;
+        }
+        let pivot = pivot * scale;
         if !(pivot > 0.0) {
             return f64::INFINITY;
         }
         prod *= pivot;
         in_range &= prod > PRODUCT_RANGE.0 && prod < PRODUCT_RANGE.1;
         log_sum += pivot.ln();
-        let l = pivot.sqrt();
-        m[j * r + j] = l;
-        let inv = 1.0 / l;
-        for i in j + 1..r {
-            let mut s = m[i * r + j];
-            for k in 0..j {
-                s -= m[i * r + k] * m[j * r + k];
-            }
-            m[i * r + j] = s * inv;
-        }
     }
     if in_range { prod.ln() } else { log_sum }
 }
@@ -413,8 +479,17 @@ mod tests {
         fn run<S: Isa>(self, simd: S) -> Self::Output {
             let len = self.src.columns.stride;
             let (mut out, mut lds) = (vec![0.0; len], vec![0.0; len]);
-            RowOp { src: self.src, c: self.c, from: self.from, mode: self.mode, out: &mut out, out_log_dets: &mut lds }
-                .run(simd);
+            let mut scratch = vec![0.0; self.src.r * self.src.r];
+            RowOp {
+                src: self.src,
+                c: self.c,
+                from: self.from,
+                mode: self.mode,
+                out: &mut out,
+                out_log_dets: &mut lds,
+                scratch: &mut scratch,
+            }
+            .run(simd);
             let bits = |v: &[f64]| v[self.from..self.n].iter().map(|x| x.to_bits()).collect();
             (bits(&out), if self.mode == Row::Costs { bits(&lds) } else { Vec::new() })
         }
@@ -436,30 +511,14 @@ mod tests {
                 columns.put(k, weights[k], &means[k * ms..k * ms + r], &covs[k * cs..k * cs + pr]);
             }
             let own = {
-                let src = RowSource {
-                    r,
-                    delta: 1e-12,
-                    strides: (ms, cs),
-                    cmeans: &means,
-                    ccovs: &covs,
-                    log_dets: &[],
-                    columns: &columns,
-                };
+                let src = RowSource { r, strides: (ms, cs), cmeans: &means, ccovs: &covs, own: &[], columns: &columns };
                 let paths = on_every_isa(|| Both { src: &src, c: 0, from: 0, mode: Row::OwnLogDets, n });
                 assert!(paths.windows(2).all(|w| w[0] == w[1]), "own ln dets differ, r = {r}");
                 paths[0].0.iter().map(|&b| f64::from_bits(b)).collect::<Vec<_>>()
             };
             assert!(own.iter().all(|v| v.is_finite()));
-            columns.log_dets[..n].copy_from_slice(&own);
-            let src = RowSource {
-                r,
-                delta: 1e-12,
-                strides: (ms, cs),
-                cmeans: &means,
-                ccovs: &covs,
-                log_dets: &own,
-                columns: &columns,
-            };
+            columns.own[..n].copy_from_slice(&own);
+            let src = RowSource { r, strides: (ms, cs), cmeans: &means, ccovs: &covs, own: &own, columns: &columns };
             for (c, from) in [(0, 0), (5, 0), (20, 16), (36, 32)] {
                 let paths = on_every_isa(|| Both { src: &src, c, from, mode: Row::Costs, n });
                 assert!(paths.windows(2).all(|w| w[0] == w[1]), "costs differ, r = {r}, row {c}");
@@ -470,11 +529,7 @@ mod tests {
                         continue;
                     }
                     let lk = f64::from_bits(paths[0].1[o]);
-                    let want = if c < k {
-                        cost_of(weights[c], weights[k], lk, own[c], own[k])
-                    } else {
-                        cost_of(weights[k], weights[c], lk, own[k], own[c])
-                    };
+                    let want = cost_of(weights[c] + weights[k], lk, own[c], own[k]);
                     assert_eq!(bits, want.to_bits(), "r = {r}, pair ({c}, {k})");
                 }
             }

@@ -2,7 +2,7 @@
 //! reached, with the pair costs cached ([`Reducer`]).
 
 use super::columns::Columns;
-use super::cost::{PackedPair, Row, RowSource, cost_row, merged_packed, strides};
+use super::cost::{Row, RowSource, WeightedPair, cost_row, merge_weighted, strides};
 use super::options::{Merge, ReduceOptions, Reduction, flatten};
 use super::range::CommonRange;
 use super::table::CostTable;
@@ -10,6 +10,22 @@ use crate::error::{GmmError, Result};
 use crate::gaussian::Gaussian;
 use crate::linalg::packed_len;
 use crate::merge::{RawComponent, merge_pair_raw};
+
+/// The relative width of the tie window: costs within `RUNNALLS_TIE W (1 + max |ln det S_k|)`
+/// of the least count as equal (see [`Reducer`]'s "Tie-break"). Rounding moves a cost
+/// by about `1e-16` of that scale; `1e-10` leaves a wide margin, and a merge chosen
+/// inside the window costs at most `1e-10` of the scale more than the least.
+pub const RUNNALLS_TIE: f64 = 1e-12;
+
+/// The tie window of components of `weights` and own terms `own` (`w ln det S` in the
+/// cost space); 0 when the scale is not finite (a window that would swallow every cost).
+fn tie_window(weights: &[f64], own: &[f64]) -> f64 {
+    let total: f64 = weights.iter().sum();
+    let log_dets = weights.iter().zip(own).filter(|(w, _)| **w > 0.0).map(|(w, e)| e / w);
+    let largest = log_dets.filter(|l| l.is_finite()).fold(0.0f64, |m, l| m.max(l.abs()));
+    let tie = RUNNALLS_TIE * total * (1.0 + largest);
+    if tie.is_finite() { tie } else { 0.0 }
+}
 
 /// Greedy Runnalls reduction of weighted components (any positive total weight); the
 /// method, its tie-break and its handling of singular covariances: [`Reducer`].
@@ -42,16 +58,23 @@ pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions)
 /// `O(n)` per merge.
 ///
 /// A cost is one `r x r` merge and `ln det`. The costs of one component against all
-/// others are computed eight at a time, side by side in vector registers (one
-/// component broadcast, the others read from a lane-blocked copy), with a
-/// square-root-free `L D L^T` factorisation and one `ln` of the product of the pivots.
-/// See `docs/decisions.md` ("Runnalls' cost kernel") for what this buys.
+/// others are computed eight at a time, side by side (one component broadcast, the
+/// others read from a lane-blocked copy), with the components' weighted covariances
+/// `w (S + delta I)` (a merged entry is one addition and one fused multiply-add), a
+/// square-root-free `L D L^T` factorisation with fused multiply-adds, and one `ln` of
+/// the product of the pivots, all in vector registers (AVX2 and FMA where the CPU has
+/// them). See `docs/decisions.md` ("Runnalls' cost kernel") for what this buys.
 ///
 /// # Tie-break
-/// The pair with the smallest cost is merged; among exactly equal costs, the pair
-/// `(i, j)`, `i < j`, with the smallest `i`, then the smallest `j`. Indices are
-/// *labels*: input positions, the merged component keeping the smaller label. The
-/// survivors are returned in ascending label order.
+/// The pair with the smallest cost is merged; costs within [`RUNNALLS_TIE`] times the scale of
+/// the cost's terms (`W (1 + max |ln det S_k|)`, `W` the total weight) of the least
+/// count as equal, and among them the pair `(i, j)`, `i < j`, with the smallest `i`,
+/// then the smallest `j`, is merged. A cost is a difference of such terms, so its last
+/// bits are rounding: mixtures with mirror-image or repeated structure (a propagated
+/// mixture holds many) have pairs whose costs are equal in exact arithmetic, and
+/// without the window rounding would choose among them. Indices are *labels*: input
+/// positions, the merged component keeping the smaller label. The survivors are
+/// returned in ascending label order.
 ///
 /// # Singular covariances
 /// A state known exactly and pushed through `x' = A x + B u` has singular covariances
@@ -78,15 +101,17 @@ pub struct Reducer {
     pub(super) d: usize,
     /// The cost space (common range and regularisation) of the current reduction.
     pub(super) range: CommonRange,
-    /// Cost-space means (`n x ms`) and packed covariances (`n x cs`), by label, at
-    /// the strides of [`strides`].
+    /// Cost-space means (`n x ms`) and packed weighted covariances `w (S + delta I)`
+    /// (`n x cs`), by label, at the strides of [`strides`].
     pub(super) cmeans: Vec<f64>,
     pub(super) ccovs: Vec<f64>,
     /// The same components by position, laid out for the lane kernel.
     columns: Columns,
-    /// Each label's `ln det(S + delta I)` in the cost space.
-    pub(super) log_dets: Vec<f64>,
+    /// Each label's own term `w ln det(S + delta I)` in the cost space.
+    pub(super) own: Vec<f64>,
     pub(super) table: CostTable,
+    /// The tie window of the current reduction (see "Tie-break").
+    pub(super) tie: f64,
     merges: Vec<Merge>,
     /// One row of results by position, and the merged `ln det`s behind its costs (see
     /// [`cost_row`]).
@@ -106,8 +131,9 @@ impl Reducer {
             cmeans: Vec::new(),
             ccovs: Vec::new(),
             columns: Columns::default(),
-            log_dets: Vec::new(),
+            own: Vec::new(),
             table: CostTable::default(),
+            tie: 0.0,
             merges: Vec::new(),
             row: Vec::new(),
             row_log_dets: Vec::new(),
@@ -156,7 +182,7 @@ impl Reducer {
         self.prepare(weights, means, covs);
         self.fill_cost_table();
         while self.table.active_count > options.max_components {
-            let Some((i, j, cost, log_det)) = self.table.cheapest() else { break };
+            let Some((i, j, cost, log_det)) = self.table.cheapest_within(self.tie) else { break };
             if options.threshold.is_some_and(|t| cost > t) {
                 break;
             }
@@ -181,16 +207,28 @@ impl Reducer {
             let cc = &mut self.ccovs[k * cs..k * cs + pr];
             self.range.project(m, s, cm, cc);
         }
+        // Weighted: `W = w (S + delta I)` (see `cost_row`, "Arithmetic").
+        let delta = self.range.delta;
+        for k in 0..n {
+            let cc = &mut self.ccovs[k * cs..k * cs + pr];
+            for x in 0..r {
+                cc[packed_len(x + 1) - 1] += delta;
+            }
+            for v in cc {
+                *v *= weights[k];
+            }
+        }
         self.columns.reset(n, r + pr);
         for k in 0..n {
             self.columns.put(k, weights[k], &self.cmeans[k * ms..k * ms + r], &self.ccovs[k * cs..k * cs + pr]);
         }
-        // Each component's own `ln det`, through the merge kernel (weights 0 and 1 give
-        // the component's covariance exactly), so a cost compares like with like.
+        // Each component's own term through the kernel's own factorisation, so that a
+        // cost compares like with like (twins merge at a cost of exactly zero).
         self.row(0, 0, Row::OwnLogDets);
-        self.log_dets.clear();
-        self.log_dets.extend_from_slice(&self.row[..n]);
-        self.columns.log_dets[..n].copy_from_slice(&self.row[..n]);
+        self.own.clear();
+        self.own.extend_from_slice(&self.row[..n]);
+        self.columns.own[..n].copy_from_slice(&self.row[..n]);
+        self.tie = tie_window(weights, &self.own);
         self.table.activate(n);
         self.merges.clear();
     }
@@ -203,11 +241,10 @@ impl Reducer {
         }
         let src = RowSource {
             r: self.range.r,
-            delta: self.range.delta,
             strides: strides(self.range.r),
             cmeans: &self.cmeans,
             ccovs: &self.ccovs,
-            log_dets: &self.log_dets,
+            own: &self.own,
             columns: &self.columns,
         };
         cost_row(&src, c, from, mode, &mut self.row, &mut self.row_log_dets, &mut self.scratch_c);
@@ -253,28 +290,28 @@ impl Reducer {
         let (r, pr, (ms, cs)) = (self.range.r, packed_len(self.range.r), strides(self.range.r));
         self.columns.put(i, weights[i], &self.cmeans[i * ms..i * ms + r], &self.ccovs[i * cs..i * cs + pr]);
         let pi = self.columns.pos[i];
-        self.columns.log_dets[pi] = self.log_dets[i];
+        self.columns.own[pi] = self.own[i];
         self.columns.remove(j);
         self.table.remove(j);
         self.merges.push(merge);
     }
 
     /// The cost-space merge, with the arithmetic of the cost kernel; the merged
-    /// component's cached `ln det` is exactly the one its cost used.
+    /// component's own term uses exactly the `ln det` its cost used.
     fn merge_cost_space(&mut self, wi: f64, wj: f64, i: usize, j: usize, log_det: f64) {
         let (r, pr, (ms, cs)) = (self.range.r, packed_len(self.range.r), strides(self.range.r));
         let w = wi + wj;
-        let (a, b) = (wi / w, wj / w);
         {
             let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
             let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
-            merged_packed(PackedPair { r, a, b, mi, mj, si, sj }, &mut self.scratch_p[..pr]);
+            merge_weighted(WeightedPair { r, wi, wj, mi, mj, si, sj }, &mut self.scratch_p[..pr]);
         }
         self.ccovs[i * cs..i * cs + pr].copy_from_slice(&self.scratch_p[..pr]);
+        let (a, b) = (wi / w, wj / w);
         for x in 0..r {
             self.cmeans[i * ms + x] = a * self.cmeans[i * ms + x] + b * self.cmeans[j * ms + x];
         }
-        self.log_dets[i] = log_det;
+        self.own[i] = w * log_det;
     }
 
     /// Recomputes the merged component's costs (one row over the active positions) and

@@ -3,8 +3,9 @@
 //!
 //! A lane group is a `pulp::f64x8`: on a CPU with AVX2 and FMA, two 4-wide registers
 //! (`pulp::x86::V3_512b`, under `V3`'s target features), elsewhere eight scalars
-//! (`pulp::Scalar512b`). Both perform the same IEEE operations lane by lane, so a
-//! kernel gives the same bits on either path and for a lane computed alone. Written as vector values from the start: arrays of
+//! (`pulp::Scalar512b`). Both perform the same IEEE operations lane by lane (a fused
+//! multiply-add is fused on both), so a kernel gives the same bits on either path and
+//! for a lane computed alone. Written as vector values from the start: arrays of
 //! `[f64; 8]` left the vectorisation to LLVM's SLP pass over thousands of scalar
 //! operations, which it did only in part.
 
@@ -155,6 +156,23 @@ impl<S: Isa> Lanes<S> {
         Lanes(simd, bytemuck::cast(v))
     }
 
+    /// `self * b + c`, rounded once.
+    #[inline(always)]
+    pub(super) fn mul_add(self, b: Self, c: Self) -> Self {
+        Lanes(self.0, self.0.mul_add_f64s(self.1, b.1, c.1))
+    }
+
+    /// `c - self * b`, rounded once.
+    #[inline(always)]
+    pub(super) fn neg_mul_add(self, b: Self, c: Self) -> Self {
+        Lanes(self.0, self.0.negate_mul_add_f64s(self.1, b.1, c.1))
+    }
+
+    #[inline(always)]
+    pub(super) fn eq(self, o: Self) -> Mask<S> {
+        Mask(self.0, self.0.equal_f64s(self.1, o.1))
+    }
+
     /// Natural logarithm of every lane: musl's `log` (fdlibm's algorithm, below 1 ulp;
     /// the scalar original and the tests are below), as vector operations, so it runs
     /// in the lanes where `f64::ln` would be one library call a lane. musl works on the
@@ -221,13 +239,6 @@ impl<S: Isa> Lanes<S> {
     #[inline(always)]
     pub(super) fn min(self, o: Self) -> Self {
         Lanes(self.0, self.0.min_f64s(self.1, o.1))
-    }
-
-    /// The larger of the two; which one where they are unordered may depend on the
-    /// instruction set (callers do not rely on it).
-    #[inline(always)]
-    pub(super) fn max(self, o: Self) -> Self {
-        Lanes(self.0, self.0.max_f64s(self.1, o.1))
     }
 }
 

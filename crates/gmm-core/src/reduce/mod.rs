@@ -47,7 +47,7 @@ pub use brute::BRUTE_FORCE_MAX;
 pub use cost::runnalls_cost;
 pub use gmphd::{GmPhdOptions, gm_phd_reduce};
 pub use gmrc::GMRC_MAX_ITERATIONS;
-pub use greedy::{Reducer, reduce};
+pub use greedy::{RUNNALLS_TIE, Reducer, reduce};
 pub use method::{Method, reduce_by, reduce_flat_by};
 pub use options::{Merge, ReduceOptions, Reduction};
 pub use range::{COST_REGULARISATION, RANGE_RTOL};

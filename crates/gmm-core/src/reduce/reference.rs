@@ -1,7 +1,7 @@
 //! The brute-force reference reducer and the property tests that hold the cached
 //! reducer to it (compiled for tests only).
 
-use super::cost::{PackedPair, cost_of, merged_log_det_dyn, merged_log_det_lanes, strides};
+use super::cost::{WeightedPair, cost_of, merged_log_det_dyn, merged_log_det_lanes, strides, weight_terms};
 use super::lanes::{Lanes, fixed};
 use super::options::flatten;
 use super::*;
@@ -22,18 +22,18 @@ fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOp
     let n = w.len();
     r.prepare(&w, &means, &covs);
     while r.table.active_count > options.max_components {
-        let mut best: Option<(f64, usize, usize)> = None;
+        // Every active pair's cost, in (i, j) order; then the first within the tie
+        // window of the least.
+        let mut costs: Vec<(f64, usize, usize)> = Vec::new();
         for i in 0..n {
             for j in i + 1..n {
                 if r.table.active[i] && r.table.active[j] {
-                    let c = r.pair_cost(&w, i, j);
-                    if best.is_none_or(|(bc, _, _)| c < bc) {
-                        best = Some((c, i, j));
-                    }
+                    costs.push((r.pair_cost(&w, i, j), i, j));
                 }
             }
         }
-        let Some((cost, i, j)) = best else { break };
+        let Some(least) = costs.iter().map(|c| c.0).reduce(|a, b| if b < a { b } else { a }) else { break };
+        let Some(&(cost, i, j)) = costs.iter().find(|c| c.0 <= least + r.tie) else { break };
         if options.threshold.is_some_and(|t| cost > t) {
             break;
         }
@@ -44,35 +44,25 @@ fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOp
 }
 
 impl Reducer {
-    /// `B(i, j)`, `i < j`, from the merged `ln det`.
-    #[inline(always)]
-    fn cost_from(&self, wi: f64, wj: f64, lij: f64, i: usize, j: usize) -> f64 {
-        cost_of(wi, wj, lij, self.log_dets[i], self.log_dets[j])
-    }
-
     /// The cost of merging active components `i < j` in the cost space, one pair at a
     /// time (the reference reducer's path; the same bits as a lane of a row).
     fn pair_cost(&mut self, weights: &[f64], i: usize, j: usize) -> f64 {
-        let (wi, wj) = (weights[i], weights[j]);
-        let lij = self.merged_log_det(wi, wj, i, j);
-        self.cost_from(wi, wj, lij, i, j)
+        let lij = self.merged_log_det(weights[i], weights[j], i, j);
+        cost_of(weights[i] + weights[j], lij, self.own[i], self.own[j])
     }
 
     /// `ln det(S_ij + delta I)` of the cost-space merge of `i` and `j`.
     fn merged_log_det(&mut self, wi: f64, wj: f64, i: usize, j: usize) -> f64 {
         let (r, (ms, cs)) = (self.range.r, strides(self.range.r));
-        let w = wi + wj;
-        let (a, b) = (wi / w, wj / w);
         let (mi, mj) = (&self.cmeans[i * ms..(i + 1) * ms], &self.cmeans[j * ms..(j + 1) * ms]);
         let (si, sj) = (&self.ccovs[i * cs..(i + 1) * cs], &self.ccovs[j * cs..(j + 1) * cs]);
-        let delta = self.range.delta;
         macro_rules! one {
             ($r:literal, $p:literal) => {{
                 // All eight lanes compute this one pair; lane 0 is taken.
                 let simd = pulp::Scalar512b;
                 let load = |e: usize| Lanes::splat(simd, if e < $r { mj[e] } else { sj[e - $r] });
-                let ab = (Lanes::splat(simd, a), Lanes::splat(simd, b));
-                merged_log_det_lanes::<_, $r, $p>(ab, fixed(mi), fixed(si), load, delta).to_array()[0]
+                let terms = weight_terms(Lanes::splat(simd, wi), Lanes::splat(simd, wj));
+                merged_log_det_lanes::<_, $r, $p>(terms, fixed(mi), fixed(si), load).to_array()[0]
             }};
         }
         match r {
@@ -84,7 +74,7 @@ impl Reducer {
             6 => one!(6, 21),
             7 => one!(7, 28),
             8 => one!(8, 36),
-            _ => merged_log_det_dyn(PackedPair { r, a, b, mi, mj, si, sj }, delta, &mut self.scratch_c),
+            _ => merged_log_det_dyn(WeightedPair { r, wi, wj, mi, mj, si, sj }, &mut self.scratch_c),
         }
     }
 }

@@ -88,14 +88,40 @@ impl CostTable {
     /// have been the cheapest, and on a tie of bound and cost the smaller row wins
     /// either way.
     pub(super) fn cheapest(&mut self) -> Option<(usize, usize, f64, f64)> {
+        self.cheapest_within(0.0)
+    }
+
+    /// The pair [`CostTable::cheapest`] would take if every cost within `tie` of the
+    /// least counted as equal: among the pairs of cost at most `least + tie`, the
+    /// smallest `i`, then the smallest `j`, with that pair's own cost. With `tie = 0`
+    /// this is [`CostTable::cheapest`], bit for bit. Found in two steps: the least
+    /// cost (a stale row found there is rescanned, so it is a true least), then the
+    /// first row whose best is within the window (rescanned first if stale: a stale
+    /// row's bound above the window keeps its costs above it too) and that row's first
+    /// partner within it.
+    pub(super) fn cheapest_within(&mut self, tie: f64) -> Option<(usize, usize, f64, f64)> {
         loop {
-            let (i, cost) = first_min(&self.best_cost)?;
+            let (i0, least) = first_min(&self.best_cost)?;
+            if self.stale[i0] {
+                self.rescan_row(i0);
+                continue;
+            }
+            let limit = least + tie;
+            // `limit >= least`, and no `NaN` is at most it: `i0` or a row before it.
+            let i = self.best_cost.iter().position(|&c| c <= limit).unwrap_or(i0);
             if self.stale[i] {
                 self.rescan_row(i);
                 continue;
             }
-            let j = self.best_j[i];
-            return Some((i, j, cost, self.payloads[self.index(i, j)]));
+            let j = if i == i0 && limit == least {
+                self.best_j[i]
+            } else {
+                let n = self.active.len();
+                let row = &self.costs[i * n + i + 1..(i + 1) * n];
+                i + 1 + row.iter().position(|&c| c <= limit).unwrap_or(self.best_j[i] - i - 1)
+            };
+            let at = self.index(i, j);
+            return Some((i, j, self.costs[at], self.payloads[at]));
         }
     }
 
@@ -188,6 +214,42 @@ fn first_min(v: &[f64]) -> Option<(usize, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A table of four labels with the given pair costs `(i, j, cost)`.
+    fn table(costs: &[(usize, usize, f64)]) -> CostTable {
+        let mut t = CostTable::default();
+        t.activate(4);
+        t.reserve_costs();
+        for c in 0..3 {
+            let row: Vec<f64> = (c + 1..4)
+                .map(|k| costs.iter().find(|&&(i, j, _)| (i, j) == (c, k)).map_or(100.0, |&(_, _, v)| v))
+                .collect();
+            t.set_row(c, &row, &vec![0.0; row.len()]);
+        }
+        t.rescan_all();
+        t
+    }
+
+    #[test]
+    fn the_tie_window_takes_the_first_pair_within_it() {
+        let costs = [(0, 1, 1.0 + 5e-12), (0, 2, 1.0 + 1e-12), (1, 2, 1.0), (2, 3, 1.0 + 2e-12)];
+        // Without a window: the least, (1, 2).
+        assert_eq!(table(&costs).cheapest().map(|c| (c.0, c.1, c.2)), Some((1, 2, 1.0)));
+        assert_eq!(table(&costs).cheapest_within(1e-13).map(|c| (c.0, c.1)), Some((1, 2)));
+        // With one: the smallest row within it, and that row's first partner within it
+        // (not the row's least), with its own cost.
+        assert_eq!(table(&costs).cheapest_within(1e-11).map(|c| (c.0, c.1, c.2)), Some((0, 1, 1.0 + 5e-12)));
+        assert_eq!(table(&costs).cheapest_within(3e-12).map(|c| (c.0, c.1)), Some((0, 2)));
+        // A stale row is rescanned before it can win: label 2 merged into 1 (the merged
+        // 1 costing as much with 0 as before, 50 with 3) leaves row 0 stale, its best
+        // partner gone, with the bound 1 + 1e-12; it wins with its true least.
+        for tie in [0.0, 1e-13, 1e-11] {
+            let mut t = table(&costs);
+            t.remove(2);
+            t.merged(1, 2, &[0, 1, 3], &[1.0 + 5e-12, 0.0, 50.0], &[0.0; 3]);
+            assert_eq!(t.cheapest_within(tie).map(|c| (c.0, c.1, c.2)), Some((0, 1, 1.0 + 5e-12)), "{tie}");
+        }
+    }
 
     #[test]
     fn first_min_takes_the_first_least_number_and_skips_nan() {
