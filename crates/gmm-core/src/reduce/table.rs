@@ -107,19 +107,17 @@ impl CostTable {
                 continue;
             }
             let limit = least + tie;
-            // `limit >= least`, and no `NaN` is at most it: `i0` or a row before it.
-            let i = self.best_cost.iter().position(|&c| c <= limit).unwrap_or(i0);
+            // `i0` is within the window, so only the rows before it need looking at (no
+            // `NaN` is at most `limit`); likewise the partners before the row's best.
+            let i = self.best_cost[..i0].iter().position(|&c| c <= limit).unwrap_or(i0);
             if self.stale[i] {
                 self.rescan_row(i);
                 continue;
             }
-            let j = if i == i0 && limit == least {
-                self.best_j[i]
-            } else {
-                let n = self.active.len();
-                let row = &self.costs[i * n + i + 1..(i + 1) * n];
-                i + 1 + row.iter().position(|&c| c <= limit).unwrap_or(self.best_j[i] - i - 1)
-            };
+            let n = self.active.len();
+            let best = self.best_j[i];
+            let before = &self.costs[i * n + i + 1..i * n + best];
+            let j = i + 1 + before.iter().position(|&c| c <= limit).unwrap_or(best - i - 1);
             let at = self.index(i, j);
             return Some((i, j, self.costs[at], self.payloads[at]));
         }
