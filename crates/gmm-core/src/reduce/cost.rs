@@ -78,15 +78,8 @@ pub(super) fn cost_row(
 
 /// [`cost_row`] in a cost space above [`MAX_FIXED`] dimensions: one pair at a time.
 #[inline(always)]
-fn row_dyn(
-    src: &RowSource<'_>,
-    c: usize,
-    from: usize,
-    mode: Row,
-    out: &mut [f64],
-    out_log_dets: &mut [f64],
-    scratch: &mut [f64],
-) {
+fn row_dyn(op: RowOp<'_, '_>) {
+    let RowOp { src, c, from, mode, out, out_log_dets, scratch } = op;
     let (r, (ms, cs)) = (src.r, src.strides);
     let cols = src.columns;
     for p in from..cols.len {
@@ -188,13 +181,13 @@ impl LaneOp for RowOp<'_, '_> {
 
     #[inline(always)]
     fn run<S: Isa>(self, simd: S) {
-        let RowOp { src, c, from, mode, out, out_log_dets, scratch } = self;
         macro_rules! run {
-            ($r:literal, $p:literal) => {
+            ($r:literal, $p:literal) => {{
+                let RowOp { src, c, from, mode, out, out_log_dets, .. } = self;
                 row_lanes::<S, $r, $p>(simd, src, c, from, mode, out, out_log_dets)
-            };
+            }};
         }
-        match src.r {
+        match self.src.r {
             1 => run!(1, 1),
             2 => run!(2, 3),
             3 => run!(3, 6),
@@ -203,7 +196,7 @@ impl LaneOp for RowOp<'_, '_> {
             6 => run!(6, 21),
             7 => run!(7, 28),
             8 => run!(8, 36),
-            _ => row_dyn(src, c, from, mode, out, out_log_dets, scratch),
+            _ => row_dyn(self),
         }
     }
 }
