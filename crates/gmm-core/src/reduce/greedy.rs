@@ -370,6 +370,77 @@ impl Reducer {
 mod tests {
     use super::*;
 
+    /// A mirror-symmetric mixture in 3-D (`n` random components and their mirror
+    /// images), turned by a rotation so that the mirror is no coordinate plane, and
+    /// moved by `shift`: every cost is the same in exact arithmetic whatever the shift,
+    /// and a mirror pair's cost is its image's.
+    fn mirrored(seed: u64, n: usize, shift: [f64; 3]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let mut state = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let (c, s) = (0.8f64, 0.6f64);
+        let rot = [[c, -s, 0.0], [s * c, c * c, -s], [s * s, s * c, c]];
+        let (mut w, mut means, mut covs) = (Vec::new(), Vec::new(), Vec::new());
+        let base: Vec<([f64; 3], [[f64; 3]; 3], f64)> = (0..n)
+            .map(|_| {
+                let m = [next() * 2.0, next(), next()];
+                let g: [[f64; 3]; 3] = std::array::from_fn(|_| std::array::from_fn(|_| next()));
+                let cov = std::array::from_fn(|a| {
+                    std::array::from_fn(|b| {
+                        (0..3).map(|k| g[a][k] * g[b][k]).sum::<f64>() + if a == b { 0.05 } else { 0.0 }
+                    })
+                });
+                (m, cov, 0.5 + next().abs())
+            })
+            .collect();
+        for flip in [1.0, -1.0] {
+            for (m, cov, wk) in &base {
+                let f = [flip, 1.0, 1.0];
+                let m: [f64; 3] = std::array::from_fn(|a| f[a] * m[a]);
+                let cov: [[f64; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|b| f[a] * f[b] * cov[a][b]));
+                for a in 0..3 {
+                    means.push((0..3).map(|k| rot[a][k] * m[k]).sum::<f64>() + shift[a]);
+                }
+                for a in 0..3 {
+                    for b in 0..3 {
+                        let v: f64 = (0..3)
+                            .flat_map(|k| (0..3).map(move |l| (k, l)))
+                            .map(|(k, l)| rot[a][k] * cov[k][l] * rot[b][l])
+                            .sum();
+                        covs.push(v);
+                    }
+                }
+                w.push(*wk);
+            }
+        }
+        (w, means, covs)
+    }
+
+    /// Moving a mixture changes no cost in exact arithmetic, only the rounding of the
+    /// cost space: with the tie window the merges are the same. (Without it, rounding
+    /// chooses among a mirror pair and its image: with `RUNNALLS_TIE = 0` this fails.)
+    #[test]
+    fn a_moved_mirror_symmetric_mixture_merges_the_same_pairs() {
+        let mut differ = 0;
+        for seed in 0..60 {
+            let merges = |shift| {
+                let (mut w, mut m, mut c) = mirrored(seed, 9, shift);
+                let mut r = Reducer::new(3);
+                r.reduce_flat(&mut w, &mut m, &mut c, &ReduceOptions::new(5)).unwrap();
+                r.merges().iter().map(|g| (g.i, g.j)).collect::<Vec<_>>()
+            };
+            let here = merges([0.0; 3]);
+            for shift in [[0.37, -1.1, 2.3], [-3.0e3, 1.7e2, 0.25]] {
+                differ += usize::from(merges(shift) != here);
+            }
+        }
+        assert_eq!(differ, 0, "{differ} of 120 moved reductions merged other pairs");
+    }
+
     #[test]
     fn reduce_flat_names_the_buffer_of_the_wrong_length() {
         let mut r = Reducer::new(2);
