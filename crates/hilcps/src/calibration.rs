@@ -124,12 +124,14 @@ pub struct Verdict {
     pub hdr90_area: f64,
 }
 
-/// Every trial's verdict at each report time, for one model and start.
+/// Every trial's verdicts at each report time, for one model and start.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Calibration {
     /// The report times, s after the start.
     pub times: Vec<f64>,
-    /// `verdicts[time][trial]`.
+    /// Start estimates per trial ([`BatchPlan::estimates`]; 1 for [`Start::Paper`]).
+    pub estimates: usize,
+    /// `verdicts[time][trial * estimates + e]`: estimate `e` of each trial in turn.
     pub verdicts: Vec<Vec<Verdict>>,
 }
 
@@ -168,22 +170,45 @@ pub fn verdict(f: &Mixture, truth: &[f64; 2], draws: usize, seed: u64) -> Result
     Ok(Verdict { level: above as f64 / draws as f64, log_score, hdr90_area })
 }
 
+/// Start estimates a trial in the held-out reports of the fixture's 60 trials (the
+/// demo's and `cargo xtask validate`'s): with one, two draws of the estimates moved
+/// the latent model's pooled 50 % coverage by 7 points (0.46 and 0.53).
+pub const HELDOUT_ESTIMATES: usize = 8;
+
+/// What [`evaluate`] predicts and how it judges.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatchPlan<'a> {
+    /// The report times, s after the start.
+    pub times: &'a [f64],
+    /// Draws for each verdict.
+    pub draws: usize,
+    /// The seed of the draws and of the start estimates.
+    pub seed: u64,
+    /// With [`Start::Known`], how many start estimates each trial is predicted from
+    /// (each its own prediction and verdicts; at least 1). The estimate's error moves a
+    /// trial's verdicts as much as the trial does at short horizons, so one estimate a
+    /// trial makes a coverage of 60 trials depend on the draws by several points;
+    /// several estimates average that out. [`Start::Paper`] has one start.
+    pub estimates: usize,
+}
+
 /// Predicts every trial from its logged start (`start`) with `human` on `scenario`,
-/// and judges the prediction at each of `times` (s after the start). With
-/// [`Start::Known`] the prediction starts from an honest estimate of the logged state
-/// ([`Start::draw_estimate`], seeded by `seed` and the trial's index).
+/// and judges the prediction at each of `plan`'s times (s after the start). With
+/// [`Start::Known`] each prediction starts from an honest estimate of the logged state
+/// ([`Start::draw_estimate`], seeded by the plan's seed and the trial's index),
+/// `plan.estimates` of them a trial.
 pub fn evaluate(
     human: &HumanModel,
     scenario: &Scenario,
     trials: &[HeldOutTrial],
     start: &Start,
-    times: &[f64],
-    draws: usize,
-    seed: u64,
+    plan: &BatchPlan<'_>,
 ) -> Result<Calibration> {
+    let BatchPlan { times, draws, seed, estimates } = *plan;
+    let estimates = if matches!(start, Start::Paper) { 1 } else { estimates.max(1) };
     let steps: Vec<usize> = times.iter().map(|&t| scenario.step_of(t)).collect();
     let dims = scenario.position_dims;
-    let mut verdicts = vec![Vec::with_capacity(trials.len()); times.len()];
+    let mut verdicts = vec![Vec::with_capacity(trials.len() * estimates); times.len()];
     for (j, trial) in trials.iter().enumerate() {
         // The start estimate is honest, as in `evaluate_online`: a predictor told its
         // start to a few centimetres is centred on an estimate that is off by as much.
@@ -191,20 +216,24 @@ pub fn evaluate(
         // spread while the truth never does (0.65 / 0.95 at 50 / 90 % at 1.5 s on 600
         // fresh pilot trials, against 0.56 / 0.94 with an exact start).
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed ^ ((j as u64) << 32));
-        let estimate = start.draw_estimate(&trial.states[0], &mut rng);
-        let mut scn = scenario.clone();
-        scn.initial = start.mixture(&estimate)?;
-        scn.start_state = Some(estimate);
-        scn.horizon = scn.horizon.max(times.iter().copied().fold(0.0, f64::max));
-        let pred = reach_predict::scenario::predictor(&scn, human)?.predict()?;
-        for (ti, &k) in steps.iter().enumerate() {
-            let truth = trial.states.get(k).with_context(|| format!("trial {} is shorter than step {k}", trial.id))?;
-            let pos = pred[k].mixture.marginal(&dims)?;
-            let seed = seed ^ ((j as u64) << 20) ^ k as u64;
-            verdicts[ti].push(verdict(&pos, &[truth[dims[0]], truth[dims[1]]], draws, seed)?);
+        for e in 0..estimates {
+            let estimate = start.draw_estimate(&trial.states[0], &mut rng);
+            let mut scn = scenario.clone();
+            scn.initial = start.mixture(&estimate)?;
+            scn.start_state = Some(estimate);
+            scn.horizon = scn.horizon.max(times.iter().copied().fold(0.0, f64::max));
+            let pred = reach_predict::scenario::predictor(&scn, human)?.predict()?;
+            for (ti, &k) in steps.iter().enumerate() {
+                let truth =
+                    trial.states.get(k).with_context(|| format!("trial {} is shorter than step {k}", trial.id))?;
+                let pos = pred[k].mixture.marginal(&dims)?;
+                let seed = seed ^ ((j as u64) << 20) ^ k as u64 ^ ((e as u64) << 44);
+                verdicts[ti].push(verdict(&pos, &[truth[dims[0]], truth[dims[1]]], draws, seed)?);
+            }
         }
     }
-    Ok(Calibration { times: times.iter().map(|&t| scenario.time_of(scenario.step_of(t))).collect(), verdicts })
+    let times = times.iter().map(|&t| scenario.time_of(scenario.step_of(t))).collect();
+    Ok(Calibration { times, estimates, verdicts })
 }
 
 /// Look-ahead predictions issued mid-trial by the online predictor: `verdicts[issue][ahead][trial]`.
@@ -348,13 +377,21 @@ mod tests {
         let human = model.human(2).unwrap();
         let held = trials_of(&hilcps_dynamics::parse_log(crate::demo::HELDOUT_CSV).unwrap());
         let start = Start::Known(vec![0.3, 0.3, 0.005, 0.3, 0.3, 0.005]);
-        let c = evaluate(&human, &Scenario::paper_default(), &held, &start, &[0.0], 4000, 7).unwrap();
+        let plan = BatchPlan { times: &[0.0], draws: 4000, seed: 7, estimates: 1 };
+        let c = evaluate(&human, &Scenario::paper_default(), &held, &start, &plan).unwrap();
         let levels: Vec<f64> = c.verdicts[0].iter().map(|v| v.level).collect();
         let mean = levels.iter().sum::<f64>() / levels.len() as f64;
         // 60 uniform levels: mean 0.5 with standard error 0.037.
         assert!((mean - 0.5).abs() < 0.15, "mean level {mean} of {levels:?}");
         assert!(levels.iter().filter(|&&l| l > 0.5).count() >= 15, "{levels:?}");
-        let again = evaluate(&human, &Scenario::paper_default(), &held, &start, &[0.0], 4000, 7).unwrap();
+        let again = evaluate(&human, &Scenario::paper_default(), &held, &start, &plan).unwrap();
         assert_eq!(c, again);
+        // More estimates a trial: the first estimate's verdicts are the same, each
+        // trial's come together, and there are as many more.
+        let more =
+            evaluate(&human, &Scenario::paper_default(), &held, &start, &BatchPlan { estimates: 3, ..plan }).unwrap();
+        assert_eq!(more.estimates, 3);
+        assert_eq!(more.verdicts[0].len(), 3 * held.len());
+        assert_eq!(more.verdicts[0][3], c.verdicts[0][1]);
     }
 }

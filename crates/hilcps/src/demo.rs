@@ -227,15 +227,13 @@ pub fn run(cfg: &DemoConfig, progress: &dyn Fn(&str)) -> Result<DemoSummary> {
         [("independent (the paper's)".to_string(), model.independent()?), (format!("fitted: {process}"), human)]
             .into_iter()
             .map(|(name, h)| {
-                let c = calibration::evaluate(
-                    &h,
-                    &base,
-                    &trials,
-                    &Start::tight(),
-                    &REPORT_TIMES,
-                    cfg.calibration_draws,
-                    cfg.seed,
-                )?;
+                let plan = calibration::BatchPlan {
+                    times: &REPORT_TIMES,
+                    draws: cfg.calibration_draws,
+                    seed: cfg.seed,
+                    estimates: calibration::HELDOUT_ESTIMATES,
+                };
+                let c = calibration::evaluate(&h, &base, &trials, &Start::tight(), &plan)?;
                 Ok(HeldOut { model: name, calibration: c })
             })
             .collect::<Result<Vec<_>>>()?;
@@ -341,11 +339,12 @@ fn markdown(cfg: &DemoConfig, s: &DemoSummary) -> String {
     }
     let _ = writeln!(
         m,
-        "\n## Held-out trials\n\nThe 60 held-out trials predicted from their logged start known to ~3 cm (from an \
-         estimate off by a draw of that error, as a sensor's would be): the \
+        "\n## Held-out trials\n\nThe 60 held-out trials predicted from their logged start known to ~3 cm (from {} \
+         estimates a trial, each off by a draw of that error, as a sensor's would be): the \
          fraction whose true position lies inside each HDR, over 1.5, 3 and 4 s together (calibrated: the level \
          itself), the mean log density at the true position (higher is better) and the mean 90 % HDR area \
          (smaller is sharper), {} draws a prediction.\n",
+        calibration::HELDOUT_ESTIMATES,
         cfg.calibration_draws
     );
     let _ = writeln!(

@@ -20,14 +20,15 @@
 //!
 //! ```
 //! # fn main() -> anyhow::Result<()> {
-//! use hilcps::calibration::{Start, evaluate, trials_of};
+//! use hilcps::calibration::{BatchPlan, Start, evaluate, trials_of};
 //! use hilcps_dynamics::{Scenario, parse_log};
 //!
 //! let train = parse_log(hilcps::demo::TRAIN_CSV)?;
 //! let model = hilcps::model::fit_log(&train, 3)?;
 //! let human = model.human()?; // the regression with its fitted input process
 //! let held = trials_of(&parse_log(hilcps::demo::HELDOUT_CSV)?);
-//! let c = evaluate(&human, &Scenario::paper_default(), &held[..3], &Start::tight(), &[1.5], 2000, 0)?;
+//! let plan = BatchPlan { times: &[1.5], draws: 2000, seed: 0, estimates: 1 };
+//! let c = evaluate(&human, &Scenario::paper_default(), &held[..3], &Start::tight(), &plan)?;
 //! assert_eq!(c.verdicts[0].len(), 3);
 //! assert!(c.verdicts[0].iter().all(|v| (0.0..=1.0).contains(&v.level)));
 //! # Ok(())

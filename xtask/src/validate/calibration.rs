@@ -3,7 +3,9 @@
 //! predicted HDR, the mean log score and the sharpness (`hilcps::calibration`). Nothing
 //! here is tuned: both models come from the training trials alone.
 
-use hilcps::calibration::{Calibration, LEVELS, LookAheadPlan, Start, evaluate, evaluate_online, trials_of};
+use hilcps::calibration::{
+    BatchPlan, Calibration, HELDOUT_ESTIMATES, LEVELS, LookAheadPlan, Start, evaluate, evaluate_online, trials_of,
+};
 use hilcps_dynamics::Scenario;
 use reach_predict::HumanModel;
 use serde_json::{Value, json};
@@ -47,7 +49,8 @@ pub fn run(
     let mut out = Vec::new();
     for start in [Start::Paper, Start::tight()] {
         for (name, human) in [("independent", &independent), ("latent", &latent)] {
-            let c = evaluate(human, &base, &held, &start, &TIMES, DRAWS, 1).map_err(|e| format!("{e:#}"))?;
+            let plan = BatchPlan { times: &TIMES, draws: DRAWS, seed: 1, estimates: HELDOUT_ESTIMATES };
+            let c = evaluate(human, &base, &held, &start, &plan).map_err(|e| format!("{e:#}"))?;
             let row = |ti: Option<usize>, t: Value| {
                 json!({
                     "model": name, "start": start.label(), "t": t, "levels": LEVELS,
@@ -72,7 +75,8 @@ pub fn run(
         "safety": safety,
         "description": format!(
             "{} held-out trials (fixtures/pilot_heldout.csv) predicted from each trial's logged start (with the \
-             start known to ~3 cm, from an estimate off by a draw of that error, seeded per trial) with the \
+             start known to ~3 cm, from {HELDOUT_ESTIMATES} estimates a trial, each off by a draw of that error, \
+             seeded per trial) with the \
              paper's independent input process (fixtures/model_m3.json) and with the process `hilcps fit` chose \
              from the training trials (fixtures/model_m3_latent.json): the fraction of true positions inside each \
              HDR (calibrated: the level), the mean log density at the true position and the mean 90 % HDR area, \
@@ -97,7 +101,8 @@ fn fresh_report(base: &Scenario, n: usize, independent: &HumanModel, latent: &Hu
     let held = fresh_trials(base, n, FRESH_SEED)?;
     let mut rows = Vec::new();
     for (name, human) in [("independent", independent), ("latent", latent)] {
-        let c = evaluate(human, base, &held, &Start::tight(), &TIMES, DRAWS, 1).map_err(|e| format!("{e:#}"))?;
+        let plan = BatchPlan { times: &TIMES, draws: DRAWS, seed: 1, estimates: 1 };
+        let c = evaluate(human, base, &held, &Start::tight(), &plan).map_err(|e| format!("{e:#}"))?;
         rows.push(json!({
             "model": name, "levels": LEVELS,
             "coverage": LEVELS.iter().map(|&a| c.coverage(None, a)).collect::<Vec<_>>(),
@@ -143,7 +148,10 @@ pub fn calibrate(args: &[String]) -> Result<(), String> {
         }
     };
     let cells = |f: &dyn Fn(f64) -> f64| LEVELS.iter().map(|&a| format!("{:.3}", f(a))).collect::<Vec<_>>().join(" / ");
-    let c = evaluate(&human, &base, &held, &Start::tight(), &TIMES, DRAWS, 1).map_err(|e| format!("{e:#}"))?;
+    // One estimate a fresh trial (many trials average the draws), several a fixture trial.
+    let estimates = if options.fresh.is_some() { 1 } else { HELDOUT_ESTIMATES };
+    let plan = BatchPlan { times: &TIMES, draws: DRAWS, seed: 1, estimates };
+    let c = evaluate(&human, &base, &held, &Start::tight(), &plan).map_err(|e| format!("{e:#}"))?;
     println!("{}: {source}, known start; coverage at {:?}", path.display(), LEVELS);
     for (ti, t) in c.times.iter().enumerate() {
         println!(
@@ -221,14 +229,19 @@ fn fresh_trials(scenario: &Scenario, n: usize, seed: u64) -> Result<Vec<hilcps::
 }
 
 /// The standard error of the pooled coverage at level `a`, over trials: each trial's
-/// report times are one correlated unit, so the spread is taken of the per-trial means.
+/// report times and start estimates are one correlated unit, so the spread is taken of
+/// the per-trial means.
 fn pooled_standard_error(c: &Calibration, a: f64) -> f64 {
-    let trials = c.verdicts.first().map_or(0, Vec::len);
+    let k = c.estimates.max(1);
+    let trials = c.verdicts.first().map_or(0, Vec::len) / k;
     if trials < 2 {
         return f64::NAN;
     }
     let per_trial: Vec<f64> = (0..trials)
-        .map(|j| c.verdicts.iter().filter(|row| row[j].level <= a).count() as f64 / c.verdicts.len() as f64)
+        .map(|j| {
+            let inside = c.verdicts.iter().flat_map(|row| &row[j * k..(j + 1) * k]).filter(|v| v.level <= a).count();
+            inside as f64 / (c.verdicts.len() * k) as f64
+        })
         .collect();
     let mean = per_trial.iter().sum::<f64>() / trials as f64;
     let var = per_trial.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (trials - 1) as f64;
