@@ -71,7 +71,7 @@ mod time;
 pub use csv::CsvTable;
 pub use error::{DynamicsError, Result};
 pub use linear::{BoxRegion, InputBounds, LinearSystem};
-pub use log::{Fixture, LOG_HEADER, LOG_STEPS, LogRow, parse_log, write_log};
+pub use log::{Fixture, LOG_HEADER, LOG_STEPS, LogRow, parse_log, pilot_log, write_log};
 pub use multirotor::Multirotor;
 pub use pilot::{NoiseLevel, Pilot, PilotConfig, Trial, TrialParams, Uniform};
 pub use scenario::{

@@ -121,11 +121,18 @@ impl Fixture {
     /// only those that never enter the obstacle (the paper kept successful landings).
     /// Returns the CSV text and the number of rejected trials.
     pub fn generate(self) -> (String, usize) {
-        let scenario = Scenario::paper_default();
-        let pilot = Pilot::new(PilotConfig::default(), &scenario).expect("the default scenario is a multi-rotor");
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed());
-        let (trials, rejected) =
-            pilot.successful_trials(&mut rng, self.trials(), LOG_STEPS, scenario.obstacle.as_ref());
-        (write_log(&trials, self.first_id(), scenario.dt), rejected)
+        pilot_log(self.trials(), self.first_id(), self.seed())
     }
+}
+
+/// A log of `count` trials of the fixtures' pilot, ids from `first_id`, flown from
+/// `ChaCha8Rng::seed_from_u64(seed)` as [`Fixture::generate`] flies them (a fixture is
+/// this with its own count, ids and seed; other seeds give new trials of the same
+/// pilot). Returns the CSV text and the number of rejected trials.
+pub fn pilot_log(count: usize, first_id: usize, seed: u64) -> (String, usize) {
+    let scenario = Scenario::paper_default();
+    let pilot = Pilot::new(PilotConfig::default(), &scenario).expect("the default scenario is a multi-rotor");
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (trials, rejected) = pilot.successful_trials(&mut rng, count, LOG_STEPS, scenario.obstacle.as_ref());
+    (write_log(&trials, first_id, scenario.dt), rejected)
 }

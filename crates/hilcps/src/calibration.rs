@@ -154,6 +154,27 @@ impl Calibration {
         };
         pick.iter().map(|v| f(v)).sum::<f64>() / pick.len().max(1) as f64
     }
+
+    /// The standard error over trials of the pooled [`Calibration::coverage`] at level
+    /// `a`: a trial's report times and start estimates are one correlated unit, so it
+    /// is the spread of the per-trial coverages. `NaN` below two trials.
+    pub fn coverage_standard_error(&self, a: f64) -> f64 {
+        let k = self.estimates.max(1);
+        let trials = self.verdicts.first().map_or(0, Vec::len) / k;
+        if trials < 2 {
+            return f64::NAN;
+        }
+        let per_trial: Vec<f64> = (0..trials)
+            .map(|j| {
+                let inside =
+                    self.verdicts.iter().flat_map(|row| &row[j * k..(j + 1) * k]).filter(|v| v.level <= a).count();
+                inside as f64 / (self.verdicts.len() * k) as f64
+            })
+            .collect();
+        let mean = per_trial.iter().sum::<f64>() / trials as f64;
+        let var = per_trial.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (trials - 1) as f64;
+        (var / trials as f64).sqrt()
+    }
 }
 
 /// The verdict on `truth` of the 2-D density `f`, from `draws` draws (`seed`).

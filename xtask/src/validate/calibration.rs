@@ -4,7 +4,8 @@
 //! here is tuned: both models come from the training trials alone.
 
 use hilcps::calibration::{
-    BatchPlan, Calibration, HELDOUT_ESTIMATES, LEVELS, LookAheadPlan, Start, evaluate, evaluate_online, trials_of,
+    BatchPlan, Calibration, HELDOUT_ESTIMATES, HeldOutTrial, LEVELS, LookAheadPlan, Start, evaluate, evaluate_online,
+    trials_of,
 };
 use hilcps_dynamics::Scenario;
 use reach_predict::HumanModel;
@@ -37,10 +38,7 @@ pub fn run(
     trials: usize,
     safety_trials: usize,
 ) -> Result<(Value, Vec<Run>, Vec<super::safety::Replay>), String> {
-    let path = root.join("fixtures/pilot_heldout.csv");
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let rows = hilcps_dynamics::parse_log(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut held = trials_of(&rows);
+    let mut held = heldout_trials(root)?;
     held.truncate(trials);
     let independent = HumanModel::new(&super::cases::load_model(root)?, 0, 2).map_err(|e| e.to_string())?;
     let latent = super::cases::load_latent(root)?;
@@ -98,7 +96,7 @@ const FRESH_SEED: u64 = 2207_03320;
 /// pooled coverage only to about 4 points; this says whether a miss there is the
 /// model's or the sample's.
 fn fresh_report(base: &Scenario, n: usize, independent: &HumanModel, latent: &HumanModel) -> Result<Value, String> {
-    let held = fresh_trials(base, n, FRESH_SEED)?;
+    let held = fresh_trials(n, FRESH_SEED)?;
     let mut rows = Vec::new();
     for (name, human) in [("independent", independent), ("latent", latent)] {
         let plan = BatchPlan { times: &TIMES, draws: DRAWS, seed: 1, estimates: 1 };
@@ -106,7 +104,7 @@ fn fresh_report(base: &Scenario, n: usize, independent: &HumanModel, latent: &Hu
         rows.push(json!({
             "model": name, "levels": LEVELS,
             "coverage": LEVELS.iter().map(|&a| c.coverage(None, a)).collect::<Vec<_>>(),
-            "standard_error": LEVELS.iter().map(|&a| pooled_standard_error(&c, a)).collect::<Vec<_>>(),
+            "standard_error": LEVELS.iter().map(|&a| c.coverage_standard_error(a)).collect::<Vec<_>>(),
             "per_time": (0..c.times.len()).map(|ti| LEVELS.iter().map(|&a| c.coverage(Some(ti), a)).collect::<Vec<_>>()).collect::<Vec<_>>(),
             "log_score": c.mean(None, |v| v.log_score),
         }));
@@ -137,12 +135,9 @@ pub fn calibrate(args: &[String]) -> Result<(), String> {
     let human = model.human(2).map_err(|e| format!("{}: {e:#}", path.display()))?;
     let base = Scenario::paper_default();
     let (held, source) = match options.fresh {
-        Some(n) => (fresh_trials(&base, n, options.seed)?, format!("{n} fresh pilot trials (seed {})", options.seed)),
+        Some(n) => (fresh_trials(n, options.seed)?, format!("{n} fresh pilot trials (seed {})", options.seed)),
         None => {
-            let heldout = root.join("fixtures/pilot_heldout.csv");
-            let text = std::fs::read_to_string(&heldout).map_err(|e| format!("{}: {e}", heldout.display()))?;
-            let rows = hilcps_dynamics::parse_log(&text).map_err(|e| format!("{}: {e}", heldout.display()))?;
-            let held = trials_of(&rows);
+            let held = heldout_trials(&root)?;
             let source = format!("{} held-out trials", held.len());
             (held, source)
         }
@@ -161,7 +156,7 @@ pub fn calibrate(args: &[String]) -> Result<(), String> {
         );
     }
     println!("  pooled:   {}  log score {:.3}", cells(&|a| c.coverage(None, a)), c.mean(None, |v| v.log_score));
-    println!("  its standard error: {}", cells(&|a| pooled_standard_error(&c, a)));
+    println!("  its standard error: {}", cells(&|a| c.coverage_standard_error(a)));
     if options.fresh.is_some() {
         return Ok(());
     }
@@ -214,38 +209,20 @@ impl CalibrateArgs {
     }
 }
 
-/// `n` new trials of the fixtures' pilot (the same configuration and kept trials as
-/// [`hilcps_dynamics::Fixture::generate`], another seed), through the log format so that
-/// they are read exactly as the fixture is.
-fn fresh_trials(scenario: &Scenario, n: usize, seed: u64) -> Result<Vec<hilcps::calibration::HeldOutTrial>, String> {
-    use rand::SeedableRng;
-    let pilot =
-        hilcps_dynamics::Pilot::new(hilcps_dynamics::PilotConfig::default(), scenario).map_err(|e| e.to_string())?;
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let (trials, _) = pilot.successful_trials(&mut rng, n, hilcps_dynamics::LOG_STEPS, scenario.obstacle.as_ref());
-    let text = hilcps_dynamics::write_log(&trials, 0, scenario.dt);
+/// `n` new trials of the fixtures' pilot ([`hilcps_dynamics::pilot_log`], another
+/// seed), through the log format so that they are read exactly as the fixture is.
+fn fresh_trials(n: usize, seed: u64) -> Result<Vec<HeldOutTrial>, String> {
+    let (text, _) = hilcps_dynamics::pilot_log(n, 0, seed);
     let rows = hilcps_dynamics::parse_log(&text).map_err(|e| e.to_string())?;
     Ok(trials_of(&rows))
 }
 
-/// The standard error of the pooled coverage at level `a`, over trials: each trial's
-/// report times and start estimates are one correlated unit, so the spread is taken of
-/// the per-trial means.
-fn pooled_standard_error(c: &Calibration, a: f64) -> f64 {
-    let k = c.estimates.max(1);
-    let trials = c.verdicts.first().map_or(0, Vec::len) / k;
-    if trials < 2 {
-        return f64::NAN;
-    }
-    let per_trial: Vec<f64> = (0..trials)
-        .map(|j| {
-            let inside = c.verdicts.iter().flat_map(|row| &row[j * k..(j + 1) * k]).filter(|v| v.level <= a).count();
-            inside as f64 / (c.verdicts.len() * k) as f64
-        })
-        .collect();
-    let mean = per_trial.iter().sum::<f64>() / trials as f64;
-    let var = per_trial.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (trials - 1) as f64;
-    (var / trials as f64).sqrt()
+/// The held-out fixture's trials (`fixtures/pilot_heldout.csv`).
+fn heldout_trials(root: &Path) -> Result<Vec<HeldOutTrial>, String> {
+    let path = root.join("fixtures/pilot_heldout.csv");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let rows = hilcps_dynamics::parse_log(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(trials_of(&rows))
 }
 
 /// The observed coverage at `points` nominal levels, pooled over the report times.

@@ -13,8 +13,11 @@ use crate::merge::{RawComponent, merge_pair_raw};
 
 /// The relative width of the tie window: costs within `RUNNALLS_TIE W (1 + max |ln det S_k|)`
 /// of the least count as equal (see [`Reducer`]'s "Tie-break"). Rounding moves a cost
-/// by about `1e-16` of that scale; `1e-10` leaves a wide margin, and a merge chosen
-/// inside the window costs at most `1e-10` of the scale more than the least.
+/// by about `1e-16` of that scale, so `1e-12` leaves a margin of thousands of ulps, and
+/// a merge chosen inside the window costs at most `1e-12` of the scale more than the
+/// least. (A wider `1e-10` also absorbs the rounding, but takes more genuinely
+/// different pairs by index: it moved the paper prediction by NISE 1.3e-11 where this
+/// moves it by 2.3e-15.)
 pub const RUNNALLS_TIE: f64 = 1e-12;
 
 /// The tie window of components of `weights` and own terms `own` (`w ln det S` in the
