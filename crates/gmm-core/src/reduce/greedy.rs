@@ -58,7 +58,10 @@ pub fn reduce(weights: &[f64], components: &[Gaussian], options: &ReduceOptions)
 /// merged away, or became dearer, keeps its old best cost as a lower bound and is
 /// rescanned only if that bound is ever the cheapest in the table. A reduction of `n`
 /// to `m` components thus costs `O(n^2)` cost evaluations for the initial table plus
-/// `O(n)` per merge.
+/// `O(n)` per merge. A merge that leaves the surviving component unchanged to the bit
+/// in the cost space (one of negligible weight absorbed: a propagated mixture holds
+/// many, an input component the pilot model no longer expects times every state
+/// component) recomputes nothing: the row would be the same bits.
 ///
 /// A cost is one `r x r` merge and `ln det`. The costs of one component against all
 /// others are computed eight at a time, side by side (one component broadcast, the
@@ -123,6 +126,10 @@ pub struct Reducer {
     scratch_p: Vec<f64>,
     scratch_m: Vec<f64>,
     pub(super) scratch_c: Vec<f64>,
+    /// The merged component's [`Reducer::cost_space_values`] before its merge.
+    before_merge: Vec<f64>,
+    /// How many merges of the last reduction left their component's costs unchanged.
+    pub(super) absorbed: usize,
 }
 
 impl Reducer {
@@ -143,6 +150,8 @@ impl Reducer {
             scratch_p: vec![0.0; packed_len(d)],
             scratch_m: vec![0.0; d],
             scratch_c: vec![0.0; d * d],
+            before_merge: Vec::new(),
+            absorbed: 0,
         }
     }
 
@@ -179,6 +188,7 @@ impl Reducer {
             });
         }
         self.merges.clear();
+        self.absorbed = 0;
         if n <= options.max_components {
             return Ok(());
         }
@@ -189,8 +199,12 @@ impl Reducer {
             if options.threshold.is_some_and(|t| cost > t) {
                 break;
             }
-            self.apply_merge(weights, means, covs, Merge { i, j, cost }, log_det);
-            self.update_after_merge(i, j);
+            if self.apply_merge(weights, means, covs, Merge { i, j, cost }, log_det) {
+                self.update_after_merge(i, j);
+            } else {
+                self.table.absorbed(j);
+                self.absorbed += 1;
+            }
         }
         self.compact(weights, means, covs);
         Ok(())
@@ -266,7 +280,11 @@ impl Reducer {
     }
 
     /// Makes `merge` (`j` into `i`) in the full space and the cost space and records it.
-    /// `log_det` is the merged `ln det` the merge's cost was computed with.
+    /// `log_det` is the merged `ln det` the merge's cost was computed with. Returns
+    /// whether `i` changed in the cost space: a component of negligible weight (a
+    /// propagated mixture holds many, `1e-36` of the total and less) is absorbed
+    /// without changing a bit of its partner's weight, mean, covariance and own term,
+    /// and then every cost of `i` is what it was.
     pub(super) fn apply_merge(
         &mut self,
         weights: &mut [f64],
@@ -274,7 +292,7 @@ impl Reducer {
         covs: &mut [f64],
         merge: Merge,
         log_det: f64,
-    ) {
+    ) -> bool {
         let (d, Merge { i, j, .. }) = (self.d, merge);
         let (wi, wj) = (weights[i], weights[j]);
         {
@@ -285,6 +303,9 @@ impl Reducer {
             };
             merge_pair_raw(d, part(i), part(j), &mut self.scratch_m, &mut self.scratch_c);
         }
+        let mut before = std::mem::take(&mut self.before_merge);
+        before.clear();
+        before.extend(self.cost_space_values(i, wi));
         means[i * d..(i + 1) * d].copy_from_slice(&self.scratch_m);
         covs[i * d * d..(i + 1) * d * d].copy_from_slice(&self.scratch_c);
         self.merge_cost_space(wi, wj, i, j, log_det);
@@ -297,6 +318,17 @@ impl Reducer {
         self.columns.remove(j);
         self.table.remove(j);
         self.merges.push(merge);
+        let same = self.cost_space_values(i, weights[i]).zip(&before).all(|(a, b)| a.to_bits() == b.to_bits());
+        self.before_merge = before;
+        !same
+    }
+
+    /// Label `i`'s weight `w`, own term, cost-space mean and packed weighted
+    /// covariance, in that order: what its costs are computed from.
+    fn cost_space_values(&self, i: usize, w: f64) -> impl Iterator<Item = f64> + '_ {
+        let (r, pr, (ms, cs)) = (self.range.r, packed_len(self.range.r), strides(self.range.r));
+        let (mean, cov) = (&self.cmeans[i * ms..i * ms + r], &self.ccovs[i * cs..i * cs + pr]);
+        [w, self.own[i]].into_iter().chain(mean.iter().copied()).chain(cov.iter().copied())
     }
 
     /// The cost-space merge, with the arithmetic of the cost kernel; the merged

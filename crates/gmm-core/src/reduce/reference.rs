@@ -38,7 +38,7 @@ fn reduce_reference(weights: &[f64], components: &[Gaussian], options: &ReduceOp
             break;
         }
         let log_det = r.merged_log_det(w[i], w[j], i, j);
-        r.apply_merge(&mut w, &mut means, &mut covs, Merge { i, j, cost }, log_det);
+        let _ = r.apply_merge(&mut w, &mut means, &mut covs, Merge { i, j, cost }, log_det);
     }
     Ok(r.finish(w, &means, &covs))
 }
@@ -106,6 +106,41 @@ fn components(n: std::ops::Range<usize>, d: usize) -> impl Strategy<Value = (Vec
     })
 }
 
+/// A merge of a component of negligible weight leaves its partner's bits alone, and
+/// the cached reducer keeps that partner's costs: it must say so (the path is taken),
+/// and still give the brute-force reducer's result.
+#[test]
+fn negligible_components_are_absorbed_without_recomputing_costs() {
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let d = 4;
+    let comps: Vec<Gaussian> = (0..24)
+        .map(|_| {
+            let m: Vec<f64> = (0..d).map(|_| 3.0 * next()).collect();
+            let g: Vec<f64> = (0..d * d).map(|_| next()).collect();
+            Gaussian::new(m, spd(&g, d, 0.05)).unwrap()
+        })
+        .collect();
+    // Every third component an input component the model no longer expects.
+    let w: Vec<f64> =
+        (0..24).map(|k| if k % 3 == 2 { 1e-40 * (1.0 + next().abs()) } else { 0.5 + next().abs() }).collect();
+    let opts = ReduceOptions::new(10);
+    let (mut fw, mut fm, mut fc) = flatten(&w, &comps, &opts).unwrap();
+    let mut r = Reducer::new(d);
+    r.reduce_flat(&mut fw, &mut fm, &mut fc, &opts).unwrap();
+    assert!(r.absorbed >= 4, "{} of {} merges absorbed", r.absorbed, r.merges().len());
+    let fast = reduce(&w, &comps, &opts).unwrap();
+    let slow = reduce_reference(&w, &comps, &opts).unwrap();
+    assert_eq!(fast.merges, slow.merges);
+    assert_eq!(fast.weights, slow.weights);
+    assert_eq!(fast.components, slow.components);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
 
@@ -169,6 +204,30 @@ proptest! {
             w[z] = 0.0;
         }
         prop_assume!(w.iter().sum::<f64>() > 0.0);
+        let opts = ReduceOptions::new(target);
+        let fast = reduce(&w, &c, &opts).unwrap();
+        let slow = reduce_reference(&w, &c, &opts).unwrap();
+        prop_assert_eq!(fast.merges, slow.merges);
+        prop_assert_eq!(fast.weights, slow.weights);
+        prop_assert_eq!(fast.components, slow.components);
+    }
+
+    #[test]
+    fn cached_reducer_matches_brute_force_with_negligible_weights(
+        (w, c) in components(12..30, 6),
+        small in prop::collection::vec(0usize..30, 1..12),
+        scale in prop::sample::select(vec![1e-20, 1e-40, 1e-150]),
+        target in 1usize..10,
+    ) {
+        // A propagated mixture holds components of negligible weight (an input
+        // component the pilot model no longer expects): merged into a heavier one,
+        // such a component changes none of its bits, its costs are kept (not
+        // recomputed), and the result is still the brute-force reducer's.
+        let mut w = w;
+        for k in small {
+            let k = k % w.len();
+            w[k] *= scale;
+        }
         let opts = ReduceOptions::new(target);
         let fast = reduce(&w, &c, &opts).unwrap();
         let slow = reduce_reference(&w, &c, &opts).unwrap();

@@ -130,6 +130,19 @@ impl CostTable {
         self.active_count -= 1;
     }
 
+    /// After `j` was merged into a component whose costs did not change (see
+    /// `Reducer::apply_merge`): clears `j`'s costs, and the rows whose best partner was
+    /// `j` keep that cost as a bound (stale), as in [`CostTable::merged`].
+    pub(super) fn absorbed(&mut self, j: usize) {
+        let n = self.active.len();
+        for k in 0..j {
+            self.costs[k * n + j] = f64::NAN;
+            if self.best_j[k] == j {
+                self.stale[k] = true;
+            }
+        }
+    }
+
     /// After `j` was merged into `i`: clears `j`'s costs, sets `i`'s new costs (`costs`
     /// and `payloads` by position, `labels` the label at each position, `i` among them)
     /// and repairs the best partners, all in one pass over the active components.
