@@ -33,6 +33,9 @@ pub(super) struct RowSource<'a> {
     pub(super) ccovs: &'a [f64],
     pub(super) own: &'a [f64],
     pub(super) columns: &'a Columns,
+    /// The `ln det(S + delta I)` behind each label's own term, where known (see
+    /// [`row_lanes`]); may be empty.
+    pub(super) log_dets: &'a [f64],
 }
 
 /// Storage strides of the cost-space means and packed covariances in a space of
@@ -46,7 +49,8 @@ pub(super) fn strides(r: usize) -> (usize, usize) {
 /// into `out[p]`: the cost `B` of merging label `c` with the component at `p`
 /// ([`Row::Costs`]), with the merged `ln det(S + delta I)` behind it in
 /// `out_log_dets[p]`; or each position's own term `w ln det(S + delta I)`
-/// ([`Row::OwnLogDets`], `c` unused; zero for a zero weight). `scratch` holds `r x r`.
+/// ([`Row::OwnLogDets`], `c` unused; zero for a zero weight), with the `ln det` itself
+/// behind it (unspecified for a zero weight). `scratch` holds `r x r`.
 ///
 /// # Arithmetic
 /// With the components' weighted covariances `W = w (S + delta I)`, the merge of `c`
@@ -87,7 +91,8 @@ fn row_dyn(op: RowOp<'_, '_>) {
         let wk = cols.weights[p];
         let (mk, sk) = (&src.cmeans[k * ms..k * ms + r], &src.ccovs[k * cs..(k + 1) * cs]);
         if mode == Row::OwnLogDets {
-            out[p] = own_term(wk, merged_log_det_dyn(WeightedPair::own(r, wk, mk, sk), scratch));
+            let ld = merged_log_det_dyn(WeightedPair::own(r, wk, mk, sk), scratch);
+            (out[p], out_log_dets[p]) = (own_term(wk, ld), ld);
             continue;
         }
         let wc = cols.weights[cols.pos[c]];
@@ -119,14 +124,20 @@ fn row_lanes<S: Isa, const R: usize, const P: usize>(
             let m: [Lanes<S>; P] = std::array::from_fn(|e| Lanes::load(simd, &block[(R + e) * LANES..]));
             let ld = log_det_lanes::<S, R, P>(m, splat(1.0) / wk);
             wk.eq(splat(0.0)).select(splat(0.0), wk * ld).store(&mut out[p..]);
+            ld.store(&mut out_log_dets[p..]);
         }
         return;
     }
     let (ms, cs) = src.strides;
     let mc = fixed(&src.cmeans[c * ms..(c + 1) * ms]);
     let sc = fixed(&src.ccovs[c * cs..(c + 1) * cs]);
-    let wc = splat(cols.weights[cols.pos[c]]);
+    let wc_value = cols.weights[cols.pos[c]];
+    let wc = splat(wc_value);
     let own_c = splat(src.own[c]);
+    // A lane group whose merges all leave `c` unchanged to the bit (components of
+    // negligible weight: `w = w_c` and every merged entry is `c`'s) has `c`'s own
+    // `ln det` for each: the factorisation would repeat `c`'s own, on the same values.
+    let absorbing = src.log_dets.get(c).filter(|_| wc_value > 0.0).map(|&l| splat(l));
     // The weight terms first, parked in the outputs (each group reads its own before
     // writing them): see `weight_terms`.
     for p in (from..cols.len).step_by(LANES) {
@@ -139,8 +150,12 @@ fn row_lanes<S: Isa, const R: usize, const P: usize>(
         let load = |e: usize| Lanes::load(simd, &block[e * LANES..]);
         let wk = Lanes::load(simd, &cols.weights[p..]);
         let w = wc + wk;
-        let terms = (Lanes::load(simd, &out[p..]), Lanes::load(simd, &out_log_dets[p..]));
-        let ld = merged_log_det_lanes::<S, R, P>(terms, mc, sc, load);
+        let (inv_w, g) = (Lanes::load(simd, &out[p..]), Lanes::load(simd, &out_log_dets[p..]));
+        let m = merged_entries_lanes::<S, R, P>(g, mc, sc, load);
+        let ld = match absorbing {
+            Some(ld_c) if w.eq(wc).all() && (0..P).all(|e| m[e].eq(splat(sc[e])).all()) => ld_c,
+            _ => log_det_lanes::<S, R, P>(m, inv_w),
+        };
         ld.store(&mut out_log_dets[p..]);
         let cost = splat(0.5) * (w * ld - (own_c + Lanes::load(simd, &cols.own[p..])));
         cost.is_number().select(cost, splat(f64::INFINITY)).store(&mut out[p..]);
@@ -245,8 +260,10 @@ pub(super) fn weight_terms<S: Isa>(wc: Lanes<S>, wk: Lanes<S>) -> (Lanes<S>, Lan
 /// lane: mean `mc`, packed weighted covariance `sc`) with the lane's `k` (entry `e`, the
 /// mean then the packed weighted covariance, from `load(e)`), given each lane's
 /// [`weight_terms`]; `+inf` for a lane whose factorisation fails. Symmetric in `c` and `k` bit
-/// for bit (see [`cost_row`], "Arithmetic"), so a row computes exactly the cost a pair
-/// `(i, j)` would.
+/// for bit (see [`cost_row`], "Arithmetic"); a row runs the same two steps
+/// ([`merged_entries_lanes`], then the factorisation), so it computes exactly the cost
+/// a pair `(i, j)` would. (Test-only: the reference reducer's one-pair path.)
+#[cfg(test)]
 #[inline(always)]
 pub(super) fn merged_log_det_lanes<S: Isa, const R: usize, const P: usize>(
     (inv_w, g): (Lanes<S>, Lanes<S>),
@@ -254,6 +271,17 @@ pub(super) fn merged_log_det_lanes<S: Isa, const R: usize, const P: usize>(
     sc: &[f64; MAX_PACKED],
     load: impl Fn(usize) -> Lanes<S>,
 ) -> Lanes<S> {
+    log_det_lanes::<S, R, P>(merged_entries_lanes::<S, R, P>(g, mc, sc, load), inv_w)
+}
+
+/// The packed weighted covariances `W_c + W_k + g d d^T` of [`merged_log_det_lanes`].
+#[inline(always)]
+fn merged_entries_lanes<S: Isa, const R: usize, const P: usize>(
+    g: Lanes<S>,
+    mc: &[f64; MAX_FIXED],
+    sc: &[f64; MAX_PACKED],
+    load: impl Fn(usize) -> Lanes<S>,
+) -> [Lanes<S>; P] {
     let splat = |v: f64| Lanes::splat(g.simd(), v);
     let (mut d, mut gd) = ([splat(0.0); R], [splat(0.0); R]);
     unroll!(x < R => {
@@ -270,7 +298,7 @@ pub(super) fn merged_log_det_lanes<S: Isa, const R: usize, const P: usize>(
             m[idx] = gd[x].mul_add(d[y], splat(sc[idx]) + load(R + idx));
         }
     });
-    log_det_lanes::<S, R, P>(m, inv_w)
+    m
 }
 
 /// `ln det` of each lane's packed symmetric matrix times `scale` (per lane, `> 0`), by
@@ -455,8 +483,8 @@ mod tests {
         (means, covs, weights)
     }
 
-    /// A row of costs and its merged `ln det`s, and the own `ln det`s, on one
-    /// instruction set.
+    /// A row of costs and its merged `ln det`s, or the own terms and their `ln det`s,
+    /// on one instruction set.
     struct Both<'a> {
         src: &'a RowSource<'a>,
         c: usize,
@@ -484,7 +512,7 @@ mod tests {
             }
             .run(simd);
             let bits = |v: &[f64]| v[self.from..self.n].iter().map(|x| x.to_bits()).collect();
-            (bits(&out), if self.mode == Row::Costs { bits(&lds) } else { Vec::new() })
+            (bits(&out), bits(&lds))
         }
     }
 
@@ -504,14 +532,30 @@ mod tests {
                 columns.put(k, weights[k], &means[k * ms..k * ms + r], &covs[k * cs..k * cs + pr]);
             }
             let own = {
-                let src = RowSource { r, strides: (ms, cs), cmeans: &means, ccovs: &covs, own: &[], columns: &columns };
+                let src = RowSource {
+                    r,
+                    strides: (ms, cs),
+                    cmeans: &means,
+                    ccovs: &covs,
+                    own: &[],
+                    columns: &columns,
+                    log_dets: &[],
+                };
                 let paths = on_every_isa(|| Both { src: &src, c: 0, from: 0, mode: Row::OwnLogDets, n });
                 assert!(paths.windows(2).all(|w| w[0] == w[1]), "own ln dets differ, r = {r}");
                 paths[0].0.iter().map(|&b| f64::from_bits(b)).collect::<Vec<_>>()
             };
             assert!(own.iter().all(|v| v.is_finite()));
             columns.own[..n].copy_from_slice(&own);
-            let src = RowSource { r, strides: (ms, cs), cmeans: &means, ccovs: &covs, own: &own, columns: &columns };
+            let src = RowSource {
+                r,
+                strides: (ms, cs),
+                cmeans: &means,
+                ccovs: &covs,
+                own: &own,
+                columns: &columns,
+                log_dets: &[],
+            };
             for (c, from) in [(0, 0), (5, 0), (20, 16), (36, 32)] {
                 let paths = on_every_isa(|| Both { src: &src, c, from, mode: Row::Costs, n });
                 assert!(paths.windows(2).all(|w| w[0] == w[1]), "costs differ, r = {r}, row {c}");
@@ -526,6 +570,70 @@ mod tests {
                     assert_eq!(bits, want.to_bits(), "r = {r}, pair ({c}, {k})");
                 }
             }
+        }
+    }
+
+    /// A lane group of components of negligible weight merged into the row's component
+    /// leaves it unchanged to the bit: the row takes that component's own `ln det` for
+    /// the group instead of factorising, which is the factorisation's result.
+    #[test]
+    fn a_group_absorbed_by_the_row_takes_the_own_ln_det_to_the_bit() {
+        let (r, n, c) = (6, 29, 3);
+        let (means, mut covs, mut weights) = components(n, r, 0xab5);
+        let ((ms, cs), pr) = (strides(r), linalg::packed_len(r));
+        let negligible = 16..24;
+        for k in 0..n {
+            if negligible.contains(&k) {
+                weights[k] *= 1e-40;
+            }
+            for v in &mut covs[k * cs..k * cs + pr] {
+                *v *= weights[k];
+            }
+        }
+        let mut columns = Columns::default();
+        columns.reset(n, r + pr);
+        for k in 0..n {
+            columns.put(k, weights[k], &means[k * ms..k * ms + r], &covs[k * cs..k * cs + pr]);
+        }
+        let (own, log_dets) = {
+            let src = RowSource {
+                r,
+                strides: (ms, cs),
+                cmeans: &means,
+                ccovs: &covs,
+                own: &[],
+                columns: &columns,
+                log_dets: &[],
+            };
+            let paths = on_every_isa(|| Both { src: &src, c: 0, from: 0, mode: Row::OwnLogDets, n });
+            let values = |b: &[u64]| b.iter().map(|&b| f64::from_bits(b)).collect::<Vec<_>>();
+            (values(&paths[0].0), values(&paths[0].1))
+        };
+        columns.own[..n].copy_from_slice(&own);
+        let row = |log_dets: &[f64]| {
+            let src = RowSource {
+                r,
+                strides: (ms, cs),
+                cmeans: &means,
+                ccovs: &covs,
+                own: &own,
+                columns: &columns,
+                log_dets,
+            };
+            let paths = on_every_isa(|| Both { src: &src, c, from: 0, mode: Row::Costs, n });
+            assert!(paths.windows(2).all(|w| w[0] == w[1]), "paths differ");
+            paths.into_iter().next().unwrap()
+        };
+        let factorised = row(&[]);
+        assert_eq!(row(&log_dets), factorised);
+        // The group takes the own `ln det` (moved here, so that it shows), nothing else.
+        let mut moved = log_dets.clone();
+        moved[c] += 1.0;
+        let shifted = row(&moved);
+        for k in (0..n).filter(|&k| k != c) {
+            let taken = shifted.1[k] == (log_dets[c] + 1.0).to_bits();
+            assert_eq!(taken, negligible.contains(&k), "position {k}");
+            assert_eq!(shifted.1[k] == factorised.1[k], !negligible.contains(&k), "position {k}");
         }
     }
 }

@@ -113,8 +113,10 @@ pub struct Reducer {
     pub(super) ccovs: Vec<f64>,
     /// The same components by position, laid out for the lane kernel.
     columns: Columns,
-    /// Each label's own term `w ln det(S + delta I)` in the cost space.
+    /// Each label's own term `w ln det(S + delta I)` in the cost space, and the
+    /// `ln det` behind it.
     pub(super) own: Vec<f64>,
+    log_dets: Vec<f64>,
     pub(super) table: CostTable,
     /// The tie window of the current reduction (see "Tie-break").
     pub(super) tie: f64,
@@ -142,6 +144,7 @@ impl Reducer {
             ccovs: Vec::new(),
             columns: Columns::default(),
             own: Vec::new(),
+            log_dets: Vec::new(),
             table: CostTable::default(),
             tie: 0.0,
             merges: Vec::new(),
@@ -244,6 +247,8 @@ impl Reducer {
         self.row(0, 0, Row::OwnLogDets);
         self.own.clear();
         self.own.extend_from_slice(&self.row[..n]);
+        self.log_dets.clear();
+        self.log_dets.extend_from_slice(&self.row_log_dets[..n]);
         self.columns.own[..n].copy_from_slice(&self.row[..n]);
         self.tie = tie_window(weights, &self.own);
         self.table.activate(n);
@@ -263,6 +268,7 @@ impl Reducer {
             ccovs: &self.ccovs,
             own: &self.own,
             columns: &self.columns,
+            log_dets: &self.log_dets,
         };
         cost_row(&src, c, from, mode, &mut self.row, &mut self.row_log_dets, &mut self.scratch_c);
     }
@@ -347,6 +353,7 @@ impl Reducer {
             self.cmeans[i * ms + x] = a * self.cmeans[i * ms + x] + b * self.cmeans[j * ms + x];
         }
         self.own[i] = w * log_det;
+        self.log_dets[i] = log_det;
     }
 
     /// Recomputes the merged component's costs (one row over the active positions) and
