@@ -33,8 +33,8 @@ pub(super) struct RowSource<'a> {
     pub(super) ccovs: &'a [f64],
     pub(super) own: &'a [f64],
     pub(super) columns: &'a Columns,
-    /// The `ln det(S + delta I)` behind each label's own term, where known (see
-    /// [`row_lanes`]); may be empty.
+    /// The `ln det(S + delta I)` behind each label's own term, where a component may
+    /// absorb another unchanged (see [`row_lanes`]); else empty.
     pub(super) log_dets: &'a [f64],
 }
 
@@ -151,10 +151,12 @@ fn row_lanes<S: Isa, const R: usize, const P: usize>(
         let wk = Lanes::load(simd, &cols.weights[p..]);
         let w = wc + wk;
         let (inv_w, g) = (Lanes::load(simd, &out[p..]), Lanes::load(simd, &out_log_dets[p..]));
-        let m = merged_entries_lanes::<S, R, P>(g, mc, sc, load);
         let ld = match absorbing {
-            Some(ld_c) if w.eq(wc).all() && (0..P).all(|e| m[e].eq(splat(sc[e])).all()) => ld_c,
-            _ => log_det_lanes::<S, R, P>(m, inv_w),
+            Some(ld_c) if w.eq(wc).all() => {
+                let m = merged_entries_lanes::<S, R, P>(g, mc, sc, load);
+                if (0..P).all(|e| m[e].eq(splat(sc[e])).all()) { ld_c } else { log_det_lanes::<S, R, P>(m, inv_w) }
+            }
+            _ => log_det_lanes::<S, R, P>(merged_entries_lanes::<S, R, P>(g, mc, sc, load), inv_w),
         };
         ld.store(&mut out_log_dets[p..]);
         let cost = splat(0.5) * (w * ld - (own_c + Lanes::load(simd, &cols.own[p..])));

@@ -117,6 +117,11 @@ pub struct Reducer {
     /// `ln det` behind it.
     pub(super) own: Vec<f64>,
     log_dets: Vec<f64>,
+    /// Whether some component's weight was below half an ulp of the heaviest's when
+    /// the reduction began: only then do the rows look for lane groups that leave
+    /// their component unchanged (a shortcut to the same bits; a reduction where it
+    /// becomes possible only later computes those costs).
+    negligible: bool,
     pub(super) table: CostTable,
     /// The tie window of the current reduction (see "Tie-break").
     pub(super) tie: f64,
@@ -145,6 +150,7 @@ impl Reducer {
             columns: Columns::default(),
             own: Vec::new(),
             log_dets: Vec::new(),
+            negligible: false,
             table: CostTable::default(),
             tie: 0.0,
             merges: Vec::new(),
@@ -249,6 +255,8 @@ impl Reducer {
         self.own.extend_from_slice(&self.row[..n]);
         self.log_dets.clear();
         self.log_dets.extend_from_slice(&self.row_log_dets[..n]);
+        let heaviest = weights.iter().fold(0.0f64, |m, &w| m.max(w));
+        self.negligible = weights.iter().any(|&w| w + heaviest == heaviest);
         self.columns.own[..n].copy_from_slice(&self.row[..n]);
         self.tie = tie_window(weights, &self.own);
         self.table.activate(n);
@@ -268,7 +276,7 @@ impl Reducer {
             ccovs: &self.ccovs,
             own: &self.own,
             columns: &self.columns,
-            log_dets: &self.log_dets,
+            log_dets: if self.negligible { &self.log_dets } else { &[] },
         };
         cost_row(&src, c, from, mode, &mut self.row, &mut self.row_log_dets, &mut self.scratch_c);
     }
@@ -309,9 +317,13 @@ impl Reducer {
             };
             merge_pair_raw(d, part(i), part(j), &mut self.scratch_m, &mut self.scratch_c);
         }
+        // Unchanged needs the weight unchanged first (`wj` below half an ulp of `wi`).
+        let may_absorb = wi + wj == wi;
         let mut before = std::mem::take(&mut self.before_merge);
         before.clear();
-        before.extend(self.cost_space_values(i, wi));
+        if may_absorb {
+            before.extend(self.cost_space_values(i, wi));
+        }
         means[i * d..(i + 1) * d].copy_from_slice(&self.scratch_m);
         covs[i * d * d..(i + 1) * d * d].copy_from_slice(&self.scratch_c);
         self.merge_cost_space(wi, wj, i, j, log_det);
@@ -324,7 +336,8 @@ impl Reducer {
         self.columns.remove(j);
         self.table.remove(j);
         self.merges.push(merge);
-        let same = self.cost_space_values(i, weights[i]).zip(&before).all(|(a, b)| a.to_bits() == b.to_bits());
+        let same =
+            may_absorb && self.cost_space_values(i, weights[i]).zip(&before).all(|(a, b)| a.to_bits() == b.to_bits());
         self.before_merge = before;
         !same
     }
