@@ -518,6 +518,40 @@ mod tests {
         }
     }
 
+    /// A row's source over `columns` (the components `means`, `covs` at the kernel's
+    /// strides in a space of dimension `r`).
+    fn source<'a>(
+        r: usize,
+        (means, covs): (&'a [f64], &'a [f64]),
+        own: &'a [f64],
+        columns: &'a Columns,
+        log_dets: &'a [f64],
+    ) -> RowSource<'a> {
+        RowSource { r, strides: strides(r), cmeans: means, ccovs: covs, own, columns, log_dets }
+    }
+
+    /// The columns of `n` components of dimension `r` (at the kernel's strides), and
+    /// their own terms and `ln det`s, the same bits on every instruction set.
+    fn columns_and_own(
+        r: usize,
+        n: usize,
+        (means, covs, weights): (&[f64], &[f64], &[f64]),
+    ) -> (Columns, Vec<f64>, Vec<f64>) {
+        let ((ms, cs), pr) = (strides(r), linalg::packed_len(r));
+        let mut columns = Columns::default();
+        columns.reset(n, r + pr);
+        for k in 0..n {
+            columns.put(k, weights[k], &means[k * ms..k * ms + r], &covs[k * cs..k * cs + pr]);
+        }
+        let src = source(r, (means, covs), &[], &columns, &[]);
+        let paths = on_every_isa(|| Both { src: &src, c: 0, from: 0, mode: Row::OwnLogDets, n });
+        assert!(paths.windows(2).all(|w| w[0] == w[1]), "own ln dets differ, r = {r}");
+        let values = |b: &[u64]| b.iter().map(|&b| f64::from_bits(b)).collect::<Vec<_>>();
+        let (own, log_dets) = (values(&paths[0].0), values(&paths[0].1));
+        columns.own[..n].copy_from_slice(&own);
+        (columns, own, log_dets)
+    }
+
     /// Every instruction set gives the same bits for a row (rows from the start and from
     /// a later lane group), in every fixed cost-space size, and each cost is
     /// [`cost_of`] of the row's merged `ln det`.
@@ -526,38 +560,9 @@ mod tests {
         for r in 1..=MAX_FIXED {
             let n = 37;
             let (means, covs, weights) = components(n, r, 0x5eed + r as u64);
-            let (ms, cs) = strides(r);
-            let pr = linalg::packed_len(r);
-            let mut columns = Columns::default();
-            columns.reset(n, r + pr);
-            for k in 0..n {
-                columns.put(k, weights[k], &means[k * ms..k * ms + r], &covs[k * cs..k * cs + pr]);
-            }
-            let own = {
-                let src = RowSource {
-                    r,
-                    strides: (ms, cs),
-                    cmeans: &means,
-                    ccovs: &covs,
-                    own: &[],
-                    columns: &columns,
-                    log_dets: &[],
-                };
-                let paths = on_every_isa(|| Both { src: &src, c: 0, from: 0, mode: Row::OwnLogDets, n });
-                assert!(paths.windows(2).all(|w| w[0] == w[1]), "own ln dets differ, r = {r}");
-                paths[0].0.iter().map(|&b| f64::from_bits(b)).collect::<Vec<_>>()
-            };
+            let (columns, own, _) = columns_and_own(r, n, (&means, &covs, &weights));
             assert!(own.iter().all(|v| v.is_finite()));
-            columns.own[..n].copy_from_slice(&own);
-            let src = RowSource {
-                r,
-                strides: (ms, cs),
-                cmeans: &means,
-                ccovs: &covs,
-                own: &own,
-                columns: &columns,
-                log_dets: &[],
-            };
+            let src = source(r, (&means, &covs), &own, &columns, &[]);
             for (c, from) in [(0, 0), (5, 0), (20, 16), (36, 32)] {
                 let paths = on_every_isa(|| Both { src: &src, c, from, mode: Row::Costs, n });
                 assert!(paths.windows(2).all(|w| w[0] == w[1]), "costs differ, r = {r}, row {c}");
@@ -582,7 +587,7 @@ mod tests {
     fn a_group_absorbed_by_the_row_takes_the_own_ln_det_to_the_bit() {
         let (r, n, c) = (6, 29, 3);
         let (means, mut covs, mut weights) = components(n, r, 0xab5);
-        let ((ms, cs), pr) = (strides(r), linalg::packed_len(r));
+        let (cs, pr) = (strides(r).1, linalg::packed_len(r));
         let negligible = 16..24;
         for k in 0..n {
             if negligible.contains(&k) {
@@ -592,36 +597,9 @@ mod tests {
                 *v *= weights[k];
             }
         }
-        let mut columns = Columns::default();
-        columns.reset(n, r + pr);
-        for k in 0..n {
-            columns.put(k, weights[k], &means[k * ms..k * ms + r], &covs[k * cs..k * cs + pr]);
-        }
-        let (own, log_dets) = {
-            let src = RowSource {
-                r,
-                strides: (ms, cs),
-                cmeans: &means,
-                ccovs: &covs,
-                own: &[],
-                columns: &columns,
-                log_dets: &[],
-            };
-            let paths = on_every_isa(|| Both { src: &src, c: 0, from: 0, mode: Row::OwnLogDets, n });
-            let values = |b: &[u64]| b.iter().map(|&b| f64::from_bits(b)).collect::<Vec<_>>();
-            (values(&paths[0].0), values(&paths[0].1))
-        };
-        columns.own[..n].copy_from_slice(&own);
+        let (columns, own, log_dets) = columns_and_own(r, n, (&means, &covs, &weights));
         let row = |log_dets: &[f64]| {
-            let src = RowSource {
-                r,
-                strides: (ms, cs),
-                cmeans: &means,
-                ccovs: &covs,
-                own: &own,
-                columns: &columns,
-                log_dets,
-            };
+            let src = source(r, (&means, &covs), &own, &columns, log_dets);
             let paths = on_every_isa(|| Both { src: &src, c, from: 0, mode: Row::Costs, n });
             assert!(paths.windows(2).all(|w| w[0] == w[1]), "paths differ");
             paths.into_iter().next().unwrap()

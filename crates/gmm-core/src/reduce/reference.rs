@@ -79,6 +79,11 @@ impl Reducer {
     }
 }
 
+/// The cached reducer's and the brute-force reducer's results for the same input.
+fn both(w: &[f64], c: &[Gaussian], opts: &ReduceOptions) -> (Reduction, Reduction) {
+    (reduce(w, c, opts).unwrap(), reduce_reference(w, c, opts).unwrap())
+}
+
 /// A random SPD covariance `G G^T / d + eps I` from entries `g` (d x d).
 fn spd(g: &[f64], d: usize, eps: f64) -> Vec<f64> {
     let mut c = vec![0.0; d * d];
@@ -134,11 +139,8 @@ fn negligible_components_are_absorbed_without_recomputing_costs() {
     let mut r = Reducer::new(d);
     r.reduce_flat(&mut fw, &mut fm, &mut fc, &opts).unwrap();
     assert!(r.absorbed >= 4, "{} of {} merges absorbed", r.absorbed, r.merges().len());
-    let fast = reduce(&w, &comps, &opts).unwrap();
-    let slow = reduce_reference(&w, &comps, &opts).unwrap();
-    assert_eq!(fast.merges, slow.merges);
-    assert_eq!(fast.weights, slow.weights);
-    assert_eq!(fast.components, slow.components);
+    let (fast, slow) = both(&w, &comps, &opts);
+    assert_eq!(fast, slow);
 }
 
 proptest! {
@@ -147,12 +149,8 @@ proptest! {
     #[test]
     fn cached_reducer_matches_brute_force((w, c) in components(2..16, 3), target in 1usize..8) {
         let opts = ReduceOptions::new(target);
-        let fast = reduce(&w, &c, &opts).unwrap();
-        let slow = reduce_reference(&w, &c, &opts).unwrap();
-        prop_assert_eq!(fast.merges, slow.merges);
-        prop_assert_eq!(fast.labels, slow.labels);
-        prop_assert_eq!(fast.weights, slow.weights);
-        prop_assert_eq!(fast.components, slow.components);
+        let (fast, slow) = both(&w, &c, &opts);
+        prop_assert_eq!(fast, slow);
     }
 
     #[test]
@@ -160,11 +158,8 @@ proptest! {
         // Rows span several lane blocks and the column layout is compacted after every
         // merge; the result must still be the brute-force reducer's, bit for bit.
         let opts = ReduceOptions::new(target);
-        let fast = reduce(&w, &c, &opts).unwrap();
-        let slow = reduce_reference(&w, &c, &opts).unwrap();
-        prop_assert_eq!(fast.merges, slow.merges);
-        prop_assert_eq!(fast.weights, slow.weights);
-        prop_assert_eq!(fast.components, slow.components);
+        let (fast, slow) = both(&w, &c, &opts);
+        prop_assert_eq!(fast, slow);
     }
 
     #[test]
@@ -176,10 +171,8 @@ proptest! {
         // Eight dimensions: the largest fixed-size kernel; ten: the one-pair path.
         for (w, c) in [(w, c), (w10, c10)] {
             let opts = ReduceOptions::new(target.min(c.len() - 1));
-            let fast = reduce(&w, &c, &opts).unwrap();
-            let slow = reduce_reference(&w, &c, &opts).unwrap();
-            prop_assert_eq!(fast.merges, slow.merges);
-            prop_assert_eq!(fast.components, slow.components);
+            let (fast, slow) = both(&w, &c, &opts);
+            prop_assert_eq!(fast, slow);
         }
     }
 
@@ -205,11 +198,8 @@ proptest! {
         }
         prop_assume!(w.iter().sum::<f64>() > 0.0);
         let opts = ReduceOptions::new(target);
-        let fast = reduce(&w, &c, &opts).unwrap();
-        let slow = reduce_reference(&w, &c, &opts).unwrap();
-        prop_assert_eq!(fast.merges, slow.merges);
-        prop_assert_eq!(fast.weights, slow.weights);
-        prop_assert_eq!(fast.components, slow.components);
+        let (fast, slow) = both(&w, &c, &opts);
+        prop_assert_eq!(fast, slow);
     }
 
     #[test]
@@ -229,11 +219,8 @@ proptest! {
             w[k] *= scale;
         }
         let opts = ReduceOptions::new(target);
-        let fast = reduce(&w, &c, &opts).unwrap();
-        let slow = reduce_reference(&w, &c, &opts).unwrap();
-        prop_assert_eq!(fast.merges, slow.merges);
-        prop_assert_eq!(fast.weights, slow.weights);
-        prop_assert_eq!(fast.components, slow.components);
+        let (fast, slow) = both(&w, &c, &opts);
+        prop_assert_eq!(fast, slow);
     }
 
     #[test]
@@ -244,10 +231,8 @@ proptest! {
         let lifted: Vec<Gaussian> = c.iter().map(|g| g.affine(&embed, &[1.0, 2.0, 3.0]).unwrap()).collect();
         prop_assert!(lifted.iter().all(Gaussian::is_singular));
         let opts = ReduceOptions::new(target);
-        let fast = reduce(&w, &lifted, &opts).unwrap();
-        let slow = reduce_reference(&w, &lifted, &opts).unwrap();
-        prop_assert_eq!(&fast.merges, &slow.merges);
-        prop_assert_eq!(&fast.components, &slow.components);
+        let (fast, slow) = both(&w, &lifted, &opts);
+        prop_assert_eq!(&fast, &slow);
         // The projected costs equal the exact costs of the 2-D originals (pseudo-determinant).
         let flat = reduce(&w, &c, &opts).unwrap();
         prop_assert_eq!(fast.merges.iter().map(|m| (m.i, m.j)).collect::<Vec<_>>(), flat.merges.iter().map(|m| (m.i, m.j)).collect::<Vec<_>>());
