@@ -5,8 +5,10 @@ use hilcps_dynamics::Scenario;
 use reach_predict::HumanModel;
 
 fn main() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/model_m3.json");
-    let model = Mixture::from_json_str(&std::fs::read_to_string(path).expect("fixture")).expect("valid");
+    // `predict_profile [REPS] [MODEL]`: the fixture's model unless another is named.
+    let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/model_m3.json").to_string();
+    let path = std::env::args().nth(2).unwrap_or(fixture);
+    let model = Mixture::from_json_str(&std::fs::read_to_string(path).expect("model file")).expect("valid");
     let scn = Scenario::paper_default();
     let human = HumanModel::new(&model, 0, 2).expect("valid model");
     let reps: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(20);

@@ -15,8 +15,9 @@ pub(super) struct Columns {
     data: Vec<f64>,
     /// Weights by position; zero in the padding, so padded lanes stay finite.
     pub(super) weights: Vec<f64>,
-    /// Own terms `w ln det(S + delta I)` by position.
+    /// Own terms `w ln det(S + delta I)` by position, and the `ln det`s behind them.
     pub(super) own: Vec<f64>,
+    pub(super) log_dets: Vec<f64>,
     /// Positions allocated (a whole number of blocks).
     pub(super) stride: usize,
     pub(super) entries: usize,
@@ -38,7 +39,7 @@ impl Columns {
         let room = entries.max(MAX_FIXED + MAX_PACKED) * self.stride;
         self.data.reserve(room.saturating_sub(self.data.len()));
         self.data.resize(entries * self.stride, 0.0);
-        for v in [&mut self.weights, &mut self.own] {
+        for v in [&mut self.weights, &mut self.own, &mut self.log_dets] {
             v.resize(self.stride, 0.0);
             v[n..].fill(0.0);
         }
@@ -86,6 +87,7 @@ impl Columns {
             }
             self.weights[p] = self.weights[last];
             self.own[p] = self.own[last];
+            self.log_dets[p] = self.log_dets[last];
             let moved = self.label[last];
             self.label[p] = moved;
             self.pos[moved] = p;

@@ -137,7 +137,9 @@ fn row_lanes<S: Isa, const R: usize, const P: usize>(
     // A lane group whose merges all leave `c` unchanged to the bit (components of
     // negligible weight: `w = w_c` and every merged entry is `c`'s) has `c`'s own
     // `ln det` for each: the factorisation would repeat `c`'s own, on the same values.
+    // Likewise a group that `c` leaves unchanged has each lane's own `ln det`.
     let absorbing = src.log_dets.get(c).filter(|_| wc_value > 0.0).map(|&l| splat(l));
+    let absorbed = !src.log_dets.is_empty();
     // The weight terms first, parked in the outputs (each group reads its own before
     // writing them): see `weight_terms`.
     for p in (from..cols.len).step_by(LANES) {
@@ -155,6 +157,15 @@ fn row_lanes<S: Isa, const R: usize, const P: usize>(
             Some(ld_c) if w.eq(wc).all() => {
                 let m = merged_entries_lanes::<S, R, P>(g, mc, sc, load);
                 if (0..P).all(|e| m[e].eq(splat(sc[e])).all()) { ld_c } else { log_det_lanes::<S, R, P>(m, inv_w) }
+            }
+            // Every lane's weight positive: a zero one has no own `ln det`.
+            _ if absorbed && w.eq(wk).all() && splat(0.0).lt(wk).all() => {
+                let m = merged_entries_lanes::<S, R, P>(g, mc, sc, load);
+                if (0..P).all(|e| m[e].eq(load(R + e)).all()) {
+                    Lanes::load(simd, &cols.log_dets[p..])
+                } else {
+                    log_det_lanes::<S, R, P>(m, inv_w)
+                }
             }
             _ => log_det_lanes::<S, R, P>(merged_entries_lanes::<S, R, P>(g, mc, sc, load), inv_w),
         };
@@ -582,10 +593,12 @@ mod tests {
 
     /// A lane group of components of negligible weight merged into the row's component
     /// leaves it unchanged to the bit: the row takes that component's own `ln det` for
-    /// the group instead of factorising, which is the factorisation's result.
+    /// the group instead of factorising, which is the factorisation's result; and a row
+    /// of a negligible component takes each lane's own `ln det` for a group of heavier
+    /// ones.
     #[test]
-    fn a_group_absorbed_by_the_row_takes_the_own_ln_det_to_the_bit() {
-        let (r, n, c) = (6, 29, 3);
+    fn a_group_left_unchanged_takes_the_own_ln_det_to_the_bit() {
+        let (r, n) = (6, 29);
         let (means, mut covs, mut weights) = components(n, r, 0xab5);
         let (cs, pr) = (strides(r).1, linalg::packed_len(r));
         let negligible = 16..24;
@@ -597,23 +610,29 @@ mod tests {
                 *v *= weights[k];
             }
         }
-        let (columns, own, log_dets) = columns_and_own(r, n, (&means, &covs, &weights));
-        let row = |log_dets: &[f64]| {
-            let src = source(r, (&means, &covs), &own, &columns, log_dets);
+        let (mut columns, own, log_dets) = columns_and_own(r, n, (&means, &covs, &weights));
+        let row = |columns: &Columns, c: usize, log_dets: &[f64]| {
+            let src = source(r, (&means, &covs), &own, columns, log_dets);
             let paths = on_every_isa(|| Both { src: &src, c, from: 0, mode: Row::Costs, n });
             assert!(paths.windows(2).all(|w| w[0] == w[1]), "paths differ");
             paths.into_iter().next().unwrap()
         };
-        let factorised = row(&[]);
-        assert_eq!(row(&log_dets), factorised);
-        // The group takes the own `ln det` (moved here, so that it shows), nothing else.
-        let mut moved = log_dets.clone();
-        moved[c] += 1.0;
-        let shifted = row(&moved);
-        for k in (0..n).filter(|&k| k != c) {
-            let taken = shifted.1[k] == (log_dets[c] + 1.0).to_bits();
-            assert_eq!(taken, negligible.contains(&k), "position {k}");
-            assert_eq!(shifted.1[k] == factorised.1[k], !negligible.contains(&k), "position {k}");
+        // Every `ln det` moved by one, so that where one is taken it shows.
+        let moved: Vec<f64> = log_dets.iter().map(|l| l + 1.0).collect();
+        for (c, taken_at) in [(3, 16..24), (17, 0..16)] {
+            columns.log_dets[..n].copy_from_slice(&log_dets);
+            let factorised = row(&columns, c, &[]);
+            assert_eq!(row(&columns, c, &log_dets), factorised, "row {c}");
+            columns.log_dets[..n].copy_from_slice(&moved);
+            let shifted = row(&columns, c, &moved);
+            for k in (0..n).filter(|&k| k != c) {
+                // The row's own `ln det` for a group it absorbs, the lane's for a group
+                // that absorbs it; the last group holds padding (no weight): factorised.
+                let own_ld = if negligible.contains(&c) { moved[k] } else { moved[c] };
+                let taken = shifted.1[k] == own_ld.to_bits();
+                assert_eq!(taken, taken_at.contains(&k), "row {c}, position {k}");
+                assert_eq!(shifted.1[k] == factorised.1[k], !taken_at.contains(&k), "row {c}, position {k}");
+            }
         }
     }
 }

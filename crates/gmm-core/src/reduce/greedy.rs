@@ -258,6 +258,7 @@ impl Reducer {
         let heaviest = weights.iter().fold(0.0f64, |m, &w| m.max(w));
         self.negligible = weights.iter().any(|&w| w + heaviest == heaviest);
         self.columns.own[..n].copy_from_slice(&self.row[..n]);
+        self.columns.log_dets[..n].copy_from_slice(&self.row_log_dets[..n]);
         self.tie = tie_window(weights, &self.own);
         self.table.activate(n);
         self.merges.clear();
@@ -333,6 +334,7 @@ impl Reducer {
         self.columns.put(i, weights[i], &self.cmeans[i * ms..i * ms + r], &self.ccovs[i * cs..i * cs + pr]);
         let pi = self.columns.pos[i];
         self.columns.own[pi] = self.own[i];
+        self.columns.log_dets[pi] = log_det;
         self.columns.remove(j);
         self.table.remove(j);
         self.merges.push(merge);

@@ -124,21 +124,24 @@ fn negligible_components_are_absorbed_without_recomputing_costs() {
         (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
     };
     let d = 4;
-    let comps: Vec<Gaussian> = (0..24)
+    let comps: Vec<Gaussian> = (0..32)
         .map(|_| {
             let m: Vec<f64> = (0..d).map(|_| 3.0 * next()).collect();
             let g: Vec<f64> = (0..d * d).map(|_| next()).collect();
             Gaussian::new(m, spd(&g, d, 0.05)).unwrap()
         })
         .collect();
-    // Every third component an input component the model no longer expects.
+    // Input components the model no longer expects: a whole lane group of them (labels
+    // 8..16, so that rows absorb a group and a group absorbs their rows) and a few
+    // more among the rest.
+    let negligible = |k: usize| (8..16).contains(&k) || (k >= 24 && k % 5 == 4);
     let w: Vec<f64> =
-        (0..24).map(|k| if k % 3 == 2 { 1e-40 * (1.0 + next().abs()) } else { 0.5 + next().abs() }).collect();
+        (0..32).map(|k| if negligible(k) { 1e-40 * (1.0 + next().abs()) } else { 0.5 + next().abs() }).collect();
     let opts = ReduceOptions::new(10);
     let (mut fw, mut fm, mut fc) = flatten(&w, &comps, &opts).unwrap();
     let mut r = Reducer::new(d);
     r.reduce_flat(&mut fw, &mut fm, &mut fc, &opts).unwrap();
-    assert!(r.absorbed >= 4, "{} of {} merges absorbed", r.absorbed, r.merges().len());
+    assert!(r.absorbed >= 8, "{} of {} merges absorbed", r.absorbed, r.merges().len());
     let (fast, slow) = both(&w, &comps, &opts);
     assert_eq!(fast, slow);
 }
