@@ -33,9 +33,9 @@ pub(super) struct RowSource<'a> {
     pub(super) ccovs: &'a [f64],
     pub(super) own: &'a [f64],
     pub(super) columns: &'a Columns,
-    /// The `ln det(S + delta I)` behind each label's own term, where a component may
-    /// absorb another unchanged (see [`row_lanes`]); else empty.
-    pub(super) log_dets: &'a [f64],
+    /// Whether a row looks for lane groups that leave a component unchanged (see
+    /// [`row_lanes`]): where a component may absorb another.
+    pub(super) unchanged_groups: bool,
 }
 
 /// Storage strides of the cost-space means and packed covariances in a space of
@@ -138,8 +138,7 @@ fn row_lanes<S: Isa, const R: usize, const P: usize>(
     // negligible weight: `w = w_c` and every merged entry is `c`'s) has `c`'s own
     // `ln det` for each: the factorisation would repeat `c`'s own, on the same values.
     // Likewise a group that `c` leaves unchanged has each lane's own `ln det`.
-    let absorbing = src.log_dets.get(c).filter(|_| wc_value > 0.0).map(|&l| splat(l));
-    let absorbed = !src.log_dets.is_empty();
+    let absorbing = (src.unchanged_groups && wc_value > 0.0).then(|| splat(cols.log_dets[cols.pos[c]]));
     // The weight terms first, parked in the outputs (each group reads its own before
     // writing them): see `weight_terms`.
     for p in (from..cols.len).step_by(LANES) {
@@ -159,7 +158,7 @@ fn row_lanes<S: Isa, const R: usize, const P: usize>(
                 if (0..P).all(|e| m[e].eq(splat(sc[e])).all()) { ld_c } else { log_det_lanes::<S, R, P>(m, inv_w) }
             }
             // Every lane's weight positive: a zero one has no own `ln det`.
-            _ if absorbed && w.eq(wk).all() && splat(0.0).lt(wk).all() => {
+            _ if src.unchanged_groups && w.eq(wk).all() && splat(0.0).lt(wk).all() => {
                 let m = merged_entries_lanes::<S, R, P>(g, mc, sc, load);
                 if (0..P).all(|e| m[e].eq(load(R + e)).all()) {
                     Lanes::load(simd, &cols.log_dets[p..])
@@ -536,9 +535,9 @@ mod tests {
         (means, covs): (&'a [f64], &'a [f64]),
         own: &'a [f64],
         columns: &'a Columns,
-        log_dets: &'a [f64],
+        unchanged_groups: bool,
     ) -> RowSource<'a> {
-        RowSource { r, strides: strides(r), cmeans: means, ccovs: covs, own, columns, log_dets }
+        RowSource { r, strides: strides(r), cmeans: means, ccovs: covs, own, columns, unchanged_groups }
     }
 
     /// The columns of `n` components of dimension `r` (at the kernel's strides), and
@@ -554,12 +553,13 @@ mod tests {
         for k in 0..n {
             columns.put(k, weights[k], &means[k * ms..k * ms + r], &covs[k * cs..k * cs + pr]);
         }
-        let src = source(r, (means, covs), &[], &columns, &[]);
+        let src = source(r, (means, covs), &[], &columns, false);
         let paths = on_every_isa(|| Both { src: &src, c: 0, from: 0, mode: Row::OwnLogDets, n });
         assert!(paths.windows(2).all(|w| w[0] == w[1]), "own ln dets differ, r = {r}");
         let values = |b: &[u64]| b.iter().map(|&b| f64::from_bits(b)).collect::<Vec<_>>();
         let (own, log_dets) = (values(&paths[0].0), values(&paths[0].1));
         columns.own[..n].copy_from_slice(&own);
+        columns.log_dets[..n].copy_from_slice(&log_dets);
         (columns, own, log_dets)
     }
 
@@ -573,7 +573,7 @@ mod tests {
             let (means, covs, weights) = components(n, r, 0x5eed + r as u64);
             let (columns, own, _) = columns_and_own(r, n, (&means, &covs, &weights));
             assert!(own.iter().all(|v| v.is_finite()));
-            let src = source(r, (&means, &covs), &own, &columns, &[]);
+            let src = source(r, (&means, &covs), &own, &columns, false);
             for (c, from) in [(0, 0), (5, 0), (20, 16), (36, 32)] {
                 let paths = on_every_isa(|| Both { src: &src, c, from, mode: Row::Costs, n });
                 assert!(paths.windows(2).all(|w| w[0] == w[1]), "costs differ, r = {r}, row {c}");
@@ -611,8 +611,8 @@ mod tests {
             }
         }
         let (mut columns, own, log_dets) = columns_and_own(r, n, (&means, &covs, &weights));
-        let row = |columns: &Columns, c: usize, log_dets: &[f64]| {
-            let src = source(r, (&means, &covs), &own, columns, log_dets);
+        let row = |columns: &Columns, c: usize, unchanged_groups: bool| {
+            let src = source(r, (&means, &covs), &own, columns, unchanged_groups);
             let paths = on_every_isa(|| Both { src: &src, c, from: 0, mode: Row::Costs, n });
             assert!(paths.windows(2).all(|w| w[0] == w[1]), "paths differ");
             paths.into_iter().next().unwrap()
@@ -621,10 +621,10 @@ mod tests {
         let moved: Vec<f64> = log_dets.iter().map(|l| l + 1.0).collect();
         for (c, taken_at) in [(3, 16..24), (17, 0..16)] {
             columns.log_dets[..n].copy_from_slice(&log_dets);
-            let factorised = row(&columns, c, &[]);
-            assert_eq!(row(&columns, c, &log_dets), factorised, "row {c}");
+            let factorised = row(&columns, c, false);
+            assert_eq!(row(&columns, c, true), factorised, "row {c}");
             columns.log_dets[..n].copy_from_slice(&moved);
-            let shifted = row(&columns, c, &moved);
+            let shifted = row(&columns, c, true);
             for k in (0..n).filter(|&k| k != c) {
                 // The row's own `ln det` for a group it absorbs, the lane's for a group
                 // that absorbs it; the last group holds padding (no weight): factorised.

@@ -113,10 +113,8 @@ pub struct Reducer {
     pub(super) ccovs: Vec<f64>,
     /// The same components by position, laid out for the lane kernel.
     columns: Columns,
-    /// Each label's own term `w ln det(S + delta I)` in the cost space, and the
-    /// `ln det` behind it.
+    /// Each label's own term `w ln det(S + delta I)` in the cost space.
     pub(super) own: Vec<f64>,
-    log_dets: Vec<f64>,
     /// Whether some component's weight was below half an ulp of the heaviest's when
     /// the reduction began: only then do the rows look for lane groups that leave
     /// their component unchanged (a shortcut to the same bits; a reduction where it
@@ -149,7 +147,6 @@ impl Reducer {
             ccovs: Vec::new(),
             columns: Columns::default(),
             own: Vec::new(),
-            log_dets: Vec::new(),
             negligible: false,
             table: CostTable::default(),
             tie: 0.0,
@@ -253,8 +250,6 @@ impl Reducer {
         self.row(0, 0, Row::OwnLogDets);
         self.own.clear();
         self.own.extend_from_slice(&self.row[..n]);
-        self.log_dets.clear();
-        self.log_dets.extend_from_slice(&self.row_log_dets[..n]);
         let heaviest = weights.iter().fold(0.0f64, |m, &w| m.max(w));
         self.negligible = weights.iter().any(|&w| w + heaviest == heaviest);
         self.columns.own[..n].copy_from_slice(&self.row[..n]);
@@ -277,7 +272,7 @@ impl Reducer {
             ccovs: &self.ccovs,
             own: &self.own,
             columns: &self.columns,
-            log_dets: if self.negligible { &self.log_dets } else { &[] },
+            unchanged_groups: self.negligible,
         };
         cost_row(&src, c, from, mode, &mut self.row, &mut self.row_log_dets, &mut self.scratch_c);
     }
@@ -368,7 +363,6 @@ impl Reducer {
             self.cmeans[i * ms + x] = a * self.cmeans[i * ms + x] + b * self.cmeans[j * ms + x];
         }
         self.own[i] = w * log_det;
-        self.log_dets[i] = log_det;
     }
 
     /// Recomputes the merged component's costs (one row over the active positions) and
