@@ -70,6 +70,42 @@ fn two_unreduced_steps_equal_the_hand_written_convolution() {
     assert!((steps[2].t - 1.1).abs() < 1e-15);
 }
 
+/// Products of negligible weight (an input component the model gives `e^-240` of the
+/// other's weight at the step's time) are left out when a reduction follows, and only
+/// then; what is left is the rest of the products to the bit, and what Runnalls'
+/// reduction of every product makes of them.
+#[test]
+fn products_of_negligible_weight_are_left_out_when_a_reduction_follows() {
+    let a = Gaussian::new(vec![0.2, 1.0], vec![0.5, 0.1, 0.1, 0.3]).unwrap();
+    let far = Gaussian::new(vec![5.0, -0.5], vec![0.05, 0.0, 0.0, 0.4]).unwrap();
+    let model = Mixture::new(vec![0.6, 0.4], vec![a, far]).unwrap();
+    let x0 = Mixture::new(
+        vec![0.3, 0.7],
+        vec![Gaussian::new(vec![2.0], vec![0.25]).unwrap(), Gaussian::new(vec![-1.0], vec![0.5]).unwrap()],
+    )
+    .unwrap();
+    let sys = LinearSystem::new(1, 1, vec![0.9], vec![0.3]).unwrap();
+    let human = HumanModel::new(&model, 0, 1).unwrap();
+    let step1 = |cap: usize| Predictor::new(&sys, &human, &config(1, cap), &x0).unwrap().predict().unwrap()[1].clone();
+    // Without a reduction every product stays, the far component's two among them.
+    let all = step1(100).mixture;
+    assert_eq!(all.len(), 4);
+    let heaviest = all.weights().iter().fold(0.0f64, |m, &w| m.max(w));
+    let negligible: Vec<bool> = all.weights().iter().map(|&w| w + heaviest == heaviest).collect();
+    assert_eq!(negligible, [false, false, true, true], "{:?}", all.weights());
+    assert!(all.weights()[2] > 0.0);
+    // With one (4 products, cap 3) they go, and no reduction is left to make.
+    let kept = step1(3).mixture;
+    assert_eq!(kept.len(), 2);
+    assert_eq!(kept.weights(), &all.weights()[..2]);
+    assert_eq!(kept.components(), &all.components()[..2]);
+    // Runnalls' reduction of all four to two absorbs the two negligible ones.
+    let reduced = all.reduce(2).unwrap();
+    assert_eq!(reduced.weights(), kept.weights());
+    let nise = gmm_core::normalised_ise(&reduced, &kept).unwrap();
+    assert!(nise < 1e-15, "NISE {nise}");
+}
+
 /// A 3-state, 2-input system with a 3-D [t, u1, u2] model, for the moment recursion.
 fn system_3d() -> (LinearSystem, Mixture) {
     let a = vec![1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.0, -0.2, 0.7];

@@ -1,5 +1,6 @@
 //! The paper's process: each step convolves the `L` state components with the `M`
-//! components of `P(u | t_k)` (eq. 16), `M L` of them, which the caller then reduces.
+//! components of `P(u | t_k)` (eq. 16), `M L` of them (less those of negligible weight
+//! when a reduction follows), which the caller then reduces.
 
 use super::Flat;
 use crate::error::PredictError;
@@ -21,16 +22,20 @@ pub(super) struct Independent {
     /// `A mu_j` and `A S_j A^T` of the current components.
     a_mean: Vec<f64>,
     a_cov_a: Vec<f64>,
+    /// The reduction's `max_components`: a step of more products is reduced to it.
+    cap: usize,
 }
 
 impl Independent {
-    /// Buffers for up to `room` state components.
+    /// Buffers for up to `room` state components, for steps reduced to `cap`
+    /// components.
     pub fn new(
         sys: &LinearSystem,
         human: &HumanModel,
         start: Flat,
         start_time: f64,
         room: usize,
+        cap: usize,
     ) -> Result<Self, PredictError> {
         let (n, m) = (sys.state_dim(), sys.input_dim());
         let big_m = human.conditioner().len();
@@ -46,11 +51,25 @@ impl Independent {
             bu: vec![0.0; big_m * n],
             a_mean: vec![0.0; room * n],
             a_cov_a: vec![0.0; room * n * n],
+            cap,
         })
     }
 
     /// Eq. 16 from `t_k`: component `(i, j)` at index `i L + j`, as the paper orders
-    /// its double sum.
+    /// its double sum, for the caller to reduce to `cap` components when there are
+    /// more.
+    ///
+    /// # Negligible products
+    /// When there are more than `cap` products, those whose weight `w` leaves the
+    /// heaviest product's weight unchanged when added to it (`w + w_max == w_max`, `w`
+    /// below half an ulp of `w_max`) are left out. Once the pilot model no longer
+    /// expects an input component, its `L` products weigh `1e-19` to `1e-148` of the
+    /// heaviest (a third of each step's products in the paper's prediction from step 37
+    /// on). Runnalls' reduction absorbs each at a cost of about its weight, and nearly
+    /// always without changing a bit of the component that absorbs it. Leaving them
+    /// out moves the paper's prediction by NISE 1e-15 and its collision probability
+    /// by 2e-15 relative. The mass dropped is below `2^-53 w_max` a product. See
+    /// `docs/decisions.md`, "Negligible products".
     pub fn step(
         &mut self,
         sys: &LinearSystem,
@@ -75,11 +94,22 @@ impl Independent {
         next.weights.clear();
         next.means.clear();
         next.covs.clear();
+        // When a reduction follows (more than `cap` products), a product whose weight is
+        // below half an ulp of the heaviest's is left out: the reduction would absorb it
+        // (see "Negligible products" above).
+        let heaviest = |w: &[f64]| w.iter().fold(0.0f64, |m, &v| m.max(v));
+        // The heaviest product: rounding is monotone, so it is the product of the maxima.
+        let w_max = heaviest(&self.cond.weights) * heaviest(&cur.weights);
+        let prune = big_m * l > self.cap && w_max > 0.0;
         // Whole rows at a time (`extend` of a zip checks the capacity once).
         for i in 0..big_m {
             let (bu, bsb) = (&self.bu[i * n..(i + 1) * n], &self.b_cov_b[i * n * n..(i + 1) * n * n]);
             for j in 0..l {
-                next.weights.push(self.cond.weights[i] * cur.weights[j]);
+                let w = self.cond.weights[i] * cur.weights[j];
+                if prune && w + w_max == w_max {
+                    continue;
+                }
+                next.weights.push(w);
                 let (am, asa) = (&self.a_mean[j * n..(j + 1) * n], &self.a_cov_a[j * n * n..(j + 1) * n * n]);
                 next.means.extend(am.iter().zip(bu).map(|(a, b)| a + b));
                 next.covs.extend(asa.iter().zip(bsb).map(|(a, b)| a + b));

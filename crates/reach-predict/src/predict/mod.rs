@@ -189,6 +189,7 @@ impl Predictor {
                         Flat::of(initial),
                         grid.start_time,
                         room,
+                        params.max_components,
                     )?)),
                     room,
                 )
