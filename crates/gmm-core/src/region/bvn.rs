@@ -387,8 +387,8 @@ impl Conditional {
         (self.lo.max(-r).min(x0), self.hi.min(r).max(x0))
     }
 
-    /// Maximiser and maximum of the concave log integrand on `[a, b]`, by
-    /// golden-section search.
+    /// Maximiser and maximum of the concave log integrand on `[a, b]`: an end when
+    /// the integrand falls away from it, otherwise by golden-section search.
     fn mode(&self, mut a: f64, mut b: f64) -> (f64, f64) {
         const G: f64 = 0.618_033_988_749_894_8;
         // The mode only sets the scale `top` (which cancels from `top + ln(total)`),
@@ -399,6 +399,19 @@ impl Conditional {
         let mut c = b - G * (b - a);
         let mut d = a + G * (b - a);
         let (mut fc, mut fd) = (self.log_f(c), self.log_f(d));
+        // A concave function no higher at `tol` inside an end than at the end is no
+        // higher anywhere farther in: its maximum is within `tol` of that end, which is
+        // what the search returns there too (it never moves that end). Only the end the
+        // first comparison points to is tried. A box beside the bulk of the mass (every
+        // box of the paper's prediction on this path) has its mode there: 4 evaluations
+        // in all instead of 28. A mode inside costs 2 more.
+        if b - a > tol {
+            let (end, inside) = if fc >= fd { (a, a + tol) } else { (b, b - tol) };
+            let at_end = self.log_f(end);
+            if self.log_f(inside) <= at_end {
+                return (end, at_end);
+            }
+        }
         // The cap guarantees termination once the bracket reaches the
         // floating-point resolution (0.618^100 ~ 1e-21 of the start).
         for _ in 0..100 {
@@ -764,6 +777,39 @@ mod tests {
         }
         assert!(robust > 500, "{robust} boxes on the robust path");
         assert!(worst <= 2e-15, "worst excess |d ln P| {worst:e}");
+    }
+
+    /// The mode search returns the maximum of the log integrand over its bracket (to
+    /// what its tolerance allows, `1e-4` here against a 2001-point grid), whether it
+    /// lies at an end (where the search stops after the end test) or inside, on random
+    /// boxes of the robust path; an end is returned exactly.
+    #[test]
+    fn the_mode_is_the_maximum_at_an_end_or_inside() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut at_end, mut inside) = (0, 0);
+        for _ in 0..3000 {
+            let lo = [12.0 * next() - 6.0, 12.0 * next() - 6.0];
+            let hi = [lo[0] + 8.0 * next() * next() + 1e-3, lo[1] + 8.0 * next() * next() + 1e-3];
+            let rho = 1.998 * next() - 0.999;
+            let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
+            let (a, b) = r.bracket();
+            let (x, top) = r.mode(a, b);
+            assert_eq!(top.to_bits(), r.log_f(x).to_bits());
+            let grid = (0..=2000).map(|k| r.log_f(a + (b - a) * k as f64 / 2000.0)).fold(f64::NEG_INFINITY, f64::max);
+            assert!(top >= grid - 1e-4, "{lo:?} {hi:?} {rho}: {top} at {x} below the grid's {grid}");
+            if x == a || x == b {
+                at_end += 1;
+            } else {
+                inside += 1;
+            }
+        }
+        assert!(at_end > 100 && inside > 20, "{at_end} at an end, {inside} inside");
     }
 
     #[test]
