@@ -353,6 +353,13 @@ const CLIP: f64 = 40.0;
 const TRUNC_LO: f64 = 40.0;
 const TRUNC_HI: f64 = 60.0;
 
+/// A drop of the log integrand across a panel beyond which one 15-point Kronrod panel
+/// misses [`QUAD_RTOL`] by far: on `exp(-6 t)` over `[0, 1]` (log-linear, that drop)
+/// its error estimate is 1.8e-9 of the integral, 175 times the tolerance (at a drop of
+/// 4 it is 1.0e-11; `exp(-t^2)`, a drop of 1, gives 1.1e-12). Only a cost: a panel
+/// split that was not needed costs 15 evaluations and is no less accurate.
+const SPLIT_DROP: f64 = 6.0;
+
 impl Conditional {
     /// Integrate over whichever variable has the shorter range: the other
     /// one is then handled exactly by the 1-D interval function, and a short
@@ -441,9 +448,13 @@ impl Conditional {
     /// Point between `x_in` (at the mode) and `x_out` where the log integrand
     /// is between `top - TRUNC_HI` and `top - TRUNC_LO` (or `x_out` itself if
     /// the integrand never drops that far), by bisection.
-    fn truncate(&self, x_in: f64, x_out: f64, top: f64) -> f64 {
-        if self.log_f(x_out) >= top - TRUNC_HI {
-            return x_out;
+    ///
+    /// Returns the point and the log integrand there (for a point found by bisection
+    /// that failed to land in the window, the window's lower edge, above its value).
+    fn truncate(&self, x_in: f64, x_out: f64, top: f64) -> (f64, f64) {
+        let at_out = self.log_f(x_out);
+        if at_out >= top - TRUNC_HI {
+            return (x_out, at_out);
         }
         let (mut inside, mut outside) = (x_in, x_out);
         for _ in 0..200 {
@@ -454,10 +465,10 @@ impl Conditional {
             } else if v < top - TRUNC_HI {
                 outside = mid;
             } else {
-                return mid;
+                return (mid, v);
             }
         }
-        outside
+        (outside, top - TRUNC_HI)
     }
 
     /// `ln P` for the box.
@@ -467,21 +478,35 @@ impl Conditional {
 
     /// `ln P` and the number of quadrature panels it took.
     fn log_mass_and_panels(&self) -> (f64, usize) {
-        self.log_mass_at(quadrature_tolerance)
+        self.log_mass_at(quadrature_tolerance, SPLIT_DROP)
     }
 
     /// [`Conditional::log_mass_and_panels`] with the quadrature's relative tolerance
-    /// `rtol(top)`.
-    fn log_mass_at(&self, rtol: impl Fn(f64) -> f64) -> (f64, usize) {
+    /// `rtol(top)`, a mode at an end splitting the range first beyond a drop of
+    /// `split_drop`.
+    fn log_mass_at(&self, rtol: impl Fn(f64) -> f64, split_drop: f64) -> (f64, usize) {
         let (a, b) = self.bracket();
         let (xm, top) = self.mode(a, b);
         if !top.is_finite() {
             return (f64::NEG_INFINITY, 0);
         }
-        let xa = self.truncate(xm, a, top);
-        let xb = self.truncate(xm, b, top);
+        let (xa, at_a) = self.truncate(xm, a, top);
+        let (xb, at_b) = self.truncate(xm, b, top);
+        // A mode at an end leaves one panel over the whole range. If the integrand
+        // falls by more than `SPLIT_DROP` across it, that panel misses the tolerance
+        // and the quadrature's first step bisects it, so it starts from the two
+        // halves: the same panels in the same order, the same bits, 15 evaluations
+        // fewer.
+        let far = if xm == xa {
+            at_b
+        } else if xm == xb {
+            at_a
+        } else {
+            top
+        };
+        let split = if top - far > split_drop { 0.5 * (xa + xb) } else { xm };
         let f = |x: f64| (self.log_f(x) - top).exp();
-        let (total, panels) = adaptive_gk(&f, &[xa, xm, xb], rtol(top));
+        let (total, panels) = adaptive_gk(&f, &[xa, split, xb], rtol(top));
         (top + total.ln(), panels)
     }
 }
@@ -770,8 +795,9 @@ mod tests {
             let rho = 1.998 * next() - 0.999;
             let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
             robust += 1;
-            let (got, _) = r.log_mass_at(quadrature_tolerance);
-            let (strict, _) = r.log_mass_at(|top| (QUAD_RTOL * 1e-4).max(QUAD_NOISE * top.abs() * f64::EPSILON));
+            let (got, _) = r.log_mass_at(quadrature_tolerance, SPLIT_DROP);
+            let strict_tolerance = |top: f64| (QUAD_RTOL * 1e-4).max(QUAD_NOISE * top.abs() * f64::EPSILON);
+            let (strict, _) = r.log_mass_at(strict_tolerance, SPLIT_DROP);
             // `ln P` to 2e-15 absolute (`P` to 2e-15 relative) beyond its own rounding.
             worst = worst.max((got - strict).abs() - 8.0 * strict.abs() * f64::EPSILON);
         }
@@ -810,6 +836,55 @@ mod tests {
             }
         }
         assert!(at_end > 100 && inside > 20, "{at_end} at an end, {inside} inside");
+    }
+
+    /// Starting a mode-at-an-end range from its two halves gives the bits of
+    /// bisecting the one panel, wherever the quadrature bisects it (every random box
+    /// that was split here); where one panel would have done, the split result is as
+    /// accurate. Random boxes of the robust path, with the far-tail ones of the
+    /// paper's prediction's kind (beside the bulk, nearly independent).
+    #[test]
+    fn splitting_a_steep_range_first_keeps_the_bisection_bits() {
+        let mut state = 0x1234_5678_9abc_def1u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Steep ranges split to the bisection's bits, and those split needlessly.
+        let (mut same, mut split) = (0, 0);
+        for case in 0..4000 {
+            let (lo, hi, rho) = if case % 2 == 0 {
+                let lo = [12.0 * next() - 6.0, 12.0 * next() - 6.0];
+                (
+                    [lo[0], lo[1]],
+                    [lo[0] + 8.0 * next() * next() + 1e-3, lo[1] + 8.0 * next() * next() + 1e-3],
+                    1.998 * next() - 0.999,
+                )
+            } else {
+                let x = -7.0 + 2.5 * next();
+                ([x, -1.5 - next()], [x + 2.0, 1.5 + next()], 1e-5 * (next() - 0.5))
+            };
+            let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
+            let (a, b) = r.bracket();
+            let (xm, top) = r.mode(a, b);
+            let ((xa, at_a), (xb, at_b)) = (r.truncate(xm, a, top), r.truncate(xm, b, top));
+            let steep = (xm == xa && top - at_b > SPLIT_DROP) || (xm == xb && top - at_a > SPLIT_DROP);
+            let (got, panels) = r.log_mass_at(quadrature_tolerance, SPLIT_DROP);
+            let (unsplit, unsplit_panels) = r.log_mass_at(quadrature_tolerance, f64::INFINITY);
+            if got.to_bits() == unsplit.to_bits() && panels == unsplit_panels {
+                same += usize::from(steep);
+                continue;
+            }
+            split += 1;
+            // Only where the unsplit range took one panel (no bisection to repeat).
+            assert_eq!(unsplit_panels, 1, "{lo:?} {hi:?} {rho}: {got} against {unsplit}");
+            let tol = 8.0 * unsplit.abs() * f64::EPSILON + 2e-15;
+            assert!((got - unsplit).abs() <= tol, "{lo:?} {hi:?} {rho}: {got} against {unsplit}");
+        }
+        assert!(same > 500, "{same} split to the same bits");
+        assert!(split < same / 10, "{split} split where one panel would have done");
     }
 
     #[test]
