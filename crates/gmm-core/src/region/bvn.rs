@@ -781,18 +781,10 @@ mod tests {
     /// times stricter quadrature puts it, on random boxes of the robust path.
     #[test]
     fn the_quadrature_tolerance_costs_no_accuracy() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(0x2545_f491_4f6c_dd1du64);
         let (mut robust, mut worst) = (0, 0.0f64);
         for _ in 0..3000 {
-            let lo = [12.0 * next() - 6.0, 12.0 * next() - 6.0];
-            let hi = [lo[0] + 8.0 * next() * next() + 1e-3, lo[1] + 8.0 * next() * next() + 1e-3];
-            let rho = 1.998 * next() - 0.999;
+            let (lo, hi, rho) = random_box(&mut next);
             let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
             robust += 1;
             let (got, _) = r.log_mass_at(quadrature_tolerance, SPLIT_DROP);
@@ -805,24 +797,34 @@ mod tests {
         assert!(worst <= 2e-15, "worst excess |d ln P| {worst:e}");
     }
 
+    /// A deterministic stream of uniform numbers in `[0, 1)` (xorshift).
+    fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// A random box of side up to 8 in `[-6, 14]^2` and a correlation in `(-1, 1)`:
+    /// about two in three take the robust path.
+    fn random_box(next: &mut impl FnMut() -> f64) -> ([f64; 2], [f64; 2], f64) {
+        let lo = [12.0 * next() - 6.0, 12.0 * next() - 6.0];
+        let hi = [lo[0] + 8.0 * next() * next() + 1e-3, lo[1] + 8.0 * next() * next() + 1e-3];
+        (lo, hi, 1.998 * next() - 0.999)
+    }
+
     /// The mode search returns the maximum of the log integrand over its bracket (to
     /// what its tolerance allows, `1e-4` here against a 2001-point grid), whether it
     /// lies at an end (where the search stops after the end test) or inside, on random
     /// boxes of the robust path; an end is returned exactly.
     #[test]
     fn the_mode_is_the_maximum_at_an_end_or_inside() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(0x9e37_79b9_7f4a_7c15u64);
         let (mut at_end, mut inside) = (0, 0);
         for _ in 0..3000 {
-            let lo = [12.0 * next() - 6.0, 12.0 * next() - 6.0];
-            let hi = [lo[0] + 8.0 * next() * next() + 1e-3, lo[1] + 8.0 * next() * next() + 1e-3];
-            let rho = 1.998 * next() - 0.999;
+            let (lo, hi, rho) = random_box(&mut next);
             let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
             let (a, b) = r.bracket();
             let (x, top) = r.mode(a, b);
@@ -845,23 +847,12 @@ mod tests {
     /// paper's prediction's kind (beside the bulk, nearly independent).
     #[test]
     fn splitting_a_steep_range_first_keeps_the_bisection_bits() {
-        let mut state = 0x1234_5678_9abc_def1u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(0x1234_5678_9abc_def1u64);
         // Steep ranges split to the bisection's bits, and those split needlessly.
         let (mut same, mut split) = (0, 0);
         for case in 0..4000 {
             let (lo, hi, rho) = if case % 2 == 0 {
-                let lo = [12.0 * next() - 6.0, 12.0 * next() - 6.0];
-                (
-                    [lo[0], lo[1]],
-                    [lo[0] + 8.0 * next() * next() + 1e-3, lo[1] + 8.0 * next() * next() + 1e-3],
-                    1.998 * next() - 0.999,
-                )
+                random_box(&mut next)
             } else {
                 let x = -7.0 + 2.5 * next();
                 ([x, -1.5 - next()], [x + 2.0, 1.5 + next()], 1e-5 * (next() - 0.5))
