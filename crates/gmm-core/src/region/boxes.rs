@@ -156,12 +156,15 @@ fn contains_zero(lo: f64, hi: f64) -> bool {
 }
 
 /// An upper bound on what [`box_probability_raw`] returns for a box over one or two
-/// dimensions: the smaller of its intervals' probabilities (a box is no likelier than
-/// either of its sides), raised by `1e-9` relative and `1e-300` absolute to cover the
-/// rounding of both computations (each is accurate to far better than `1e-10`
-/// relative). About a hundredth of the cost of a small box probability, so a sum of
-/// many of them can skip the terms that cannot change it. `+inf` for boxes over more
-/// dimensions, whose quasi-Monte-Carlo estimate has no such bound.
+/// dimensions, from each side's interval: one that holds the mean bounds nothing (1);
+/// one `t > 0` standard deviations from it has a probability of at most
+/// `Q(t) <= exp(-t^2 / 2) / 2` (Chernoff's bound on the normal tail), and the box is no
+/// likelier than either side. The least, raised by `1e-9` relative and `1e-300`
+/// absolute to cover the rounding of both computations (the box probability is
+/// accurate to far better than `1e-10` relative). One `exp` a side, a few
+/// hundredths of the cost of a small box probability, so that a sum of many of them
+/// can skip the terms that cannot change it. `+inf` for boxes over more dimensions,
+/// whose quasi-Monte-Carlo estimate has no such bound.
 pub fn box_probability_bound_raw(mean: &[f64], cov: &[f64], d: usize, region: &BoxRegion) -> f64 {
     let dims = region.dims();
     if dims.len() > 2 {
@@ -169,7 +172,16 @@ pub fn box_probability_bound_raw(mean: &[f64], cov: &[f64], d: usize, region: &B
     }
     let side = |a: usize| {
         let i = dims[a];
-        interval(region.lower[a] - mean[i], region.upper[a] - mean[i], cov[i * d + i])
+        let (lo, hi, var) = (region.lower[a] - mean[i], region.upper[a] - mean[i], cov[i * d + i]);
+        let gap = if lo > 0.0 {
+            lo
+        } else if hi < 0.0 {
+            -hi
+        } else {
+            return 1.0;
+        };
+        // A zero variance puts all the mass at the mean, outside the interval.
+        if var > 0.0 { 0.5 * (-0.5 * gap * (gap / var)).exp() } else { 0.0 }
     };
     let least = if dims.len() == 1 { side(0) } else { side(0).min(side(1)) };
     least * (1.0 + 1e-9) + 1e-300
@@ -232,6 +244,14 @@ mod tests {
             let bound = box_probability_bound_raw(&mean, &cov, 2, &b);
             assert!(p <= bound, "{mean:?} {cov:?} {b:?}: {p} > {bound}");
         }
+        // Far from the mean it is small enough to skip terms: 30 standard deviations
+        // out, `exp(-450) / 2`, against the box's `1.2e-197`; holding the mean, 1.
+        let far = BoxRegion::new(vec![0, 1], vec![30.0, -1.0], vec![31.0, 1.0]).unwrap();
+        let bound = box_probability_bound_raw(&[0.0, 0.0], &[1.0, 0.0, 0.0, 1.0], 2, &far);
+        let p = box_probability_raw(&[0.0, 0.0], &[1.0, 0.0, 0.0, 1.0], 2, &far).probability;
+        assert!(p <= bound && bound < 1e-195, "{p} {bound}");
+        let near = BoxRegion::new(vec![0, 1], vec![-1.0, -1.0], vec![1.0, 1.0]).unwrap();
+        assert!(box_probability_bound_raw(&[0.0, 0.0], &[1.0, 0.0, 0.0, 1.0], 2, &near) >= 1.0);
         let b3 = BoxRegion::new(vec![0, 1, 2], vec![0.0; 3], vec![1.0; 3]).unwrap();
         let eye: Vec<f64> = (0..9).map(|e| if e % 4 == 0 { 1.0 } else { 0.0 }).collect();
         assert_eq!(box_probability_bound_raw(&[0.0; 3], &eye, 3, &b3), f64::INFINITY);
