@@ -10,9 +10,9 @@
 //! components with weights `pi_i(t_k) pi_j`, means `A mu_j + B mu_i(t_k)` and
 //! covariances `A S_j A^T + B S_i B^T`. Because merges preserve moments, the
 //! mixture's mean and covariance follow the exact moment recursion however often it
-//! is reduced; only its shape is approximated. (To rounding: before a reduction, the
-//! products whose weight is below half an ulp of the heaviest are left out, which the
-//! reduction would have absorbed.)
+//! is reduced; only its shape is approximated. (To rounding: before Runnalls'
+//! reduction, the products whose weight is below half an ulp of the heaviest are left
+//! out, which it would have absorbed.)
 //!
 //! ```
 //! use gmm_core::{Gaussian, Mixture};

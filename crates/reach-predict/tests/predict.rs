@@ -104,6 +104,10 @@ fn products_of_negligible_weight_are_left_out_when_a_reduction_follows() {
     assert_eq!(reduced.weights(), kept.weights());
     let nise = gmm_core::normalised_ise(&reduced, &kept).unwrap();
     assert!(nise < 1e-15, "NISE {nise}");
+    // Another method sees every product: West's reduction of the four to three.
+    let west = PredictParams { reduction: gmm_core::Method::West, ..config(1, 3).params().clone() }.check().unwrap();
+    let by_west = Predictor::new(&sys, &human, &west, &x0).unwrap().predict().unwrap()[1].mixture.clone();
+    assert_eq!(by_west.len(), 3);
 }
 
 /// A 3-state, 2-input system with a 3-D [t, u1, u2] model, for the moment recursion.

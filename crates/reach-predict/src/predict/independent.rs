@@ -1,6 +1,6 @@
 //! The paper's process: each step convolves the `L` state components with the `M`
 //! components of `P(u | t_k)` (eq. 16), `M L` of them (less those of negligible weight
-//! when a reduction follows), which the caller then reduces.
+//! when Runnalls' reduction follows), which the caller then reduces.
 
 use super::Flat;
 use crate::error::PredictError;
@@ -24,18 +24,20 @@ pub(super) struct Independent {
     a_cov_a: Vec<f64>,
     /// The reduction's `max_components`: a step of more products is reduced to it.
     cap: usize,
+    /// Whether the reduction is Runnalls' (see "Negligible products" below).
+    runnalls: bool,
 }
 
 impl Independent {
     /// Buffers for up to `room` state components, for steps reduced to `cap`
-    /// components.
+    /// components (by Runnalls' method if `runnalls`).
     pub fn new(
         sys: &LinearSystem,
         human: &HumanModel,
         start: Flat,
         start_time: f64,
         room: usize,
-        cap: usize,
+        (cap, runnalls): (usize, bool),
     ) -> Result<Self, PredictError> {
         let (n, m) = (sys.state_dim(), sys.input_dim());
         let big_m = human.conditioner().len();
@@ -52,6 +54,7 @@ impl Independent {
             a_mean: vec![0.0; room * n],
             a_cov_a: vec![0.0; room * n * n],
             cap,
+            runnalls,
         })
     }
 
@@ -60,7 +63,8 @@ impl Independent {
     /// more.
     ///
     /// # Negligible products
-    /// When there are more than `cap` products, those whose weight `w` leaves the
+    /// When there are more than `cap` products and the reduction is Runnalls' (the
+    /// default; other methods see every product), those whose weight `w` leaves the
     /// heaviest product's weight unchanged when added to it (`w + w_max == w_max`, `w`
     /// below half an ulp of `w_max`) are left out. Once the pilot model no longer
     /// expects an input component, its `L` products weigh `1e-19` to `1e-148` of the
@@ -94,13 +98,13 @@ impl Independent {
         next.weights.clear();
         next.means.clear();
         next.covs.clear();
-        // When a reduction follows (more than `cap` products), a product whose weight is
-        // below half an ulp of the heaviest's is left out: the reduction would absorb it
-        // (see "Negligible products" above).
+        // When Runnalls' reduction follows (more than `cap` products), a product whose
+        // weight is below half an ulp of the heaviest's is left out: the reduction would
+        // absorb it (see "Negligible products" above).
         let heaviest = |w: &[f64]| w.iter().fold(0.0f64, |m, &v| m.max(v));
         // The heaviest product: rounding is monotone, so it is the product of the maxima.
         let w_max = heaviest(&self.cond.weights) * heaviest(&cur.weights);
-        let prune = big_m * l > self.cap && w_max > 0.0;
+        let prune = self.runnalls && big_m * l > self.cap && w_max > 0.0;
         // Whole rows at a time (`extend` of a zip checks the capacity once).
         for i in 0..big_m {
             let (bu, bsb) = (&self.bu[i * n..(i + 1) * n], &self.b_cov_b[i * n * n..(i + 1) * n * n]);

@@ -3,9 +3,9 @@
 //!
 //! Two input processes, one predictor over flat component buffers:
 //! - **independent** (the paper's, `independent`): each step convolves the `L` state
-//!   components with the `M` components of `P(u | t_k)`, giving `M L` (eq. 16; when a
-//!   reduction follows, less those below half an ulp of the heaviest weight), then
-//!   reduces to the cap;
+//!   components with the `M` components of `P(u | t_k)`, giving `M L` (eq. 16; when
+//!   Runnalls' reduction follows, less those below half an ulp of the heaviest
+//!   weight), then reduces to the cap;
 //! - **latent** (`latent`): the process's latent state `h` rides beside the state and
 //!   each step is one linear-Gaussian map of `[x; h]`, the same for every component: the
 //!   `L K` components (state components times the process's prior components) never
@@ -190,7 +190,7 @@ impl Predictor {
                         Flat::of(initial),
                         grid.start_time,
                         room,
-                        params.max_components,
+                        (params.max_components, params.reduction == Method::Runnalls),
                     )?)),
                     room,
                 )
