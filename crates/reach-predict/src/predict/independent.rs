@@ -22,22 +22,21 @@ pub(super) struct Independent {
     /// `A mu_j` and `A S_j A^T` of the current components.
     a_mean: Vec<f64>,
     a_cov_a: Vec<f64>,
-    /// The reduction's `max_components`: a step of more products is reduced to it.
-    cap: usize,
-    /// Whether the reduction is Runnalls' (see "Negligible products" below).
-    runnalls: bool,
+    /// The cap of the Runnalls reduction that follows a step of more products; `None`
+    /// when another method reduces (see "Negligible products" below).
+    runnalls_cap: Option<usize>,
 }
 
 impl Independent {
-    /// Buffers for up to `room` state components, for steps reduced to `cap`
-    /// components (by Runnalls' method if `runnalls`).
+    /// Buffers for up to `room` state components, for steps reduced by Runnalls' method
+    /// to `runnalls_cap` components (`None`: by another method).
     pub fn new(
         sys: &LinearSystem,
         human: &HumanModel,
         start: Flat,
         start_time: f64,
         room: usize,
-        (cap, runnalls): (usize, bool),
+        runnalls_cap: Option<usize>,
     ) -> Result<Self, PredictError> {
         let (n, m) = (sys.state_dim(), sys.input_dim());
         let big_m = human.conditioner().len();
@@ -53,17 +52,15 @@ impl Independent {
             bu: vec![0.0; big_m * n],
             a_mean: vec![0.0; room * n],
             a_cov_a: vec![0.0; room * n * n],
-            cap,
-            runnalls,
+            runnalls_cap,
         })
     }
 
     /// Eq. 16 from `t_k`: component `(i, j)` at index `i L + j`, as the paper orders
-    /// its double sum, for the caller to reduce to `cap` components when there are
-    /// more.
+    /// its double sum, for the caller to reduce when there are more than its cap.
     ///
     /// # Negligible products
-    /// When there are more than `cap` products and the reduction is Runnalls' (the
+    /// When there are more than `runnalls_cap` products (the reduction is Runnalls', the
     /// default; other methods see every product), those whose weight `w` leaves the
     /// heaviest product's weight unchanged when added to it (`w + w_max == w_max`, `w`
     /// below half an ulp of `w_max`) are left out. Once the pilot model no longer
@@ -98,13 +95,13 @@ impl Independent {
         next.weights.clear();
         next.means.clear();
         next.covs.clear();
-        // When Runnalls' reduction follows (more than `cap` products), a product whose
+        // When Runnalls' reduction follows (more than its cap of products), a product whose
         // weight is below half an ulp of the heaviest's is left out: the reduction would
         // absorb it (see "Negligible products" above).
         let heaviest = |w: &[f64]| w.iter().fold(0.0f64, |m, &v| m.max(v));
         // The heaviest product: rounding is monotone, so it is the product of the maxima.
         let w_max = heaviest(&self.cond.weights) * heaviest(&cur.weights);
-        let prune = self.runnalls && big_m * l > self.cap && w_max > 0.0;
+        let prune = self.runnalls_cap.is_some_and(|cap| big_m * l > cap) && w_max > 0.0;
         // Whole rows at a time (`extend` of a zip checks the capacity once).
         for i in 0..big_m {
             let (bu, bsb) = (&self.bu[i * n..(i + 1) * n], &self.b_cov_b[i * n * n..(i + 1) * n * n]);

@@ -190,7 +190,7 @@ impl Predictor {
                         Flat::of(initial),
                         grid.start_time,
                         room,
-                        (params.max_components, params.reduction == Method::Runnalls),
+                        (params.reduction == Method::Runnalls).then_some(params.max_components),
                     )?)),
                     room,
                 )
