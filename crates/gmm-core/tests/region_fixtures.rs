@@ -7,7 +7,8 @@
 //! form, including cases that underflow); 1-D functions to ~1e-14 relative.
 
 use gmm_core::region::{
-    bvn_rect, log_bvn_rect, log_norm_cdf, log_norm_interval, mvn_rect_qmc, norm_cdf, norm_interval,
+    BVN_FAST_ABS_ERROR, bvn_rect, bvn_rect_within, log_bvn_rect, log_norm_cdf, log_norm_interval, mvn_rect_qmc,
+    norm_cdf, norm_interval,
 };
 use serde_json::Value;
 
@@ -116,6 +117,26 @@ fn bivariate_matches_reference() {
         cases.len()
     );
     assert!(failures.is_empty(), "{} failures:\n{}", failures.len(), failures.join("\n"));
+}
+
+/// Asked only for an absolute error of [`BVN_FAST_ABS_ERROR`], a box takes Genz's
+/// inclusion-exclusion at any size, tails and strong correlations included: it is
+/// within that of every reference (its worst is 3.3e-16), and asked for nothing (`0`)
+/// it is [`bvn_rect`] to the bit.
+#[test]
+fn the_fast_path_is_within_its_absolute_error_of_every_reference() {
+    let data = load();
+    let mut worst = 0.0_f64;
+    for c in data["bvn"].as_array().expect("bvn cases") {
+        let (lo, hi, rho) = (pair(&c["lower"]), pair(&c["upper"]), num(&c["rho"]));
+        let p = num(&c["p"]);
+        let got = bvn_rect_within(lo, hi, rho, BVN_FAST_ABS_ERROR);
+        let abs = (got - p).abs();
+        worst = worst.max(abs);
+        assert!(abs <= BVN_FAST_ABS_ERROR, "{lo:?} {hi:?} rho={rho}: got {got:e} want {p:e}");
+        assert_eq!(bvn_rect_within(lo, hi, rho, 0.0).to_bits(), bvn_rect(lo, hi, rho).to_bits());
+    }
+    eprintln!("fast path: worst abs {worst:e}");
 }
 
 #[test]

@@ -2,7 +2,8 @@
 //! ([`BoxRegion`], [`BoxProbability`], re-exported at the crate root) and the dispatch
 //! to the 1-, 2- and n-dimensional kernels of this module's parent.
 
-use super::{QMC_POINTS, QMC_SEED, QMC_SHIFTS, bvn_rect, mvn_rect_qmc, norm_interval};
+use super::bvn::bvn_rect_within;
+use super::{QMC_POINTS, QMC_SEED, QMC_SHIFTS, mvn_rect_qmc, norm_interval};
 use crate::error::{GmmError, Result};
 use crate::gaussian::Gaussian;
 use crate::linalg;
@@ -111,6 +112,12 @@ impl Gaussian {
 /// nothing for boxes over one or two dimensions, so a prediction loop can call it
 /// every step.
 pub fn box_probability_raw(mean: &[f64], cov: &[f64], d: usize, region: &BoxRegion) -> BoxProbability {
+    box_probability_within(mean, cov, d, region, 0.0)
+}
+
+/// [`box_probability_raw`] to an absolute error of `abs_tol` for a box over two
+/// dimensions (see [`super::bvn_rect_within`]); the same otherwise.
+fn box_probability_within(mean: &[f64], cov: &[f64], d: usize, region: &BoxRegion, abs_tol: f64) -> BoxProbability {
     let dims = region.dims();
     let exact = |p: f64| BoxProbability { probability: p.clamp(0.0, 1.0), error_estimate: None };
     match *dims {
@@ -118,7 +125,7 @@ pub fn box_probability_raw(mean: &[f64], cov: &[f64], d: usize, region: &BoxRegi
         [i, j] => {
             let lo = [region.lower[0] - mean[i], region.lower[1] - mean[j]];
             let hi = [region.upper[0] - mean[i], region.upper[1] - mean[j]];
-            exact(rectangle(&lo, &hi, &[cov[i * d + i], cov[i * d + j], cov[j * d + i], cov[j * d + j]]))
+            exact(rectangle(&lo, &hi, &[cov[i * d + i], cov[i * d + j], cov[j * d + i], cov[j * d + j]], abs_tol))
         }
         _ => {
             let p = dims.len();
@@ -136,18 +143,62 @@ pub fn box_probability_raw(mean: &[f64], cov: &[f64], d: usize, region: &BoxRegi
 impl Mixture {
     /// The probability that `x` lies in `region`: the weighted sum of the components'
     /// (error estimates, when approximate, add up the same way).
+    ///
+    /// Accurate to `1e-10` relative, as each component's is: see
+    /// [`mixture_box_probability_raw`], which it is on the components.
     pub fn box_probability(&self, region: &BoxRegion) -> Result<BoxProbability> {
-        let mut total = 0.0;
-        let mut error: Option<f64> = None;
-        for (w, g) in self.weights().iter().zip(self.components()) {
-            let b = g.box_probability(region)?;
-            total += w * b.probability;
-            if let Some(e) = b.error_estimate {
-                *error.get_or_insert(0.0) += w * e;
-            }
-        }
-        Ok(BoxProbability { probability: total.clamp(0.0, 1.0), error_estimate: error })
+        region.check_dim(self.dim())?;
+        let parts = self.weights().iter().zip(self.components()).map(|(&w, g)| (w, g.mean(), g.covariance()));
+        Ok(mixture_box_probability_raw(parts, self.dim(), region))
     }
+}
+
+/// The relative error a weighted sum of box probabilities allows its smaller terms
+/// (see [`mixture_box_probability_raw`]), far below the `1e-10` of each term.
+pub const MIXTURE_BOX_RTOL: f64 = 1e-11;
+
+/// `2^-54`: a non-negative term at most this fraction of a positive sum is below half
+/// the sum's ulp, so adding it rounds back to the sum.
+const NEGLIGIBLE: f64 = 1.0 / (1u64 << 54) as f64;
+
+/// The probability `sum_k w_k P_k` that `x` lies in `region` under weighted components
+/// `(w_k, mean_k, covariance_k)` of dimension `d` that the caller has validated (raw,
+/// row-major, `region`'s dimensions below `d`), in their order, as
+/// [`Mixture::box_probability`] and a prediction's collision probability take it.
+///
+/// Accurate to `1e-10` relative like each term ([`super::bvn_rect`]), at less cost:
+/// * a term that [`box_probability_bound_raw`] puts below half an ulp of the sum so far
+///   is skipped: added, it would leave the sum's bits as they are;
+/// * a term over two dimensions needs only an absolute error of
+///   `MIXTURE_BOX_RTOL s / (n w_k)` (`s` the sum so far, `n` the number of terms),
+///   which sums to at most [`MIXTURE_BOX_RTOL`] of the result over all terms. From a
+///   sum of about `1e-3 n w_k` on, that takes Genz's inclusion-exclusion for a small
+///   box too ([`super::bvn_rect_within`]), where the box alone would be integrated in
+///   log space to keep its own relative accuracy, which the sum does not need.
+///
+/// The error estimate adds up those of the quasi-Monte-Carlo terms (boxes over three
+/// or more dimensions), `None` if there are none.
+pub fn mixture_box_probability_raw<'a>(
+    components: impl ExactSizeIterator<Item = (f64, &'a [f64], &'a [f64])>,
+    d: usize,
+    region: &BoxRegion,
+) -> BoxProbability {
+    let n = components.len() as f64;
+    let mut total = 0.0;
+    let mut error: Option<f64> = None;
+    for (w, mean, cov) in components {
+        if total > 0.0 && w * box_probability_bound_raw(mean, cov, d, region) <= total * NEGLIGIBLE {
+            continue;
+        }
+        // Zero for the first term and for `w = 0` (whose term is zero anyway).
+        let abs_tol = if w > 0.0 { MIXTURE_BOX_RTOL * total / (n * w) } else { 0.0 };
+        let b = box_probability_within(mean, cov, d, region, abs_tol);
+        total += w * b.probability;
+        if let Some(e) = b.error_estimate {
+            *error.get_or_insert(0.0) += w * e;
+        }
+    }
+    BoxProbability { probability: total.clamp(0.0, 1.0), error_estimate: error }
 }
 
 /// Is the point `0` inside `[lo, hi]` (a zero-variance coordinate)?
@@ -200,7 +251,7 @@ fn interval(lo: f64, hi: f64, var: f64) -> f64 {
 }
 
 /// `P(lo <= X <= hi)` for `X ~ N(0, S)` in 2-D.
-fn rectangle(lo: &[f64], hi: &[f64], s: &[f64]) -> f64 {
+fn rectangle(lo: &[f64], hi: &[f64], s: &[f64], abs_tol: f64) -> f64 {
     let (v1, v2) = (s[0], s[3]);
     if !(v1 > 0.0) {
         return if contains_zero(lo[0], hi[0]) { interval(lo[1], hi[1], v2) } else { 0.0 };
@@ -210,7 +261,7 @@ fn rectangle(lo: &[f64], hi: &[f64], s: &[f64]) -> f64 {
     }
     let (s1, s2) = (v1.sqrt(), v2.sqrt());
     let rho = (s[1] / (s1 * s2)).clamp(-1.0, 1.0);
-    bvn_rect([lo[0] / s1, lo[1] / s2], [hi[0] / s1, hi[1] / s2], rho)
+    bvn_rect_within([lo[0] / s1, lo[1] / s2], [hi[0] / s1, hi[1] / s2], rho, abs_tol)
 }
 
 #[cfg(test)]
@@ -285,6 +336,53 @@ mod tests {
         let m = Mixture::new(vec![0.3, 0.7], vec![a.clone(), c.clone()]).unwrap();
         let want = 0.3 * a.box_probability(&b).unwrap().probability + 0.7 * c.box_probability(&b).unwrap().probability;
         assert!((m.box_probability(&b).unwrap().probability - want).abs() < 1e-16);
+    }
+
+    /// A mixture's box probability is the term-by-term sum of its components' to
+    /// `1e-10` relative, whether the box is beside the mixture (where small terms take
+    /// Genz's inclusion-exclusion: the bits differ) or far from it (tail boxes down to
+    /// `1e-300`, which must keep their own relative accuracy: taking the fast path
+    /// there fails this).
+    #[test]
+    fn a_mixture_sum_keeps_its_relative_accuracy_with_cheaper_small_terms() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let zone = BoxRegion::xy([0.0, 1.0], [0.0, 0.5]).unwrap();
+        let (mut cheaper, mut far, mut worst) = (0, 0, 0.0f64);
+        for case in 0..600 {
+            let n = 2 + (15.0 * next()) as usize;
+            // Beside the box, or a cloud centred 10 to 40 away.
+            let (centre, spread) = if case % 2 == 0 { (0.5, 6.0) } else { (10.0 + 30.0 * next(), 8.0) };
+            let (mut w, mut means, mut covs) = (Vec::new(), Vec::new(), Vec::new());
+            for _ in 0..n {
+                let (s1, s2, rho) = (0.05 + next(), 0.05 + next(), 1.98 * next() - 0.99);
+                means.push([centre + spread * (next() - 0.5), centre + spread * (next() - 0.5)]);
+                covs.push([s1 * s1, rho * s1 * s2, rho * s1 * s2, s2 * s2]);
+                w.push(0.05 + next());
+            }
+            let total: f64 = w.iter().sum();
+            w.iter_mut().for_each(|v| *v /= total);
+            let mut exact = 0.0;
+            for k in 0..n {
+                exact += w[k] * box_probability_raw(&means[k], &covs[k], 2, &zone).probability;
+            }
+            let parts = (0..n).map(|k| (w[k], &means[k][..], &covs[k][..]));
+            let got = mixture_box_probability_raw(parts, 2, &zone).probability;
+            if exact >= 1e-300 {
+                let e = (got - exact).abs() / exact;
+                worst = worst.max(e);
+                assert!(e <= 1e-10, "case {case}: {got:e} against {exact:e}");
+            }
+            far += usize::from(exact < 1e-8);
+            cheaper += usize::from(got.to_bits() != exact.to_bits());
+        }
+        assert!(far > 100 && cheaper > 50, "{far} far sums, {cheaper} with a cheaper term");
+        assert!(worst <= 1e-12, "worst relative difference {worst:e}");
     }
 
     #[test]

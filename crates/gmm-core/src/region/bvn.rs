@@ -200,7 +200,22 @@ pub fn bvn_upper(h: f64, k: f64, rho: f64) -> f64 {
 /// against a strong correlation) through the robust log-space integral
 /// described in the [`crate::region`] docs. Returns 0 for an empty box.
 pub fn bvn_rect(lower: [f64; 2], upper: [f64; 2], rho: f64) -> f64 {
-    match classify(lower, upper, rho) {
+    bvn_rect_within(lower, upper, rho, 0.0)
+}
+
+/// The absolute error of Genz's inclusion-exclusion (the fast path of [`bvn_rect`]) on
+/// any box: its worst on the 231 mpmath references of `fixtures/region` is 3.3e-16 (a
+/// test holds it below this, and random boxes to the robust integral).
+pub const BVN_FAST_ABS_ERROR: f64 = 1e-15;
+
+/// [`bvn_rect`] for a caller that needs the box only to an absolute error of `abs_tol`:
+/// from [`BVN_FAST_ABS_ERROR`] up, Genz's inclusion-exclusion is taken for every box,
+/// where [`bvn_rect`] takes it only above `1e-4` (to keep `1e-10` relative) and
+/// integrates smaller boxes in log space, tens of times slower. A sum of weighted boxes
+/// that needs only its own relative accuracy can ask each term for that much (see
+/// [`crate::region::mixture_box_probability_raw`]). `abs_tol = 0` is [`bvn_rect`].
+pub fn bvn_rect_within(lower: [f64; 2], upper: [f64; 2], rho: f64, abs_tol: f64) -> f64 {
+    match classify(lower, upper, rho, abs_tol >= BVN_FAST_ABS_ERROR) {
         Rect::Empty => 0.0,
         Rect::Exact(p) => p,
         Rect::Fast(p) => p,
@@ -226,7 +241,7 @@ fn interval_bound(lower: [f64; 2], upper: [f64; 2]) -> f64 {
 /// finite for every non-empty box with finite-magnitude bounds; `-inf` for an
 /// empty box.
 pub fn log_bvn_rect(lower: [f64; 2], upper: [f64; 2], rho: f64) -> f64 {
-    match classify(lower, upper, rho) {
+    match classify(lower, upper, rho, false) {
         Rect::Empty => f64::NEG_INFINITY,
         Rect::Exact(p) | Rect::Fast(p) => p.ln(),
         Rect::Robust(r) => r.log_mass(),
@@ -252,7 +267,9 @@ fn strictly_greater(a: f64, b: f64) -> bool {
     a.partial_cmp(&b) == Some(std::cmp::Ordering::Greater)
 }
 
-fn classify(lower: [f64; 2], upper: [f64; 2], rho: f64) -> Rect {
+/// How a box is evaluated; `any_fast` takes the fast path's value at any size (see
+/// [`bvn_rect_within`]).
+fn classify(lower: [f64; 2], upper: [f64; 2], rho: f64, any_fast: bool) -> Rect {
     debug_assert!(lower.iter().chain(&upper).all(|v| !v.is_nan()) && !rho.is_nan());
     let rho = rho.clamp(-1.0, 1.0);
     let [l1, l2] = lower;
@@ -266,6 +283,10 @@ fn classify(lower: [f64; 2], upper: [f64; 2], rho: f64) -> Rect {
     let fast = genz_rect(l1, u1, l2, u2, rho);
     if fast >= FAST_PATH_MIN {
         return Rect::Fast(fast.min(1.0));
+    }
+    if any_fast {
+        // The inclusion-exclusion may cancel to a little below zero.
+        return Rect::Fast(fast.clamp(0.0, 1.0));
     }
     Rect::Robust(Conditional::new(l1, u1, l2, u2, rho))
 }
@@ -744,14 +765,16 @@ mod tests {
             for (l, u) in [([1.2, 1.0], [2.2, 2.0]), ([1.0, -2.0], [3.0, -1.5]), ([-2.0, -1.1], [-1.0, -1.0])] {
                 let (lo, hi) = (l.map(|v: f64| v * scale), u.map(|v: f64| v * scale));
                 let want = log_norm_interval(lo[0], hi[0]) + log_norm_interval(lo[1], hi[1]);
-                let Rect::Robust(r) = classify(lo, hi, 1e-20) else { panic!("{lo:?} {hi:?}: not the robust path") };
+                let Rect::Robust(r) = classify(lo, hi, 1e-20, false) else {
+                    panic!("{lo:?} {hi:?}: not the robust path")
+                };
                 let (got, panels) = r.log_mass_and_panels();
                 assert!(panels <= 24, "{lo:?} {hi:?}: {panels} panels");
                 let tol = 64.0 * want.abs() * f64::EPSILON + 1e-13;
                 assert!((got - want).abs() <= tol, "{lo:?} {hi:?}: {got} want {want}");
                 // Correlated, the same far boxes end early as well.
                 for rho in [-0.9, 0.5, 0.99] {
-                    if let Rect::Robust(r) = classify(lo, hi, rho) {
+                    if let Rect::Robust(r) = classify(lo, hi, rho, false) {
                         let (lp, panels) = r.log_mass_and_panels();
                         assert!(lp.is_finite() && lp < 0.0 && panels <= 40, "{lo:?} {hi:?} {rho}: {panels} panels");
                     }
@@ -768,7 +791,7 @@ mod tests {
         for shift in [35.0, 37.0, 38.5, 39.0, 40.0, 45.0, 600.0] {
             for rho in [-0.99, -0.5, 0.3, 0.9, 0.999] {
                 let (lo, hi) = ([shift, shift - 2.0], [shift + 1.0, shift + 3.0]);
-                let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
+                let Rect::Robust(r) = classify(lo, hi, rho, false) else { continue };
                 let integral = r.log_mass().exp();
                 assert_eq!(bvn_rect(lo, hi, rho).to_bits(), integral.to_bits(), "{lo:?} {hi:?} {rho}");
                 skipped += usize::from(interval_bound(lo, hi) < UNDERFLOW_LOG);
@@ -785,7 +808,7 @@ mod tests {
         let (mut robust, mut worst) = (0, 0.0f64);
         for _ in 0..3000 {
             let (lo, hi, rho) = random_box(&mut next);
-            let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
+            let Rect::Robust(r) = classify(lo, hi, rho, false) else { continue };
             robust += 1;
             let (got, _) = r.log_mass_at(quadrature_tolerance, SPLIT_DROP);
             let strict_tolerance = |top: f64| (QUAD_RTOL * 1e-4).max(QUAD_NOISE * top.abs() * f64::EPSILON);
@@ -795,6 +818,29 @@ mod tests {
         }
         assert!(robust > 500, "{robust} boxes on the robust path");
         assert!(worst <= 2e-15, "worst excess |d ln P| {worst:e}");
+    }
+
+    /// Beyond the references, on random boxes (two in three on the robust path, down to
+    /// `1e-40`, correlations up to 0.999 either way), the fast path's value is within
+    /// [`BVN_FAST_ABS_ERROR`] of the robust integral's.
+    #[test]
+    fn the_fast_path_keeps_its_absolute_error_where_the_robust_path_is_taken() {
+        let mut next = uniform(0x51f1_5e5a_c0ff_ee11);
+        let (mut robust, mut worst) = (0, 0.0f64);
+        for _ in 0..4000 {
+            let (lo, hi, rho) = random_box(&mut next);
+            if !matches!(classify(lo, hi, rho, false), Rect::Robust(_)) {
+                continue;
+            }
+            robust += 1;
+            let (fast, strict) = (bvn_rect_within(lo, hi, rho, BVN_FAST_ABS_ERROR), bvn_rect(lo, hi, rho));
+            // The robust value is itself within `1e-10` of its own size.
+            let e = (fast - strict).abs() - 1e-10 * strict;
+            worst = worst.max(e);
+            assert!(e <= BVN_FAST_ABS_ERROR, "{lo:?} {hi:?} {rho}: {fast:e} against {strict:e}");
+        }
+        eprintln!("{robust} boxes, worst {worst:e}");
+        assert!(robust > 2000 && worst < 0.5 * BVN_FAST_ABS_ERROR, "{robust} boxes, worst {worst:e}");
     }
 
     /// A deterministic stream of uniform numbers in `[0, 1)` (xorshift).
@@ -825,7 +871,7 @@ mod tests {
         let (mut at_end, mut inside) = (0, 0);
         for _ in 0..3000 {
             let (lo, hi, rho) = random_box(&mut next);
-            let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
+            let Rect::Robust(r) = classify(lo, hi, rho, false) else { continue };
             let (a, b) = r.bracket();
             let (x, top) = r.mode(a, b);
             assert_eq!(top.to_bits(), r.log_f(x).to_bits());
@@ -857,7 +903,7 @@ mod tests {
                 let x = -7.0 + 2.5 * next();
                 ([x, -1.5 - next()], [x + 2.0, 1.5 + next()], 1e-5 * (next() - 0.5))
             };
-            let Rect::Robust(r) = classify(lo, hi, rho) else { continue };
+            let Rect::Robust(r) = classify(lo, hi, rho, false) else { continue };
             let (a, b) = r.bracket();
             let (xm, top) = r.mode(a, b);
             let ((xa, at_a), (xb, at_b)) = (r.truncate(xm, a, top), r.truncate(xm, b, top));

@@ -20,8 +20,8 @@
 //!   quasi-Monte-Carlo, with an error estimate: **approximate**.
 //!
 //! [`BoxRegion`](crate::BoxRegion) names the dimensions and bounds; [`Gaussian::box_probability`](crate::Gaussian::box_probability) and
-//! [`Mixture::box_probability`](crate::Mixture::box_probability) standardise and dispatch ([`box_probability_raw`] does
-//! the same on a caller's raw mean and covariance). Singular covariances are
+//! [`Mixture::box_probability`](crate::Mixture::box_probability) standardise and dispatch ([`box_probability_raw`] and
+//! [`mixture_box_probability_raw`] do the same on a caller's raw means and covariances). Singular covariances are
 //! handled exactly in 1-D and 2-D (a coordinate with zero variance is a point: its
 //! constraint is an indicator, with the bounds inclusive), and through zero pivots in
 //! the quasi-Monte-Carlo factor above.
@@ -67,7 +67,11 @@
 //!   rules, plus Genz's asymptotic expansion for `|rho| >= 0.925`. Its
 //!   absolute error is about 1e-16, so a rectangle obtained by four-term
 //!   inclusion-exclusion is accurate in *relative* terms only when it is not
-//!   small. It is used when the result is at least `1e-4`.
+//!   small. It is used when the result is at least `1e-4`, or at any size when
+//!   the caller needs only an absolute error of [`BVN_FAST_ABS_ERROR`]
+//!   ([`bvn_rect_within`]): a mixture's sum asks that of its smaller terms, whose
+//!   relative error reaches the sum scaled down by their share
+//!   ([`mixture_box_probability_raw`]).
 //! * **Robust path**: the rectangle as a one-dimensional integral of the
 //!   conditional probability,
 //!   `P = int_{l1}^{u1} phi(x) [Phi((u2 - rho x)/s) - Phi((l2 - rho x)/s)] dx`
@@ -124,8 +128,8 @@ mod bvn;
 mod mvn;
 mod normal;
 
-pub use boxes::{box_probability_bound_raw, box_probability_raw};
-pub use bvn::{bvn_rect, bvn_upper, log_bvn_rect};
+pub use boxes::{MIXTURE_BOX_RTOL, box_probability_bound_raw, box_probability_raw, mixture_box_probability_raw};
+pub use bvn::{BVN_FAST_ABS_ERROR, bvn_rect, bvn_rect_within, bvn_upper, log_bvn_rect};
 pub use mvn::mvn_rect_qmc;
 pub use normal::{
     log_norm_cdf, log_norm_interval, log_norm_pdf, norm_cdf, norm_interval, norm_pdf, norm_quantile, norm_sf,

@@ -18,11 +18,8 @@ mod products;
 use crate::error::PredictError;
 use crate::human::HumanModel;
 use crate::params::ValidPredictParams;
-use gmm_core::region::{box_probability_bound_raw, box_probability_raw};
+use gmm_core::region::mixture_box_probability_raw;
 
-/// `2^-54`: a non-negative term at most this fraction of a positive sum is below half
-/// the sum's ulp, so adding it rounds back to the sum.
-const NEGLIGIBLE: f64 = 1.0 / (1u64 << 54) as f64;
 use gmm_core::{Method, Mixture, ReduceOptions, Reducer, reduce_flat_by};
 use gmr::InputProcess;
 use hilcps_dynamics::{LinearSystem, TimeGrid};
@@ -306,18 +303,10 @@ impl Predictor {
     fn collision(&self) -> Option<f64> {
         let zone = self.params.danger_zone.as_ref()?;
         let d = self.sys.state_dim();
-        let mut total = 0.0;
-        for (c, w) in self.cur.weights.iter().enumerate() {
-            let (m, s) = (&self.cur.means[c * d..(c + 1) * d], &self.cur.covs[c * d * d..(c + 1) * d * d]);
-            // A term below half an ulp of the sum so far leaves it unchanged when added:
-            // skipped when a bound says so (`total 2^-54` is below half its ulp), so the
-            // sum has the same bits without the term's small-box integral.
-            if total > 0.0 && w * box_probability_bound_raw(m, s, d, zone) <= total * NEGLIGIBLE {
-                continue;
-            }
-            total += w * box_probability_raw(m, s, d, zone).probability;
-        }
-        Some(total.clamp(0.0, 1.0))
+        let cur = &self.cur;
+        let parts = (0..cur.weights.len())
+            .map(|c| (cur.weights[c], &cur.means[c * d..(c + 1) * d], &cur.covs[c * d * d..(c + 1) * d * d]));
+        Some(mixture_box_probability_raw(parts, d, zone).probability)
     }
 
     /// One step from `t_k`.
