@@ -144,8 +144,9 @@ impl Mixture {
     /// The probability that `x` lies in `region`: the weighted sum of the components'
     /// (error estimates, when approximate, add up the same way).
     ///
-    /// Accurate to `1e-10` relative, as each component's is: see
-    /// [`mixture_box_probability_raw`], which it is on the components.
+    /// Accurate to `1e-10` relative as each component's is, plus at most
+    /// [`MIXTURE_BOX_RTOL`]: see [`mixture_box_probability_raw`], which it is on the
+    /// components.
     pub fn box_probability(&self, region: &BoxRegion) -> Result<BoxProbability> {
         region.check_dim(self.dim())?;
         let parts = self.weights().iter().zip(self.components()).map(|(&w, g)| (w, g.mean(), g.covariance()));
@@ -166,7 +167,8 @@ const NEGLIGIBLE: f64 = 1.0 / (1u64 << 54) as f64;
 /// row-major, `region`'s dimensions below `d`), in their order, as
 /// [`Mixture::box_probability`] and a prediction's collision probability take it.
 ///
-/// Accurate to `1e-10` relative like each term ([`super::bvn_rect`]), at less cost:
+/// Accurate to `1e-10` relative like each term ([`super::bvn_rect`]), plus at most
+/// [`MIXTURE_BOX_RTOL`], at less cost:
 /// * a term that [`box_probability_bound_raw`] puts below half an ulp of the sum so far
 ///   is skipped: added, it would leave the sum's bits as they are;
 /// * a term over two dimensions needs only an absolute error of
