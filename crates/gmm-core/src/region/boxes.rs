@@ -274,17 +274,21 @@ mod tests {
         Gaussian::new(mean.to_vec(), cov.to_vec()).unwrap()
     }
 
-    /// The bound is above the box probability, near and far, correlated or not, and
-    /// infinite past two dimensions.
-    #[test]
-    fn the_bound_is_above_the_box_probability() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
+    /// A deterministic stream of uniform numbers in `[0, 1)` (xorshift).
+    fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
             state ^= state << 13;
             state ^= state >> 7;
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        }
+    }
+
+    /// The bound is above the box probability, near and far, correlated or not, and
+    /// infinite past two dimensions.
+    #[test]
+    fn the_bound_is_above_the_box_probability() {
+        let mut next = uniform(0x9e37_79b9_7f4a_7c15);
         for _ in 0..2000 {
             let (s1, s2, rho) = (0.01 + 3.0 * next(), 0.01 + 3.0 * next(), 1.98 * next() - 0.99);
             let cov = [s1 * s1, rho * s1 * s2, rho * s1 * s2, s2 * s2];
@@ -347,13 +351,7 @@ mod tests {
     /// there fails this).
     #[test]
     fn a_mixture_sum_keeps_its_relative_accuracy_with_cheaper_small_terms() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(0x2545_f491_4f6c_dd1d);
         let zone = BoxRegion::xy([0.0, 1.0], [0.0, 0.5]).unwrap();
         let (mut cheaper, mut far, mut worst) = (0, 0, 0.0f64);
         for case in 0..600 {
