@@ -174,7 +174,7 @@ const NEGLIGIBLE: f64 = 1.0 / (1u64 << 54) as f64;
 /// * a term over two dimensions needs only an absolute error of
 ///   `MIXTURE_BOX_RTOL s / (n w_k)` (`s` the sum so far, `n` the number of terms),
 ///   which sums to at most [`MIXTURE_BOX_RTOL`] of the result over all terms. From a
-///   sum of about `1e-3 n w_k` on, that takes Genz's inclusion-exclusion for a small
+///   sum of `1e-4 n w_k` on, that takes Genz's inclusion-exclusion for a small
 ///   box too ([`super::bvn_rect_within`]), where the box alone would be integrated in
 ///   log space to keep its own relative accuracy, which the sum does not need.
 ///
