@@ -268,20 +268,11 @@ fn rectangle(lo: &[f64], hi: &[f64], s: &[f64], abs_tol: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use super::super::uniform;
     use super::*;
 
     fn g2(mean: [f64; 2], cov: [f64; 4]) -> Gaussian {
         Gaussian::new(mean.to_vec(), cov.to_vec()).unwrap()
-    }
-
-    /// A deterministic stream of uniform numbers in `[0, 1)` (xorshift).
-    fn uniform(mut state: u64) -> impl FnMut() -> f64 {
-        move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        }
     }
 
     /// The bound is above the box probability, near and far, correlated or not, and

@@ -648,6 +648,7 @@ fn adaptive_gk(f: &impl Fn(f64) -> f64, pts: &[f64], rtol: f64) -> (f64, usize) 
 
 #[cfg(test)]
 mod tests {
+    use super::super::uniform;
     use super::*;
     use std::f64::consts::PI;
 
@@ -841,16 +842,6 @@ mod tests {
         }
         eprintln!("{robust} boxes, worst {worst:e}");
         assert!(robust > 2000 && worst < 0.5 * BVN_FAST_ABS_ERROR, "{robust} boxes, worst {worst:e}");
-    }
-
-    /// A deterministic stream of uniform numbers in `[0, 1)` (xorshift).
-    fn uniform(mut state: u64) -> impl FnMut() -> f64 {
-        move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        }
     }
 
     /// A random box of side up to 8 in `[-6, 14]^2` and a correlation in `(-1, 1)`:

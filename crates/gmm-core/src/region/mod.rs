@@ -142,3 +142,15 @@ pub const QMC_POINTS: usize = 4096;
 pub const QMC_SHIFTS: usize = 16;
 /// Seed of the quasi-Monte-Carlo shifts: results are deterministic.
 pub const QMC_SEED: u64 = 0x5eed_b0c5;
+
+/// A deterministic stream of uniform numbers in `[0, 1)` (xorshift), for the kernels'
+/// randomised tests.
+#[cfg(test)]
+fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
